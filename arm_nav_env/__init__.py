@@ -1,0 +1,51 @@
+"""arm_nav_env: the 2-link revolute arm of Prasad, Sharma and Vanualailai as a Gymnasium env.
+
+Importing the package registers :data:`ENV_IDS`.
+"""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+from arm_nav_env.dynamics import ArmModel, RewardWeights
+from arm_nav_env.env import TwoLinkArmObstaclesEnv
+from arm_nav_env.observation import ObservationFields, observation_size, unpack_observation
+from arm_nav_env.scenario import (
+    PRESETS,
+    RandomScenarioConfig,
+    Scenario,
+    random_scenario,
+    scenarios_from_json,
+    scenarios_to_json,
+    validate_scenario,
+)
+
+__version__ = "0.1.0"
+
+ENV_IDS = ("TwoLinkArmObstacles-v0",)
+MAX_EPISODE_STEPS = 1000
+
+if ENV_IDS[0] not in registry:
+    register(
+        id=ENV_IDS[0],
+        entry_point="arm_nav_env.env:TwoLinkArmObstaclesEnv",
+        max_episode_steps=MAX_EPISODE_STEPS,
+    )
+
+__all__ = [
+    "ENV_IDS",
+    "MAX_EPISODE_STEPS",
+    "PRESETS",
+    "ArmModel",
+    "ObservationFields",
+    "RandomScenarioConfig",
+    "RewardWeights",
+    "Scenario",
+    "TwoLinkArmObstaclesEnv",
+    "observation_size",
+    "random_scenario",
+    "scenarios_from_json",
+    "scenarios_to_json",
+    "unpack_observation",
+    "validate_scenario",
+]

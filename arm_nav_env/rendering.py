@@ -1,0 +1,153 @@
+"""Pygame drawing of the arm, its obstacles and the target. Imported lazily by the env.
+
+The only module that imports pygame. Frames fit the reachable disk of radius
+``l1 + l2``; world y points up.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium.error import DependencyNotInstalled
+
+from arm_nav_env.dynamics import ArmModel
+from arm_nav_env.kinematics import elbow_position, forward_kinematics
+from arm_nav_env.scenario import Scenario
+
+try:
+    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+    import pygame
+    from pygame import gfxdraw
+except ImportError as error:  # pragma: no cover - exercised only without pygame
+    raise DependencyNotInstalled(
+        'pygame is not installed; run `pip install "arm-nav-env[render]"`'
+    ) from error
+
+BACKGROUND = (247, 247, 244)
+WORKSPACE = (236, 238, 242)
+WORKSPACE_EDGE = (170, 176, 190)
+OBSTACLE = (214, 88, 74)
+OBSTACLE_EDGE = (160, 52, 42)
+SENSING_BAND = (246, 214, 206)
+TARGET = (56, 166, 96)
+TARGET_EDGE = (30, 110, 60)
+LINK1 = (52, 64, 92)
+LINK2 = (66, 120, 204)
+JOINT = (250, 250, 250)
+END_EFFECTOR = (240, 150, 40)
+TRAIL = (120, 130, 200)
+TEXT = (40, 44, 52)
+
+
+class ArmRenderer:
+    """Draws frames for one env. ``draw`` returns an ``(H, W, 3)`` uint8 array in rgb_array mode."""
+
+    def __init__(self, model: ArmModel, d_max: float, render_mode: str, fps: int, size: int = 600) -> None:
+        self.model = model
+        self.d_max = d_max
+        self.render_mode = render_mode
+        self.fps = fps
+        self.size = size
+        self.scale = (size / 2 - 14) / model.reach  # pixels per metre
+        pygame.display.init()  # not pygame.init(): the mixer would probe audio devices
+        if render_mode == "human":
+            self.window = pygame.display.set_mode((size, size))
+            pygame.display.set_caption("TwoLinkArmObstacles-v0")
+            self.clock = pygame.time.Clock()
+        else:
+            self.window = None
+            self.clock = None
+        self.surface = pygame.Surface((size, size))
+        pygame.font.init()
+        self.font = pygame.font.Font(None, 20)
+
+    def to_screen(self, x: float, y: float) -> tuple[int, int]:
+        """Pixel ``(column, row)`` of the world point ``(x, y)`` in m."""
+        half = self.size / 2
+        return round(half + x * self.scale), round(half - y * self.scale)
+
+    def _disk(self, x: float, y: float, radius: float, fill: tuple[int, int, int], edge=None) -> None:
+        cx, cy = self.to_screen(x, y)
+        pixels = max(1, round(radius * self.scale))
+        gfxdraw.filled_circle(self.surface, cx, cy, pixels, fill)
+        gfxdraw.aacircle(self.surface, cx, cy, pixels, edge or fill)
+
+    def _thick_line(self, start: tuple[float, float], end: tuple[float, float], width: float, colour) -> None:
+        (x0, y0), (x1, y1) = self.to_screen(*start), self.to_screen(*end)
+        length = math.hypot(x1 - x0, y1 - y0)
+        if length < 1e-9:
+            return
+        nx, ny = -(y1 - y0) / length * width / 2, (x1 - x0) / length * width / 2
+        corners = [(x0 + nx, y0 + ny), (x1 + nx, y1 + ny), (x1 - nx, y1 - ny), (x0 - nx, y0 - ny)]
+        gfxdraw.aapolygon(self.surface, corners, colour)
+        gfxdraw.filled_polygon(self.surface, corners, colour)
+
+    def draw(
+        self,
+        *,
+        scenario: Scenario,
+        theta1: float,
+        theta2: float,
+        trail: Sequence[tuple[float, float]],
+        info: dict[str, Any],
+    ) -> np.ndarray | None:
+        """Draw one frame of the arm at ``(θ1, θ2)`` in ``scenario``."""
+        model = self.model
+        surface = self.surface
+        surface.fill(BACKGROUND)
+        self._disk(0.0, 0.0, model.reach, WORKSPACE, WORKSPACE_EDGE)
+        inner = abs(model.l1 - model.l2)
+        if inner > 0:
+            self._disk(0.0, 0.0, inner, BACKGROUND, WORKSPACE_EDGE)
+        for ox, oy, r in scenario.obstacles:
+            self._disk(ox, oy, r + self.d_max, SENSING_BAND)
+        for ox, oy, r in scenario.obstacles:
+            self._disk(ox, oy, r, OBSTACLE, OBSTACLE_EDGE)
+        px, py = scenario.target
+        self._disk(px, py, max(scenario.target_radius, 2.5 / self.scale), TARGET, TARGET_EDGE)
+        if len(trail) > 1:
+            pygame.draw.aalines(surface, TRAIL, False, [self.to_screen(*p) for p in trail])
+        elbow = tuple(float(v) for v in elbow_position(theta1, model.l1))
+        tip = tuple(float(v) for v in forward_kinematics(theta1, theta2, model.l1, model.l2))
+        self._thick_line((0.0, 0.0), elbow, 9, LINK1)
+        self._thick_line(elbow, tip, 7, LINK2)
+        for point, radius in (((0.0, 0.0), 7), (elbow, 5)):
+            cx, cy = self.to_screen(*point)
+            gfxdraw.filled_circle(surface, cx, cy, radius, JOINT)
+            gfxdraw.aacircle(surface, cx, cy, radius, LINK1)
+        cx, cy = self.to_screen(*tip)
+        gfxdraw.filled_circle(surface, cx, cy, 5, END_EFFECTOR)
+        gfxdraw.aacircle(surface, cx, cy, 5, LINK1)
+        self._status(info)
+
+        if self.render_mode == "human":
+            self.window.blit(surface, (0, 0))
+            pygame.event.pump()
+            pygame.display.flip()
+            self.clock.tick(self.fps)
+            return None
+        return np.transpose(np.array(pygame.surfarray.pixels3d(surface)), axes=(1, 0, 2)).copy()
+
+    def _status(self, info: dict[str, Any]) -> None:
+        if not info:
+            return
+        parts = [
+            f"t = {info.get('time', 0.0):5.1f} s",
+            f"distance {info.get('distance', math.nan):5.2f} m",
+            f"clearance {min(info.get('clearance', math.inf), 99.0):5.2f} m",
+        ]
+        reason = info.get("termination_reason")
+        if reason:
+            parts.append(reason.upper())
+        text = self.font.render("    ".join(parts), True, TEXT)
+        self.surface.blit(text, (10, self.size - 22))
+
+    def close(self) -> None:
+        """Close the window, if any."""
+        if self.window is not None:
+            pygame.display.quit()
+            self.window = None

@@ -1,0 +1,304 @@
+"""Scenarios: start, target disk and circular obstacles; presets, random generation, validation.
+
+Numpy only. A :class:`Scenario` is plain data (positions in metres) and knows
+nothing of the arm; :func:`validate_scenario` checks it against an arm.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from arm_nav_env.geometry import link_clearances, singularity_free_radii
+from arm_nav_env.kinematics import elbow_position, inverse_kinematics
+
+Point = tuple[float, float]
+Obstacle = tuple[float, float, float]
+
+
+def _finite_point(field: str, value: Sequence[float]) -> Point:
+    try:
+        x, y = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"scenario.{field} must be a pair (x, y) of numbers, got {value!r}") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise ValueError(f"scenario.{field} must be finite, got ({x}, {y})")
+    return x, y
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One navigation task: the arm's end-effector goes from ``start`` into the target disk.
+
+    Attributes:
+        start: initial end-effector position ``(x, y)`` in m.
+        target: centre ``(p1, p2)`` of the target disk in m.
+        target_radius: radius ``r_T`` of the target disk in m (Table I: 0.2).
+        obstacles: circular obstacles ``(ox, oy, r)`` in m.
+    """
+
+    start: Point
+    target: Point
+    target_radius: float = 0.2
+    obstacles: tuple[Obstacle, ...] = ()
+
+    def __post_init__(self) -> None:
+        # Normalise to floats and tuples so that scenarios compare, hash and pickle cleanly.
+        object.__setattr__(self, "start", _finite_point("start", self.start))
+        object.__setattr__(self, "target", _finite_point("target", self.target))
+        radius = float(self.target_radius)
+        if not math.isfinite(radius) or radius <= 0.0:
+            raise ValueError(f"scenario.target_radius must be finite and > 0, got {self.target_radius}")
+        object.__setattr__(self, "target_radius", radius)
+        obstacles = []
+        for index, obstacle in enumerate(self.obstacles):
+            try:
+                ox, oy, r = (float(v) for v in obstacle)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"scenario.obstacles[{index}] must be a triple (ox, oy, r), got {obstacle!r}"
+                ) from None
+            if not all(math.isfinite(v) for v in (ox, oy, r)):
+                raise ValueError(f"scenario.obstacles[{index}] must be finite, got ({ox}, {oy}, {r})")
+            if r <= 0.0:
+                raise ValueError(f"scenario.obstacles[{index}] radius must be > 0, got {r}")
+            obstacles.append((ox, oy, r))
+        object.__setattr__(self, "obstacles", tuple(obstacles))
+        gap = math.dist(self.start, self.target)
+        if gap <= radius:
+            raise ValueError(
+                f"scenario.start {self.start} lies inside the target disk "
+                f"(distance {gap:.3f} m <= target_radius {radius} m): nothing to do"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict: ``{"start": [x, y], "target": [x, y], "target_radius": r, "obstacles": [[ox, oy, r], ...]}``."""
+        return {
+            "start": list(self.start),
+            "target": list(self.target),
+            "target_radius": self.target_radius,
+            "obstacles": [list(o) for o in self.obstacles],
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Scenario:
+        """Inverse of :meth:`to_dict`; ``target_radius`` and ``obstacles`` are optional."""
+        unknown = set(data) - {"start", "target", "target_radius", "obstacles"}
+        if unknown:
+            raise ValueError(f"scenario has unknown fields {sorted(unknown)}")
+        for field in ("start", "target"):
+            if field not in data:
+                raise ValueError(f"scenario.{field} is missing")
+        return cls(
+            start=tuple(data["start"]),
+            target=tuple(data["target"]),
+            target_radius=data.get("target_radius", 0.2),
+            obstacles=tuple(tuple(o) for o in data.get("obstacles", ())),
+        )
+
+
+def scenarios_to_json(scenarios: Iterable[Scenario]) -> str:
+    """Serialise scenarios as ``{"format": "arm-nav-scenarios/1", "scenarios": [...]}``."""
+    body = {"format": SCENARIO_FORMAT, "scenarios": [s.to_dict() for s in scenarios]}
+    return json.dumps(body, indent=1)
+
+
+def scenarios_from_json(text: str) -> list[Scenario]:
+    """Parse the format written by :func:`scenarios_to_json`; a bare list of scenarios works too."""
+    body = json.loads(text)
+    if isinstance(body, dict):
+        if body.get("format") != SCENARIO_FORMAT:
+            raise ValueError(f"scenario file format must be {SCENARIO_FORMAT!r}, got {body.get('format')!r}")
+        body = body.get("scenarios")
+    if not isinstance(body, list):
+        raise ValueError("scenario file must hold a list of scenarios")
+    return [Scenario.from_dict(item) for item in body]
+
+
+SCENARIO_FORMAT = "arm-nav-scenarios/1"
+
+# Table I (Simulation 1) and Table II (Example 1) of the paper.
+PAPER_SIM1 = Scenario(start=(6.0, 7.0), target=(8.0, -6.0))
+PAPER_EX1 = Scenario(start=(8.0, -5.0), target=(5.0, 8.0), obstacles=((6.0, 4.0, 0.8),))
+# Example 2's obstacles were "generated randomly" and are not printed in the paper:
+# this set is ours, drawn once with the random generator's rules near the
+# start-to-target line and frozen here.
+PAPER_EX2 = Scenario(
+    start=(-7.0, 8.0),
+    target=(8.0, 7.0),
+    obstacles=((-3.2, 8.9, 0.7), (1.0, 8.0, 0.8), (4.2, 8.3, 0.6), (-5.5, 5.6, 0.5)),
+)
+PRESETS: dict[str, Scenario] = {
+    "paper-sim1": PAPER_SIM1,
+    "paper-ex1": PAPER_EX1,
+    "paper-ex2": PAPER_EX2,
+}
+
+
+def arm_clearance_at(point: Point, obstacles: Sequence[Obstacle], l1: float, l2: float) -> float:
+    """Smallest clearance of either link to any obstacle with the end-effector at ``point``."""
+    if not obstacles:
+        return math.inf
+    theta1, _ = inverse_kinematics(point[0], point[1], l1, l2)
+    elbow_x, elbow_y = elbow_position(theta1, l1)
+    ox, oy, r = np.asarray(obstacles, dtype=np.float64).T
+    link1, link2 = link_clearances(elbow_x, elbow_y, point[0], point[1], ox, oy, r)
+    return float(min(link1.min(), link2.min()))
+
+
+def validate_scenario(
+    scenario: Scenario,
+    *,
+    l1: float,
+    l2: float,
+    singularity_margin: float,
+    max_obstacles: int,
+    enforce_assumption_1: bool = True,
+) -> None:
+    """Raise ``ValueError`` naming the field and the rule if ``scenario`` does not suit the arm.
+
+    Rules: at most ``max_obstacles`` obstacles; Assumption 1, ``|o_l| > l1 + r_l``
+    (unless ``enforce_assumption_1`` is false); start and target inside the
+    reachable annulus ``|l1 − l2| ≤ |P| ≤ l1 + l2`` and at least
+    ``singularity_margin`` away from the singular configurations (``R0``); the arm
+    collision-free with the end-effector at the start and at the target.
+    """
+    if len(scenario.obstacles) > max_obstacles:
+        raise ValueError(
+            f"scenario.obstacles has {len(scenario.obstacles)} obstacles, more than "
+            f"max_obstacles={max_obstacles} observation slots"
+        )
+    if enforce_assumption_1:
+        for index, (ox, oy, r) in enumerate(scenario.obstacles):
+            if math.hypot(ox, oy) <= l1 + r:
+                raise ValueError(
+                    f"scenario.obstacles[{index}]=({ox}, {oy}, {r}) breaks Assumption 1: "
+                    f"|o| = {math.hypot(ox, oy):.3f} m must exceed l1 + r = {l1 + r:.3f} m "
+                    "(pass enforce_assumption_1=False to allow it)"
+                )
+    reach_low, reach_high = abs(l1 - l2), l1 + l2
+    safe_low, safe_high = singularity_free_radii(l1, l2, singularity_margin)
+    for field, point in (("start", scenario.start), ("target", scenario.target)):
+        radius = math.hypot(*point)
+        if not reach_low <= radius <= reach_high:
+            raise ValueError(
+                f"scenario.{field}={point} is unreachable: |P| = {radius:.3f} m is outside the "
+                f"reachable annulus [{reach_low:.3f}, {reach_high:.3f}] m"
+            )
+        if not safe_low < radius < safe_high:
+            raise ValueError(
+                f"scenario.{field}={point} is too near a singularity: R0 < singularity_margin="
+                f"{singularity_margin} m (|P| must lie in ({safe_low:.3f}, {safe_high:.3f}) m)"
+            )
+        clearance = arm_clearance_at(point, scenario.obstacles, l1, l2)
+        if clearance <= 0.0:
+            raise ValueError(
+                f"scenario.{field}={point} puts the arm in collision with an obstacle "
+                f"(clearance {clearance:.3f} m)"
+            )
+
+
+@dataclass(frozen=True)
+class RandomScenarioConfig:
+    """Rules for :func:`random_scenario` (lengths in m)."""
+
+    min_obstacles: int = 1
+    max_obstacles: int = 4
+    obstacle_radius: tuple[float, float] = (0.4, 1.0)
+    min_start_target_distance: float = 4.0
+    edge_margin: float = 0.75
+    """Start and target keep this far inside the singularity-free annulus."""
+    arm_clearance: float = 0.3
+    """Smallest clearance of the arm to every obstacle at start and at target."""
+    path_offset: float = 0.6
+    """The first obstacle's centre lies within this fraction of its radius of the straight path."""
+    target_radius: float = 0.2
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.min_obstacles <= self.max_obstacles:
+            raise ValueError(
+                f"obstacle count range must satisfy 0 <= min_obstacles <= max_obstacles, "
+                f"got ({self.min_obstacles}, {self.max_obstacles})"
+            )
+        low, high = self.obstacle_radius
+        if not 0 < low <= high:
+            raise ValueError(
+                f"obstacle_radius range must satisfy 0 < low <= high, got {self.obstacle_radius}"
+            )
+
+
+def random_scenario(
+    rng: np.random.Generator,
+    *,
+    l1: float,
+    l2: float,
+    singularity_margin: float,
+    config: RandomScenarioConfig = RandomScenarioConfig(),
+    max_tries: int = 1000,
+) -> Scenario:
+    """Draw a scenario that needs avoidance: one obstacle blocks the straight start-to-target path.
+
+    Start and target lie ``edge_margin`` inside the singularity-free annulus and
+    at least ``min_start_target_distance`` apart; every obstacle satisfies
+    Assumption 1 with 0.05 m to spare and leaves the arm ``arm_clearance`` at both
+    ends. The count is uniform in ``[min_obstacles, max_obstacles]``.
+    """
+    safe_low, safe_high = singularity_free_radii(l1, l2, singularity_margin)
+    radius_low, radius_high = safe_low + config.edge_margin, safe_high - config.edge_margin
+    r_min, r_max = config.obstacle_radius
+    outer = l1 + l2
+
+    def sample_point() -> np.ndarray:
+        # Uniform over the annulus' area.
+        radius = math.sqrt(rng.uniform(radius_low**2, radius_high**2))
+        angle = rng.uniform(-math.pi, math.pi)
+        return np.array([radius * math.cos(angle), radius * math.sin(angle)])
+
+    def fits(obstacle: Obstacle, start: np.ndarray, target: np.ndarray) -> bool:
+        ox, oy, r = obstacle
+        if math.hypot(ox, oy) <= l1 + r + 0.05:
+            return False
+        return all(
+            arm_clearance_at((float(p[0]), float(p[1])), (obstacle,), l1, l2) >= config.arm_clearance
+            for p in (start, target)
+        )
+
+    for _ in range(max_tries):
+        start, target = sample_point(), sample_point()
+        if np.linalg.norm(target - start) < config.min_start_target_distance:
+            continue
+        count = int(rng.integers(config.min_obstacles, config.max_obstacles + 1))
+        obstacles: list[Obstacle] = []
+        if count > 0:
+            direction = (target - start) / np.linalg.norm(target - start)
+            normal = np.array([-direction[1], direction[0]])
+            for _ in range(50):
+                r = float(rng.uniform(r_min, r_max))
+                along = rng.uniform(0.25, 0.75)
+                offset = rng.uniform(-config.path_offset, config.path_offset) * r
+                centre = start + along * (target - start) + offset * normal
+                candidate = (float(centre[0]), float(centre[1]), r)
+                if fits(candidate, start, target):
+                    obstacles.append(candidate)
+                    break
+            else:
+                continue
+        while len(obstacles) < count:
+            r = float(rng.uniform(r_min, r_max))
+            centre_radius = rng.uniform(l1 + r + 0.05, outer + r)
+            angle = rng.uniform(-math.pi, math.pi)
+            candidate = (centre_radius * math.cos(angle), centre_radius * math.sin(angle), r)
+            if fits(candidate, start, target):
+                obstacles.append(candidate)
+        return Scenario(
+            start=(float(start[0]), float(start[1])),
+            target=(float(target[0]), float(target[1])),
+            target_radius=config.target_radius,
+            obstacles=tuple(obstacles),
+        )
+    raise RuntimeError(f"no valid random scenario in {max_tries} tries; loosen RandomScenarioConfig")

@@ -1,0 +1,131 @@
+"""Geometry: segment-circle clearance, the paper's closest point on link 2, R0, crossing times."""
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from arm_nav_env.geometry import (
+    annulus_exit_time,
+    closest_point_on_segment,
+    disk_entry_time,
+    link2_closest_point,
+    link_clearances,
+    segment_circle_clearance,
+    singularity_distance,
+    singularity_free_radii,
+)
+from arm_nav_env.kinematics import elbow_position, forward_kinematics
+
+L1 = L2 = 6.0
+
+
+@pytest.mark.parametrize(
+    ("centre", "radius", "expected"),
+    [
+        ((1.0, 1.0), 0.5, 0.5),  # beside the middle
+        ((3.0, 0.0), 0.5, 0.5),  # beyond end B: distance to B
+        ((-1.0, 0.0), 0.25, 0.75),  # before end A: distance to A
+        ((2.0, 0.6), 0.6, 0.0),  # touching end B
+        ((1.0, 0.2), 0.5, -0.3),  # the segment cuts the disk
+        ((3.0, 4.0), 1.0, np.hypot(1.0, 4.0) - 1.0),
+    ],
+)
+def test_segment_circle_clearance_known_cases(centre, radius, expected):
+    clearance = segment_circle_clearance(0.0, 0.0, 2.0, 0.0, centre[0], centre[1], radius)
+    assert clearance == pytest.approx(expected, abs=1e-12)
+
+
+def test_closest_point_parameter_is_clamped_at_both_ends():
+    assert closest_point_on_segment(0, 0, 2, 0, -5, 1)[2] == 0.0
+    assert closest_point_on_segment(0, 0, 2, 0, 7, 1)[2] == 1.0
+    assert closest_point_on_segment(0, 0, 2, 0, 0.5, 1)[2] == pytest.approx(0.25)
+
+
+@given(st.floats(-3, 3), st.floats(0.1, 3.0), st.floats(-15, 15), st.floats(-15, 15))
+def test_link2_closest_point_matches_the_paper(theta1, theta2, ox, oy):
+    # λ_l = 1 + [(o1 − l1 c1) l2 c12 + (o2 − l1 s1) l2 s12] / l2², clamped to [0, 1].
+    c1, s1, c12, s12 = np.cos(theta1), np.sin(theta1), np.cos(theta1 + theta2), np.sin(theta1 + theta2)
+    lam = 1 + ((ox - L1 * c1) * L2 * c12 + (oy - L1 * s1) * L2 * s12) / L2**2
+    lam = min(max(lam, 0.0), 1.0)
+    expected = (L1 * c1 + (lam - 1) * L2 * c12, L1 * s1 + (lam - 1) * L2 * s12)
+    x, y, got = link2_closest_point(theta1, theta2, L1, L2, ox, oy)
+    assert got == pytest.approx(lam, abs=1e-9)
+    assert (x, y) == pytest.approx(expected, abs=1e-9)
+
+
+def test_link2_end_points_are_lambda_zero_and_one():
+    theta1, theta2 = 0.4, 1.3
+    ee = forward_kinematics(theta1, theta2, L1, L2)
+    elbow = elbow_position(theta1, L1)
+    # A centre beyond the end-effector along link 2 picks λ = 0, beyond the elbow λ = 1.
+    beyond_ee = (2 * ee[0] - elbow[0], 2 * ee[1] - elbow[1])
+    beyond_elbow = (2 * elbow[0] - ee[0], 2 * elbow[1] - ee[1])
+    x, y, lam = link2_closest_point(theta1, theta2, L1, L2, *beyond_ee)
+    assert lam == 0.0 and (x, y) == pytest.approx(ee)
+    x, y, lam = link2_closest_point(theta1, theta2, L1, L2, *beyond_elbow)
+    assert lam == 1.0 and (x, y) == pytest.approx(elbow)
+
+
+def test_link_clearances_of_both_links():
+    # Arm at θ1 = π/2, θ2 = π/2: elbow (0, 6), end-effector (6, 6).
+    link1, link2 = link_clearances(0.0, 6.0, 6.0, 6.0, np.array([3.0, -1.0]), np.array([7.0, 3.0]), 0.5)
+    assert link1 == pytest.approx([np.hypot(3.0, 1.0) - 0.5, 0.5])
+    assert link2 == pytest.approx([0.5, np.hypot(1.0, 3.0) - 0.5])
+
+
+@given(st.floats(-3, 3), st.floats(0.01, np.pi - 0.01))
+def test_singularity_distance_is_distance_to_the_line_of_link_1(theta1, theta2):
+    x, y = forward_kinematics(theta1, theta2, L1, L2)
+    ex, ey = elbow_position(theta1, L1)
+    line_distance = abs(ex * y - ey * x) / L1  # point-to-line through the origin and the elbow
+    assert singularity_distance(theta2, L2) == pytest.approx(line_distance, abs=1e-9)
+
+
+def test_singularity_free_radii():
+    assert singularity_free_radii(6.0, 6.0, 0.0) == pytest.approx((0.0, 12.0))
+    low, high = singularity_free_radii(6.0, 6.0, 1.0)
+    for radius in (low, high):
+        cos_theta2 = (72.0 - radius**2) / 72.0
+        assert 6.0 * np.sqrt(1 - cos_theta2**2) == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="singularity_margin"):
+        singularity_free_radii(6.0, 6.0, 6.0)
+
+
+def test_disk_entry_time_known_cases():
+    # From (0, 0) at 1 m/s along x towards a disk at (5, 0) of radius 1: entry at t = 4.
+    assert disk_entry_time(0.0, 0.0, 1.0, 0.0, 5.0, 0.0, 1.0, 10.0) == pytest.approx(4.0)
+    assert disk_entry_time(0.0, 0.0, 1.0, 0.0, 5.0, 0.0, 1.0, 3.0) == np.inf  # not within t_max
+    assert disk_entry_time(0.0, 0.0, -1.0, 0.0, 5.0, 0.0, 1.0, 10.0) == np.inf  # moving away
+    assert disk_entry_time(0.0, 0.0, 1.0, 0.0, 5.0, 2.0, 1.0, 10.0) == np.inf  # passes beside
+    assert disk_entry_time(5.0, 0.5, 0.0, 0.0, 5.0, 0.0, 1.0, 1.0) == 0.0  # already inside
+
+
+def test_annulus_exit_time_known_cases():
+    # Outer crossing: from (9, 0) outward at 1 m/s, r_high = 10.
+    assert annulus_exit_time(9.0, 0.0, 1.0, 0.0, 1.0, 10.0, 2.0) == pytest.approx(1.0)
+    # Inner crossing: from (3, 0) inward, r_low = 1.
+    assert annulus_exit_time(3.0, 0.0, -1.0, 0.0, 1.0, 10.0, 5.0) == pytest.approx(2.0)
+    # Tangent past the inner circle: closest approach 2 > 1, never.
+    assert annulus_exit_time(3.0, 2.0, -1.0, 0.0, 1.0, 10.0, 6.0) == np.inf
+    assert annulus_exit_time(5.0, 0.0, 0.0, 0.0, 1.0, 10.0, 6.0) == np.inf
+
+
+@given(st.floats(-10, 10), st.floats(-10, 10), st.floats(-3, 3), st.floats(-3, 3), st.floats(0.0, 2.0))
+def test_crossing_times_agree_with_dense_sampling(x, y, u1, u2, radius_shift):
+    times = np.linspace(0.0, 2.0, 20001)
+    px, py = x + u1 * times, y + u2 * times
+    r_low, r_high = 1.0 + radius_shift, 10.0
+    radius = np.hypot(px, py)
+    outside = (radius <= r_low) | (radius >= r_high)
+    exit_time = annulus_exit_time(x, y, u1, u2, r_low, r_high, 2.0)
+    if outside.any():
+        assert exit_time == pytest.approx(times[outside.argmax()], abs=2e-4)
+    else:
+        assert exit_time == np.inf
+    inside = np.hypot(px - 2.0, py + 1.0) <= 1.5
+    entry = disk_entry_time(x, y, u1, u2, 2.0, -1.0, 1.5, 2.0)
+    if inside.any():
+        assert entry == pytest.approx(times[inside.argmax()], abs=2e-4)
+    else:
+        assert entry == np.inf

@@ -1,0 +1,140 @@
+"""Scenarios: presets, the random generator's guarantees, validation errors, JSON round trip."""
+
+import math
+
+import numpy as np
+import pytest
+
+from arm_nav_env.geometry import segment_circle_clearance, singularity_free_radii
+from arm_nav_env.scenario import (
+    PRESETS,
+    RandomScenarioConfig,
+    Scenario,
+    arm_clearance_at,
+    random_scenario,
+    scenarios_from_json,
+    scenarios_to_json,
+    validate_scenario,
+)
+
+ARM = {"l1": 6.0, "l2": 6.0, "singularity_margin": 0.25}
+
+
+def validate(scenario, **overrides):
+    validate_scenario(scenario, **{**ARM, "max_obstacles": 8, **overrides})
+
+
+def test_presets_are_the_papers_tables():
+    assert PRESETS["paper-sim1"] == Scenario(start=(6, 7), target=(8, -6))
+    assert PRESETS["paper-ex1"] == Scenario(start=(8, -5), target=(5, 8), obstacles=((6, 4, 0.8),))
+    assert PRESETS["paper-ex2"].start == (-7.0, 8.0) and PRESETS["paper-ex2"].target == (8.0, 7.0)
+    for scenario in PRESETS.values():
+        validate(scenario)
+        assert scenario.target_radius == 0.2
+
+
+def test_random_scenarios_keep_their_promises():
+    rng = np.random.default_rng(123)
+    config = RandomScenarioConfig()
+    low, high = singularity_free_radii(6.0, 6.0, 0.25)
+    counts = set()
+    for _ in range(300):
+        scenario = random_scenario(rng, **ARM, config=config)
+        validate(scenario)
+        counts.add(len(scenario.obstacles))
+        for point in (scenario.start, scenario.target):
+            assert low + config.edge_margin - 1e-9 <= math.hypot(*point) <= high - config.edge_margin + 1e-9
+            assert arm_clearance_at(point, scenario.obstacles, 6.0, 6.0) >= config.arm_clearance
+        assert math.dist(scenario.start, scenario.target) >= config.min_start_target_distance
+        for ox, oy, r in scenario.obstacles:
+            assert math.hypot(ox, oy) > 6.0 + r  # Assumption 1
+        # The first obstacle blocks the straight start-to-target path.
+        ox, oy, r = scenario.obstacles[0]
+        assert segment_circle_clearance(*scenario.start, *scenario.target, ox, oy, r) < 0.0
+    assert counts == {1, 2, 3, 4}
+
+
+def test_random_scenarios_are_seeded():
+    first = [random_scenario(np.random.default_rng(5), **ARM) for _ in range(3)]
+    again = [random_scenario(np.random.default_rng(5), **ARM) for _ in range(3)]
+    assert first == again
+    assert random_scenario(np.random.default_rng(6), **ARM) != first[0]
+
+
+def test_obstacle_breaking_assumption_1_is_rejected_unless_allowed():
+    scenario = Scenario(start=(8, -5), target=(5, 8), obstacles=((-6.5, -1.0, 0.8),))
+    with pytest.raises(ValueError, match=r"obstacles\[0\].*Assumption 1"):
+        validate(scenario)
+    validate(scenario, enforce_assumption_1=False)
+
+
+def test_unreachable_start_is_rejected():
+    with pytest.raises(ValueError, match=r"scenario.start.*unreachable"):
+        validate(Scenario(start=(12.5, 0.0), target=(5, 8)))
+
+
+def test_unreachable_target_is_rejected():
+    with pytest.raises(ValueError, match=r"scenario.target.*unreachable"):
+        validate(Scenario(start=(8, -5), target=(10.0, 10.0)))
+
+
+def test_target_too_near_a_singularity_is_rejected():
+    with pytest.raises(ValueError, match=r"scenario.target.*singularity"):
+        validate(Scenario(start=(8, -5), target=(11.999, 0.0)))
+
+
+def test_start_too_near_the_folded_singularity_is_rejected():
+    with pytest.raises(ValueError, match=r"scenario.start.*singularity"):
+        validate(Scenario(start=(0.1, 0.0), target=(5, 8)))
+
+
+def test_arm_in_collision_at_start_is_rejected():
+    with pytest.raises(ValueError, match=r"scenario.start.*collision"):
+        validate(Scenario(start=(8, -5), target=(5, 8), obstacles=((8.2, -5.0, 0.5),)))
+
+
+def test_arm_in_collision_at_target_is_rejected():
+    with pytest.raises(ValueError, match=r"scenario.target.*collision"):
+        validate(Scenario(start=(8, -5), target=(5, 8), obstacles=((5.0, 8.3, 0.5),)))
+
+
+def test_start_inside_the_target_disk_is_rejected():
+    with pytest.raises(ValueError, match=r"scenario.start.*inside the target disk"):
+        Scenario(start=(5.0, 8.1), target=(5.0, 8.0))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"start": (math.nan, 1.0), "target": (5, 8)}, "start"),
+        ({"start": (8, -5), "target": (5, math.inf)}, "target"),
+        ({"start": (8, -5), "target": (5, 8), "target_radius": math.nan}, "target_radius"),
+        ({"start": (8, -5), "target": (5, 8), "obstacles": ((6, 4, math.nan),)}, r"obstacles\[0\]"),
+    ],
+)
+def test_non_finite_numbers_are_rejected(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        Scenario(**kwargs)
+
+
+def test_negative_radii_are_rejected():
+    with pytest.raises(ValueError, match=r"obstacles\[1\] radius must be > 0"):
+        Scenario(start=(8, -5), target=(5, 8), obstacles=((6, 4, 0.8), (0, 9, -1.0)))
+    with pytest.raises(ValueError, match="target_radius"):
+        Scenario(start=(8, -5), target=(5, 8), target_radius=-0.2)
+
+
+def test_more_obstacles_than_slots_are_rejected():
+    obstacles = tuple((9.0 * math.cos(a), 9.0 * math.sin(a), 0.2) for a in np.linspace(0, 1, 3))
+    with pytest.raises(ValueError, match="max_obstacles=2"):
+        validate(Scenario(start=(-8, -5), target=(-5, -8), obstacles=obstacles), max_obstacles=2)
+
+
+def test_json_round_trip():
+    rng = np.random.default_rng(0)
+    scenarios = [*PRESETS.values(), *(random_scenario(rng, **ARM) for _ in range(5))]
+    assert scenarios_from_json(scenarios_to_json(scenarios)) == scenarios
+    with pytest.raises(ValueError, match="unknown fields"):
+        Scenario.from_dict({"start": [8, -5], "target": [5, 8], "speed": 3})
+    with pytest.raises(ValueError, match="format"):
+        scenarios_from_json('{"format": "other", "scenarios": []}')
