@@ -27,9 +27,10 @@ from arm_nav_env.scenario import Scenario
 
 Array = NDArray[np.float64]
 
-# An empty obstacle slot is a zero-radius disk this far away: its clearance is
-# huge, so no masking is needed on the hot path.
+# An empty obstacle slot is a disk of radius −inf far away: its clearance is
+# +inf, so no masking is needed on the hot path.
 _EMPTY_SLOT_CENTRE = 1.0e6
+_EMPTY_SLOT_RADIUS = -np.inf
 MAX_SUBSTEPS = 64
 
 
@@ -122,7 +123,7 @@ class ScenarioBatch:
             target_radius=np.zeros(num_envs),
             obstacle_x=np.full(shape, _EMPTY_SLOT_CENTRE),
             obstacle_y=np.full(shape, _EMPTY_SLOT_CENTRE),
-            obstacle_radius=np.zeros(shape),
+            obstacle_radius=np.full(shape, _EMPTY_SLOT_RADIUS),
             present=np.zeros(shape, dtype=bool),
             start_distance=np.ones(num_envs),
         )
@@ -144,7 +145,7 @@ class ScenarioBatch:
         self.start_distance[index] = math.dist(scenario.start, scenario.target)
         self.obstacle_x[index] = _EMPTY_SLOT_CENTRE
         self.obstacle_y[index] = _EMPTY_SLOT_CENTRE
-        self.obstacle_radius[index] = 0.0
+        self.obstacle_radius[index] = _EMPTY_SLOT_RADIUS
         self.present[index] = False
         if count:
             ox, oy, r = np.asarray(scenario.obstacles, dtype=np.float64).T

@@ -1,0 +1,280 @@
+"""Reproduce the paper's Simulation 1, Example 1 and Example 2 with the Lyapunov controller.
+
+Each scenario runs two ways: the continuous-time closed loop of system (1)
+(scipy ``solve_ivp``, tight tolerances) and the env at its default ``dt`` with
+:class:`LyapunovPolicy`. Prints one Markdown table and writes one figure per
+scenario, like the paper's Figs. 2–4::
+
+    python -m baselines.reproduce --out docs/reproduction
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from scipy.integrate import solve_ivp
+
+import arm_nav_env  # noqa: F401  (registers the env)
+from arm_nav_env.dynamics import ArmModel
+from arm_nav_env.files import prepare_output_dir, write_text
+from arm_nav_env.geometry import link_clearances, singularity_distance
+from arm_nav_env.kinematics import (
+    elbow_position,
+    forward_kinematics,
+    inverse_kinematics,
+    joint_rates_as_printed,
+)
+from arm_nav_env.scenario import PRESETS, Scenario
+from baselines.lyapunov import LyapunovPolicy, Variant, lyapunov_velocity
+
+PAPER_CASES = {
+    "paper-sim1": "Simulation 1 (Fig. 2)",
+    "paper-ex1": "Example 1 (Fig. 3)",
+    "paper-ex2": "Example 2 (Fig. 4)",
+}
+
+
+@dataclass
+class Run:
+    """One closed-loop run and its measurements."""
+
+    scenario: str
+    mode: str
+    outcome: str
+    time: float
+    path_length: float
+    min_clearance: float
+    min_r0: float
+    max_lyapunov_rate: float
+    theta1: np.ndarray
+    theta2: np.ndarray
+    lyapunov: np.ndarray
+
+    def row(self) -> str:
+        reached = f"{self.time:.2f}" if self.outcome == "success" else "—"
+        clearance = "—" if math.isinf(self.min_clearance) else f"{self.min_clearance:.3f}"
+        return (
+            f"| {self.scenario} | {self.mode} | {self.outcome} | {reached} | {self.path_length:.2f} | "
+            f"{clearance} | {self.min_r0:.3f} | {self.max_lyapunov_rate:.3g} |"
+        )
+
+
+TABLE_HEADER = (
+    "| scenario | run | outcome | time to target (s) | path length (m) | smallest clearance (m) | "
+    "smallest R0 (m) | largest dL/dt (m²/s) |\n|---|---|---|---|---|---|---|---|"
+)
+
+
+def _obstacle_arrays(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    if not scenario.obstacles:
+        return np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1)  # one empty slot
+    ox, oy, r = np.asarray(scenario.obstacles, dtype=np.float64).T
+    return ox, oy, r, np.ones_like(ox)
+
+
+def simulate_continuous(
+    scenario: Scenario,
+    model: ArmModel,
+    *,
+    d_max: float,
+    v0: float,
+    variant: Variant = "corrected",
+    t_max: float = 300.0,
+    sample_dt: float = 0.01,
+) -> Run:
+    """Integrate system (1) as printed under the controller until target, collision or singularity."""
+    l1, l2 = model.l1, model.l2
+    ox, oy, r, present = _obstacle_arrays(scenario)
+    p1, p2 = scenario.target
+    start_distance = math.dist(scenario.start, scenario.target)
+
+    def control(theta1: float, theta2: float) -> tuple[float, float]:
+        u1, u2 = lyapunov_velocity(
+            theta1,
+            theta2,
+            p1,
+            p2,
+            start_distance,
+            ox,
+            oy,
+            r,
+            present,
+            l1=l1,
+            l2=l2,
+            v0=v0,
+            d_max=d_max,
+            variant=variant,
+        )
+        return float(u1), float(u2)
+
+    def rhs(_t: float, state: np.ndarray) -> tuple[float, float]:
+        u1, u2 = control(state[0], state[1])
+        return joint_rates_as_printed(state[0], state[1], u1, u2, l1, l2)
+
+    def clearance_of(theta1, theta2):
+        x, y = forward_kinematics(theta1, theta2, l1, l2)
+        ex, ey = elbow_position(theta1, l1)
+        link1, link2 = link_clearances(
+            np.asarray(ex)[..., None],
+            np.asarray(ey)[..., None],
+            np.asarray(x)[..., None],
+            np.asarray(y)[..., None],
+            ox,
+            oy,
+            r,
+        )
+        both = np.minimum(link1, link2)
+        return np.where(present > 0, both, np.inf).min(axis=-1)
+
+    def reached(_t, s):
+        x, y = forward_kinematics(s[0], s[1], l1, l2)
+        return math.hypot(p1 - x, p2 - y) - scenario.target_radius
+
+    def collided(_t, s):
+        value = float(clearance_of(s[0], s[1]))
+        return value if math.isfinite(value) else 1.0
+
+    def singular(_t, s):
+        return float(singularity_distance(s[1], l2)) - model.singularity_margin
+
+    events = (reached, collided, singular)
+    for event in events:
+        event.terminal = True
+        event.direction = -1
+    theta0 = inverse_kinematics(*scenario.start, l1, l2)
+    solution = solve_ivp(
+        rhs,
+        (0.0, t_max),
+        list(theta0),
+        method="RK45",
+        rtol=1e-9,
+        atol=1e-11,
+        events=events,
+        dense_output=True,
+    )
+    outcome = "timeout"
+    for name, times in zip(("success", "collision", "singularity"), solution.t_events, strict=True):
+        if len(times):
+            outcome = name
+    t_end = float(solution.t[-1])
+    times = np.append(np.arange(0.0, t_end, sample_dt), t_end)
+    theta1, theta2 = solution.sol(times)
+    x, y = forward_kinematics(theta1, theta2, l1, l2)
+    u1, u2 = lyapunov_velocity(
+        theta1,
+        theta2,
+        p1,
+        p2,
+        start_distance,
+        ox,
+        oy,
+        r,
+        present,
+        l1=l1,
+        l2=l2,
+        v0=v0,
+        d_max=d_max,
+        variant=variant,
+    )
+    lyapunov = 0.5 * ((p1 - x) ** 2 + (p2 - y) ** 2)
+    lyapunov_rate = -((p1 - x) * u1 + (p2 - y) * u2)  # dL/dt = −(p − P)·u, exactly
+    return Run(
+        scenario="",
+        mode=f"continuous, {variant}",
+        outcome=outcome,
+        time=t_end,
+        path_length=float(np.sum(np.hypot(np.diff(x), np.diff(y)))),
+        min_clearance=float(np.min(clearance_of(theta1, theta2))),
+        min_r0=float(np.min(singularity_distance(theta2, l2))),
+        max_lyapunov_rate=float(np.max(lyapunov_rate)),
+        theta1=theta1,
+        theta2=theta2,
+        lyapunov=lyapunov,
+    )
+
+
+def simulate_env(scenario: str, variant: Variant = "corrected", **env_kwargs: object) -> Run:
+    """One episode of the env with the Lyapunov policy."""
+    env = gym.make("TwoLinkArmObstacles-v0", scenario=scenario, **env_kwargs)
+    policy = LyapunovPolicy.from_env(env, variant=variant)
+    obs, info = env.reset(seed=0)
+    base = env.unwrapped
+    angles, infos = [base.joint_angles], [info]
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
+        angles.append(base.joint_angles)
+        infos.append(info)
+        if terminated or truncated:
+            break
+    theta1, theta2 = np.array(angles).T
+    x, y = forward_kinematics(theta1, theta2, base.model.l1, base.model.l2)
+    lyapunov = np.array([i["lyapunov"] for i in infos])
+    step_times = np.diff([i["time"] for i in infos])
+    return Run(
+        scenario=scenario,
+        mode=f"env dt={base.model.dt:g} s, {variant}",
+        outcome=info["termination_reason"] or "timeout",
+        time=info["time"],
+        path_length=float(np.sum(np.hypot(np.diff(x), np.diff(y)))),
+        min_clearance=min(i["clearance"] for i in infos),
+        min_r0=min(i["singularity_distance"] for i in infos),
+        max_lyapunov_rate=float(np.max(np.diff(lyapunov) / np.maximum(step_times, 1e-12))),
+        theta1=theta1,
+        theta2=theta2,
+        lyapunov=lyapunov,
+    )
+
+
+def reproduce(
+    out: Path | None, force: bool = False, variants: tuple[Variant, ...] = ("corrected", "as-printed")
+) -> list[Run]:
+    """Run every paper case; write the table and figures into ``out`` if given."""
+    from arm_nav_env.plotting import save_figure, trajectory_figure
+
+    env = gym.make("TwoLinkArmObstacles-v0")
+    model, d_max = env.unwrapped.model, env.unwrapped.d_max
+    if out is not None:
+        out = prepare_output_dir(out, force)
+    runs: list[Run] = []
+    for name, caption in PAPER_CASES.items():
+        scenario = PRESETS[name]
+        case_runs = []
+        for variant in variants:
+            continuous = simulate_continuous(scenario, model, d_max=d_max, v0=model.v_max, variant=variant)
+            continuous.scenario = name
+            case_runs += [continuous, simulate_env(name, variant=variant)]
+        runs += case_runs
+        if out is not None:
+            paths = [(run.mode, run.theta1, run.theta2) for run in case_runs]
+            fig = trajectory_figure(
+                scenario, paths, l1=model.l1, l2=model.l2, d_max=d_max, title=f"{caption}: {name}"
+            )
+            save_figure(fig, out / f"{name}.png", force=True)
+    table = "\n".join([TABLE_HEADER, *(run.row() for run in runs)])
+    if out is not None:
+        write_text(out / "table.md", table + "\n", force=True)
+    print(table)
+    return runs
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command-line entry point."""
+    parser = argparse.ArgumentParser(
+        prog="python -m baselines.reproduce", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("reproduction"), help="output folder for figures and table"
+    )
+    parser.add_argument("--force", action="store_true", help="reuse a non-empty output folder")
+    parser.add_argument("--no-files", action="store_true", help="only print the table")
+    args = parser.parse_args(argv)
+    reproduce(None if args.no_files else args.out, force=args.force)
+
+
+if __name__ == "__main__":
+    main()
