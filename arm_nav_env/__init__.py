@@ -19,6 +19,7 @@ from arm_nav_env.scenario import (
     scenarios_to_json,
     validate_scenario,
 )
+from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
 
 __version__ = "0.1.0"
 
@@ -30,6 +31,7 @@ if ENV_IDS[0] not in registry:
         id=ENV_IDS[0],
         entry_point="arm_nav_env.env:TwoLinkArmObstaclesEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
+        vector_entry_point="arm_nav_env.vector_env:TwoLinkArmObstaclesVectorEnv",
     )
 
 __all__ = [
@@ -42,6 +44,7 @@ __all__ = [
     "RewardWeights",
     "Scenario",
     "TwoLinkArmObstaclesEnv",
+    "TwoLinkArmObstaclesVectorEnv",
     "observation_size",
     "random_scenario",
     "scenarios_from_json",

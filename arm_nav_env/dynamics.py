@@ -19,7 +19,9 @@ from numpy.typing import NDArray
 from arm_nav_env.geometry import (
     annulus_exit_time,
     disk_entry_time,
-    segment_circle_clearance,
+    norm,
+    segment_circle_gap,
+    singularity_distance,
     singularity_free_radii,
 )
 from arm_nav_env.kinematics import elbow_position, exact_flow, inverse_kinematics
@@ -136,6 +138,10 @@ class ScenarioBatch:
             batch.set_row(index, scenario)
         return batch
 
+    def take(self, rows: NDArray[np.intp]) -> ScenarioBatch:
+        """The sub-batch of ``rows`` (copies)."""
+        return ScenarioBatch(*(getattr(self, item.name)[rows] for item in fields(self)))
+
     def set_row(self, index: int, scenario: Scenario) -> None:
         """Write ``scenario`` into row ``index``."""
         count = len(scenario.obstacles)
@@ -172,17 +178,35 @@ class ArmState:
         return cls(theta1, theta2, x, y)
 
 
-def arm_clearances(model: ArmModel, state: ArmState, batch: ScenarioBatch) -> tuple[Array, Array]:
-    """``(link-2 clearance per obstacle (N, M), smallest clearance over both links (N,))``.
+@dataclass
+class Clearances:
+    """Clearances of N arms to their M obstacle slots (empty slots: +inf)."""
+
+    link2: Array
+    """(N, M) link 2's clearance ``R_l`` to each obstacle."""
+    away_x: Array
+    """(N, M) x of ``X*_l − o_l``, from each centre to link 2's closest point."""
+    away_y: Array
+    smallest: Array
+    """(N,) smallest clearance over both links and all obstacles."""
+
+    def replace_rows(self, rows: NDArray[np.intp], other: Clearances, picks: NDArray[np.intp]) -> None:
+        """Overwrite ``rows`` with rows ``picks`` of ``other``."""
+        for item in fields(self):
+            getattr(self, item.name)[rows] = getattr(other, item.name)[picks]
+
+
+def arm_clearances(model: ArmModel, state: ArmState, batch: ScenarioBatch) -> Clearances:
+    """Both links' clearances to every obstacle slot.
 
     Link 1 is checked too, since a user may lift Assumption 1.
     """
     elbow_x, elbow_y = elbow_position(state.theta1, model.l1)
-    # Both links in one broadcast: axis 1 is (link 1, link 2).
+    # Both links in one broadcast: axis 1 is (link 1, link 2), each from its far end to the elbow.
     zeros = np.zeros_like(state.x)
     link_start_x = np.stack((zeros, state.x), axis=1)[:, :, None]
     link_start_y = np.stack((zeros, state.y), axis=1)[:, :, None]
-    both = segment_circle_clearance(
+    clearance, dx, dy = segment_circle_gap(
         link_start_x,
         link_start_y,
         elbow_x[:, None, None],
@@ -191,7 +215,7 @@ def arm_clearances(model: ArmModel, state: ArmState, batch: ScenarioBatch) -> tu
         batch.obstacle_y[:, None, :],
         batch.obstacle_radius[:, None, :],
     )
-    return both[:, 1], both.min(axis=(1, 2))
+    return Clearances(clearance[:, 1], dx[:, 1], dy[:, 1], clearance.min(axis=(1, 2)))
 
 
 @dataclass
@@ -199,13 +223,17 @@ class Transition:
     """What one step did, per env."""
 
     state: ArmState
-    link2_clearance: Array  # (N, M)
-    clearance: Array  # (N,)
+    clearances: Clearances
     distance: Array  # (N,)
     reached: NDArray[np.bool_]
     collided: NDArray[np.bool_]
     singular: NDArray[np.bool_]
     elapsed: Array  # (N,) seconds moved before the step ended
+
+    @property
+    def clearance(self) -> Array:
+        """(N,) smallest clearance of either link."""
+        return self.clearances.smallest
 
 
 def action_to_velocity(model: ArmModel, action: Array) -> Array:
@@ -216,8 +244,7 @@ def action_to_velocity(model: ArmModel, action: Array) -> Array:
     action = np.asarray(action, dtype=np.float64)
     if not np.isfinite(action).all():
         raise ValueError(f"action must be finite, got {action.tolist()}")
-    norm = np.hypot(action[:, 0], action[:, 1])
-    scale = model.v_max / np.maximum(norm, 1.0)
+    scale = model.v_max / np.maximum(norm(action[:, 0], action[:, 1]), 1.0)
     return action * scale[:, None]
 
 
@@ -246,7 +273,7 @@ def step_arms(
     u1, u2 = velocity[:, 0], velocity[:, 1]
     dt = model.dt
     r_low, r_high = model.safe_radii
-    reach = np.hypot(u1, u2) * dt  # length of the end-effector's segment
+    reach = norm(u1, u2) * dt  # length of the end-effector's segment
     # The exact event times are solved only where the segment can get there.
     near_goal = distance_before - reach <= batch.target_radius
     t_goal = _where_possible(
@@ -261,14 +288,15 @@ def step_arms(
         batch.target_radius,
         dt,
     )
-    radius = np.hypot(state.x, state.y)
+    radius = norm(state.x, state.y)
     near_singular = (radius - reach <= r_low) | (radius + reach >= r_high)
     t_singular = _where_possible(
         near_singular, annulus_exit_time, state.x, state.y, u1, u2, r_low, r_high, dt
     )
     t_end = np.minimum(np.minimum(t_goal, t_singular), dt)
     end = ArmState(*exact_flow(state.theta1, state.x, state.y, u1, u2, t_end, model.l1, model.l2))
-    link2, clearance = arm_clearances(model, end, batch)
+    clearances = arm_clearances(model, end, batch)
+    clearance = clearances.smallest
     collided = clearance <= 0.0
 
     # Points of link 2 move no farther than its ends: the end-effector along the
@@ -277,12 +305,12 @@ def step_arms(
     check = motion >= clearance  # a collision inside the step is possible only here
     if check.any():
         rows = np.flatnonzero(check)
-        _find_first_contact(model, state, batch, velocity, t_end, motion, rows, end, link2, clearance)
+        _find_first_contact(model, state, batch, velocity, t_end, motion, rows, end, clearances)
         collided = clearance <= 0.0
     reached = (t_goal <= t_end) & ~collided
     singular = (t_singular <= t_end) & ~collided & ~reached
-    distance = np.hypot(batch.target[:, 0] - end.x, batch.target[:, 1] - end.y)
-    return Transition(end, link2, clearance, distance, reached, collided, singular, t_end)
+    distance = norm(batch.target[:, 0] - end.x, batch.target[:, 1] - end.y)
+    return Transition(end, clearances, distance, reached, collided, singular, t_end)
 
 
 def _find_first_contact(
@@ -294,12 +322,11 @@ def _find_first_contact(
     motion: Array,
     rows: NDArray[np.intp],
     end: ArmState,
-    link2: Array,
-    clearance: Array,
+    clearances: Clearances,
 ) -> None:
     """Move the rows that touch an obstacle inside the step back to the first sub-step in contact.
 
-    Updates ``end``, ``link2`` and ``clearance`` in place.
+    Updates ``end``, ``clearances`` and ``t_end`` in place.
     """
     substeps = int(min(MAX_SUBSTEPS, max(1, math.ceil(motion[rows].max() / model.collision_resolution))))
     fractions = np.arange(1, substeps + 1) / substeps  # (K,)
@@ -317,9 +344,9 @@ def _find_first_contact(
         )
     )
     flat = ArmState(*(a.reshape(-1) for a in (sub.theta1, sub.theta2, sub.x, sub.y)))
-    flat_batch = _repeat_rows(batch, rows, substeps)
-    sub_link2, sub_clearance = arm_clearances(model, flat, flat_batch)
-    in_contact = (sub_clearance <= 0.0).reshape(len(rows), substeps)
+    flat_batch = batch.take(np.repeat(rows, substeps))
+    sub_clearances = arm_clearances(model, flat, flat_batch)
+    in_contact = (sub_clearances.smallest <= 0.0).reshape(len(rows), substeps)
     hit = in_contact.any(axis=1)
     if not hit.any():
         return
@@ -329,23 +356,8 @@ def _find_first_contact(
     pick = pick[hit]
     for name in ("theta1", "theta2", "x", "y"):
         getattr(end, name)[hit_rows] = getattr(flat, name)[pick]
-    link2[hit_rows] = sub_link2[pick]
-    clearance[hit_rows] = sub_clearance[pick]
+    clearances.replace_rows(hit_rows, sub_clearances, pick)
     t_end[hit_rows] = times.reshape(-1)[pick]
-
-
-def _repeat_rows(batch: ScenarioBatch, rows: NDArray[np.intp], times: int) -> ScenarioBatch:
-    picked = np.repeat(rows, times)
-    return ScenarioBatch(
-        start=batch.start[picked],
-        target=batch.target[picked],
-        target_radius=batch.target_radius[picked],
-        obstacle_x=batch.obstacle_x[picked],
-        obstacle_y=batch.obstacle_y[picked],
-        obstacle_radius=batch.obstacle_radius[picked],
-        present=batch.present[picked],
-        start_distance=batch.start_distance[picked],
-    )
 
 
 def reward_terms(
@@ -365,4 +377,31 @@ def reward_terms(
         "reward_time": np.full(len(previous_distance), -weights.time),
         "reward_control": -weights.control * np.einsum("ij,ij->i", action, action),
         "reward_proximity": -weights.proximity * np.minimum(proximity, 1.0),
+    }
+
+
+# Codes of Transition outcomes; index into TERMINATION_REASONS.
+TERMINATION_REASONS: tuple[str | None, ...] = (None, "success", "collision", "singularity")
+
+
+def termination_codes(transition: Transition) -> NDArray[np.int8]:
+    """0 while running, else the index of the reason in :data:`TERMINATION_REASONS`."""
+    codes = np.zeros(len(transition.distance), dtype=np.int8)
+    codes[transition.singular] = 3
+    codes[transition.collided] = 2
+    codes[transition.reached] = 1
+    return codes
+
+
+def state_info(
+    model: ArmModel, state: ArmState, distance: Array, clearance: Array, elapsed: Array
+) -> dict[str, Array]:
+    """The per-env measurements reported in ``info``, each ``(N,)``."""
+    return {
+        "distance": distance,
+        "clearance": clearance,
+        "singularity_distance": singularity_distance(state.theta2, model.l2),
+        "lyapunov": 0.5 * distance * distance,
+        "cost": (clearance < model.safety_margin).astype(np.float64),
+        "time": elapsed,
     }

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -10,43 +9,21 @@ import numpy as np
 from gymnasium import spaces
 
 from arm_nav_env.dynamics import (
-    ArmModel,
+    TERMINATION_REASONS,
     ArmState,
+    Clearances,
     RewardWeights,
     ScenarioBatch,
     action_to_velocity,
     arm_clearances,
     reward_terms,
+    state_info,
     step_arms,
+    termination_codes,
 )
-from arm_nav_env.observation import (
-    clearance_columns,
-    observation_bounds,
-    task_observation,
-    write_arm_observation,
-)
-from arm_nav_env.scenario import (
-    PRESETS,
-    RandomScenarioConfig,
-    Scenario,
-    random_scenario,
-    validate_scenario,
-)
-
-TERMINATION_REASONS = ("success", "collision", "singularity")
-
-
-def resolve_scenario(spec: str | Scenario) -> str | Scenario:
-    """Check a scenario option: ``"random"``, a preset name or a :class:`Scenario`."""
-    if isinstance(spec, Scenario):
-        return spec
-    if spec == "random":
-        return spec
-    if isinstance(spec, str) and spec in PRESETS:
-        return PRESETS[spec]
-    raise ValueError(
-        f"scenario must be 'random', a preset name {sorted(PRESETS)} or a Scenario, got {spec!r}"
-    )
+from arm_nav_env.observation import task_observation, write_arm_observation
+from arm_nav_env.scenario import Scenario
+from arm_nav_env.settings import RENDER_MODES, EnvSettings, ScenarioSpec
 
 
 class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -84,7 +61,7 @@ class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Observation Space
 
-    `Box(low, high, (17 + 5·max_obstacles,), float32)`, finite bounds; with
+    `Box(low, high, (17 + 7·max_obstacles,), float32)`, finite bounds; with
     `L = l1 + l2`. `arm_nav_env.unpack_observation` splits it into named fields.
 
     | Num            | Observation                                   | Min  | Max  | Unit |
@@ -106,14 +83,18 @@ class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
     | 14             | start x, x(0)                                 | -L   | L    | m    |
     | 15             | start y, y(0)                                 | -L   | L    | m    |
     | 16             | target radius r_T                             | 0    | L    | m    |
-    | 17 + 5k        | obstacle k centre x                           | -2L  | 2L   | m    |
-    | 18 + 5k        | obstacle k centre y                           | -2L  | 2L   | m    |
-    | 19 + 5k        | obstacle k radius                             | 0    | L    | m    |
-    | 20 + 5k        | obstacle k present (1) or empty slot (0)      | 0    | 1    | -    |
-    | 21 + 5k        | link-2 clearance R_k to obstacle k            | -L   | 4L   | m    |
+    | 17 + 7k        | obstacle k centre x                           | -2L  | 2L   | m    |
+    | 18 + 7k        | obstacle k centre y                           | -2L  | 2L   | m    |
+    | 19 + 7k        | obstacle k radius                             | 0    | L    | m    |
+    | 20 + 7k        | obstacle k present (1) or empty slot (0)      | 0    | 1    | -    |
+    | 21 + 7k        | link-2 clearance R_k to obstacle k            | -L   | 4L   | m    |
+    | 22 + 7k        | x of X*_k − o_k, centre to link 2's nearest   | -4L  | 4L   | m    |
+    | 23 + 7k        | y of X*_k − o_k                               | -4L  | 4L   | m    |
 
     Slots `k = 0 … max_obstacles − 1` hold the scenario's obstacles in order;
-    empty slots are zero with the clearance at `4L`.
+    empty slots are zero with the clearance at `4L`. `X*_k` is the point of
+    link 2 nearest obstacle k, so `X*_k − o_k` points the way link 2 gains
+    clearance.
 
     ## Rewards
 
@@ -169,7 +150,7 @@ class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
     >>> env = gym.make("TwoLinkArmObstacles-v0", scenario="paper-sim1")
     >>> obs, info = env.reset(seed=0)
     >>> obs.shape
-    (57,)
+    (73,)
     >>> round(info["distance"], 3)
     13.153
     >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
@@ -177,11 +158,11 @@ class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
     True
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}
 
     def __init__(
         self,
-        scenario: str | Scenario = "random",
+        scenario: ScenarioSpec = "random",
         *,
         l1: float = 6.0,
         l2: float = 6.0,
@@ -198,85 +179,38 @@ class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
         reward_weights: RewardWeights | dict[str, float] | None = None,
         render_mode: str | None = None,
     ) -> None:
-        self.model = ArmModel(
-            l1=float(l1),
-            l2=float(l2),
-            dt=float(dt),
-            v_max=float(v_max),
-            singularity_margin=float(singularity_margin),
-            safety_margin=float(safety_margin),
-            collision_resolution=float(collision_resolution),
+        self.settings = EnvSettings.create(
+            scenario,
+            l1=l1,
+            l2=l2,
+            dt=dt,
+            v_max=v_max,
+            max_obstacles=max_obstacles,
+            min_random_obstacles=min_random_obstacles,
+            max_random_obstacles=max_random_obstacles,
+            d_max=d_max,
+            singularity_margin=singularity_margin,
+            safety_margin=safety_margin,
+            collision_resolution=collision_resolution,
+            enforce_assumption_1=enforce_assumption_1,
+            reward_weights=reward_weights,
+            render_mode=render_mode,
         )
-        if not (isinstance(max_obstacles, int | np.integer) and max_obstacles >= 1):
-            raise ValueError(f"max_obstacles must be an int >= 1, got {max_obstacles!r}")
-        if not (math.isfinite(d_max) and d_max > 0.0):
-            raise ValueError(f"d_max must be finite and > 0, got {d_max}")
-        if max_random_obstacles > max_obstacles:
-            raise ValueError(
-                f"max_random_obstacles={max_random_obstacles} exceeds max_obstacles={max_obstacles}"
-            )
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
-            )
-        self.max_obstacles = int(max_obstacles)
-        self.d_max = float(d_max)
-        self.enforce_assumption_1 = bool(enforce_assumption_1)
-        self.random_config = RandomScenarioConfig(
-            min_obstacles=int(min_random_obstacles), max_obstacles=int(max_random_obstacles)
-        )
-        if isinstance(reward_weights, dict):
-            reward_weights = RewardWeights(**reward_weights)
-        self.reward_weights = reward_weights or RewardWeights()
+        self.model = self.settings.model
+        self.max_obstacles = self.settings.max_obstacles
+        self.d_max = self.settings.d_max
+        self.reward_weights = self.settings.reward_weights
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / self.model.dt))}
-
-        self._scenario_spec = self._checked(scenario)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        low, high = observation_bounds(self.model, self.max_obstacles)
+        low, high = self.settings.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        self._clearance_columns = clearance_columns(self.max_obstacles)
         self._batch = ScenarioBatch.empty(1, self.max_obstacles)
         self._scenario: Scenario | None = None
         self._state: ArmState | None = None
         self._renderer: Any = None
         self._trail: list[tuple[float, float]] = []
         self._last_info: dict[str, Any] = {}
-
-    # -- scenario handling -------------------------------------------------
-
-    def _checked(self, spec: str | Scenario) -> str | Scenario:
-        resolved = resolve_scenario(spec)
-        if isinstance(resolved, Scenario):
-            validate_scenario(
-                resolved,
-                l1=self.model.l1,
-                l2=self.model.l2,
-                singularity_margin=self.model.singularity_margin,
-                max_obstacles=self.max_obstacles,
-                enforce_assumption_1=self.enforce_assumption_1,
-            )
-            for index, (ox, oy, r) in enumerate(resolved.obstacles):
-                bound = 2.0 * self.model.reach
-                if max(abs(ox), abs(oy)) > bound or r > self.model.reach:
-                    raise ValueError(
-                        f"scenario.obstacles[{index}]=({ox}, {oy}, {r}) lies outside the observation "
-                        f"bounds: |ox|, |oy| <= {bound} m and r <= {self.model.reach} m"
-                    )
-        return resolved
-
-    def draw_scenario(self, spec: str | Scenario | None = None) -> Scenario:
-        """The scenario the next reset would use for ``spec``, drawing from ``np_random`` if random."""
-        resolved = self._scenario_spec if spec is None else self._checked(spec)
-        if isinstance(resolved, Scenario):
-            return resolved
-        return random_scenario(
-            self.np_random,
-            l1=self.model.l1,
-            l2=self.model.l2,
-            singularity_margin=self.model.singularity_margin,
-            config=self.random_config,
-        )
 
     # -- Gymnasium API -----------------------------------------------------
 
@@ -288,17 +222,17 @@ class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
         unknown = set(options) - {"scenario"}
         if unknown:
             raise ValueError(f"reset options has unknown keys {sorted(unknown)}; only 'scenario' is accepted")
-        self._scenario = self.draw_scenario(options.get("scenario"))
+        spec = self.settings.checked(options["scenario"]) if "scenario" in options else self.settings.scenario
+        (self._scenario,) = self.settings.draw([spec], self.np_random)
         self._batch.set_row(0, self._scenario)
         self._state = ArmState.at_start(self.model, self._batch)
         self._task_obs = task_observation(self.model, self._batch)
-        link2, clearance = arm_clearances(self.model, self._state, self._batch)
-        distance = np.hypot(*(self._batch.target[0] - self._batch.start[0]))
-        self._distance = np.array([distance])
-        self._elapsed = 0.0
+        clearances = arm_clearances(self.model, self._state, self._batch)
+        self._distance = self._batch.start_distance.copy()
+        self._elapsed = np.zeros(1)
         self._trail = [self._scenario.start]
-        info = self._info(clearance[0], None)
-        obs = self._observe(link2)
+        info = self._info(clearances.smallest, 0)
+        obs = self._observe(clearances)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -316,47 +250,30 @@ class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
         )
         self._state = transition.state
         self._distance = transition.distance
-        self._elapsed += float(transition.elapsed[0])
-        reason = None
-        if transition.reached[0]:
-            reason = "success"
-        elif transition.collided[0]:
-            reason = "collision"
-        elif transition.singular[0]:
-            reason = "singularity"
-        info = self._info(transition.clearance[0], reason)
+        self._elapsed = self._elapsed + transition.elapsed
+        code = int(termination_codes(transition)[0])
+        info = self._info(transition.clearance, code)
         reward = 0.0
         for name, value in terms.items():
-            term = float(value[0])
-            info[name] = term
-            reward += term
+            info[name] = float(value[0])
+            reward += info[name]
         self._trail.append((float(self._state.x[0]), float(self._state.y[0])))
-        obs = self._observe(transition.link2_clearance)
+        obs = self._observe(transition.clearances)
         if self.render_mode == "human":
             self.render()
-        return obs, reward, reason is not None, False, info
+        return obs, reward, code != 0, False, info
 
-    def _observe(self, link2_clearance: np.ndarray) -> np.ndarray:
+    def _observe(self, clearances: Clearances) -> np.ndarray:
         obs = self._task_obs.copy()
-        write_arm_observation(
-            self.model, obs, self._state, self._batch, link2_clearance, self._clearance_columns
-        )
+        write_arm_observation(self.model, obs, self._state, self._batch, clearances)
         return obs[0]
 
-    def _info(self, clearance: float, reason: str | None) -> dict[str, Any]:
-        state = self._state
-        distance = float(self._distance[0])
-        clearance = float(clearance)
-        info = {
-            "is_success": reason == "success",
-            "termination_reason": reason,
-            "distance": distance,
-            "clearance": clearance,
-            "singularity_distance": float(self.model.l2 * abs(math.sin(state.theta2[0]))),
-            "lyapunov": 0.5 * distance * distance,
-            "cost": float(clearance < self.model.safety_margin),
-            "time": self._elapsed,
-        }
+    def _info(self, clearance: np.ndarray, code: int) -> dict[str, Any]:
+        reason = TERMINATION_REASONS[code]
+        info: dict[str, Any] = {"is_success": reason == "success", "termination_reason": reason}
+        measured = state_info(self.model, self._state, self._distance, clearance, self._elapsed)
+        for name, value in measured.items():
+            info[name] = float(value[0])
         self._last_info = info
         return info
 

@@ -15,6 +15,13 @@ from arm_nav_env.kinematics import elbow_position, forward_kinematics
 Array = NDArray[np.float64]
 
 
+def norm(x: ArrayLike, y: ArrayLike) -> Array:
+    """``√(x² + y²)``; several times faster than ``np.hypot`` on large arrays, exact enough at arm scales."""
+    x = np.asarray(x)
+    y = np.asarray(y)
+    return np.sqrt(x * x + y * y)
+
+
 def singularity_distance(theta2: ArrayLike, l2: float) -> Array:
     """``R0 = l2 |sin θ2|``: distance from the end-effector to the line of link 1.
 
@@ -52,6 +59,26 @@ def closest_point_on_segment(
     return ax + lam * dx, ay + lam * dy, lam
 
 
+def segment_circle_gap(
+    ax: ArrayLike,
+    ay: ArrayLike,
+    bx: ArrayLike,
+    by: ArrayLike,
+    cx: ArrayLike,
+    cy: ArrayLike,
+    radius: ArrayLike,
+) -> tuple[Array, Array, Array]:
+    """Clearance ``|X* − c| − r`` of segment AB to the disk (c, r), and ``X* − c``.
+
+    ``X*`` is the point of AB closest to c; ``X* − c`` points from the centre
+    to it, the direction in which the segment gains clearance. Returns
+    ``(clearance, dx, dy)``.
+    """
+    closest_x, closest_y, _ = closest_point_on_segment(ax, ay, bx, by, cx, cy)
+    dx, dy = closest_x - cx, closest_y - cy
+    return norm(dx, dy) - radius, dx, dy
+
+
 def segment_circle_clearance(
     ax: ArrayLike,
     ay: ArrayLike,
@@ -63,11 +90,9 @@ def segment_circle_clearance(
 ) -> Array:
     """Clearance ``|X* − c| − r`` between segment AB and the disk of centre c, radius r.
 
-    ``X*`` is the point of AB closest to c. Negative when the segment enters the
-    disk; zero when it touches.
+    Negative when the segment enters the disk; zero when it touches.
     """
-    closest_x, closest_y, _ = closest_point_on_segment(ax, ay, bx, by, cx, cy)
-    return np.hypot(closest_x - cx, closest_y - cy) - radius
+    return segment_circle_gap(ax, ay, bx, by, cx, cy, radius)[0]
 
 
 def link2_closest_point(

@@ -2,8 +2,10 @@
 
 The layout is the same for the single and the vector env. Positions are in m,
 in the arm's base frame. Each of the ``max_obstacles`` slots holds
-``(x, y, radius, present, clearance)``; empty slots are zeros with
-``present = 0`` and the clearance at its upper bound.
+``(x, y, radius, present, clearance, away_x, away_y)``: the centre, the radius,
+1 for an obstacle (0 for an empty slot), link 2's clearance ``R_l`` and the
+vector ``X*_l − o_l`` from the centre to link 2's closest point. Empty slots
+are zeros with the clearance at its upper bound.
 """
 
 from __future__ import annotations
@@ -13,8 +15,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from arm_nav_env.dynamics import ArmModel, ArmState, ScenarioBatch
-from arm_nav_env.geometry import singularity_distance
+from arm_nav_env.dynamics import ArmModel, ArmState, Clearances, ScenarioBatch
+from arm_nav_env.geometry import norm, singularity_distance
 from arm_nav_env.kinematics import elbow_position
 
 # Fields that change every step, in order; then the per-episode ones.
@@ -33,7 +35,7 @@ ARM_FIELDS = (
     "elbow_y",
 )
 TASK_FIELDS = ("target_x", "target_y", "start_x", "start_y", "target_radius")
-SLOT_FIELDS = ("x", "y", "radius", "present", "clearance")
+SLOT_FIELDS = ("x", "y", "radius", "present", "clearance", "away_x", "away_y")
 OBSTACLE_FIELDS = tuple(f"obstacle_{name}" for name in SLOT_FIELDS)
 
 
@@ -48,7 +50,7 @@ def observation_bounds(
     """Finite ``(low, high)`` bounds of every entry, float32.
 
     Obstacle centres are bounded by ``2 (l1 + l2)`` (validation keeps them there),
-    clearances by ``[−(l1 + l2), 4 (l1 + l2)]``.
+    clearances by ``[−(l1 + l2), 4 (l1 + l2)]``, the away vectors by ``±4 (l1 + l2)``.
     """
     reach = model.reach
     arm = {
@@ -71,14 +73,9 @@ def observation_bounds(
     low[ARM_FIELDS.index("singularity_distance")] = 0.0
     low += [-reach, -reach, -reach, -reach, 0.0]
     high += [reach, reach, reach, reach, reach]
-    slot_low = [-OBSTACLE_CENTRE_BOUND * reach, -OBSTACLE_CENTRE_BOUND * reach, 0.0, 0.0, -reach]
-    slot_high = [
-        OBSTACLE_CENTRE_BOUND * reach,
-        OBSTACLE_CENTRE_BOUND * reach,
-        reach,
-        1.0,
-        CLEARANCE_BOUND * reach,
-    ]
+    centre, far = OBSTACLE_CENTRE_BOUND * reach, CLEARANCE_BOUND * reach
+    slot_low = [-centre, -centre, 0.0, 0.0, -reach, -far, -far]
+    slot_high = [centre, centre, reach, 1.0, far, far, far]
     low += slot_low * max_obstacles
     high += slot_high * max_obstacles
     return np.asarray(low, dtype=np.float32), np.asarray(high, dtype=np.float32)
@@ -105,10 +102,10 @@ def task_observation(model: ArmModel, batch: ScenarioBatch) -> NDArray[np.float3
     return obs
 
 
-def clearance_columns(max_obstacles: int) -> NDArray[np.intp]:
-    """Indices of the per-slot clearance entries."""
+def slot_columns(max_obstacles: int, name: str) -> NDArray[np.intp]:
+    """Indices of one per-slot field (``"clearance"``, ``"away_x"``, ...) in every slot."""
     first = len(ARM_FIELDS) + len(TASK_FIELDS)
-    return first + len(SLOT_FIELDS) * np.arange(max_obstacles) + SLOT_FIELDS.index("clearance")
+    return first + len(SLOT_FIELDS) * np.arange(max_obstacles) + SLOT_FIELDS.index(name)
 
 
 def write_arm_observation(
@@ -116,8 +113,7 @@ def write_arm_observation(
     obs: NDArray[np.float32],
     state: ArmState,
     batch: ScenarioBatch,
-    link2_clearance: NDArray[np.float64],
-    columns: NDArray[np.intp],
+    clearances: Clearances,
 ) -> None:
     """Fill the per-step fields of ``obs`` (``(N, obs_dim)``, task part already set) in place."""
     to_target_x = batch.target[:, 0] - state.x
@@ -133,7 +129,7 @@ def write_arm_observation(
             state.y,
             to_target_x,
             to_target_y,
-            np.hypot(to_target_x, to_target_y),
+            norm(to_target_x, to_target_y),
             singularity_distance(state.theta2, model.l2),
             elbow_x,
             elbow_y,
@@ -141,7 +137,11 @@ def write_arm_observation(
         axis=-1,
     )
     obs[:, : len(ARM_FIELDS)] = arm
-    obs[:, columns] = np.minimum(link2_clearance, CLEARANCE_BOUND * model.reach)
+    slots = obs[:, len(ARM_FIELDS) + len(TASK_FIELDS) :].reshape(len(obs), -1, len(SLOT_FIELDS))
+    present = batch.present
+    slots[..., SLOT_FIELDS.index("clearance")] = np.minimum(clearances.link2, CLEARANCE_BOUND * model.reach)
+    slots[..., SLOT_FIELDS.index("away_x")] = np.where(present, clearances.away_x, 0.0)
+    slots[..., SLOT_FIELDS.index("away_y")] = np.where(present, clearances.away_y, 0.0)
 
 
 class ObservationFields(NamedTuple):
@@ -173,6 +173,8 @@ class ObservationFields(NamedTuple):
     obstacle_radius: np.ndarray
     obstacle_present: np.ndarray
     obstacle_clearance: np.ndarray
+    obstacle_away_x: np.ndarray
+    obstacle_away_y: np.ndarray
 
     @property
     def theta1(self) -> np.ndarray:

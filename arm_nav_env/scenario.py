@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from arm_nav_env.geometry import link_clearances, singularity_free_radii
+from arm_nav_env.geometry import link_clearances, norm, singularity_free_radii
 from arm_nav_env.kinematics import elbow_position, inverse_kinematics
 
 Point = tuple[float, float]
@@ -232,6 +232,109 @@ class RandomScenarioConfig:
             )
 
 
+def _arm_clearance_batch(
+    px: np.ndarray, py: np.ndarray, ox: np.ndarray, oy: np.ndarray, r: np.ndarray, l1: float, l2: float
+) -> np.ndarray:
+    """Smallest clearance of either link, end-effector at ``(px, py)``, to obstacles; broadcasts."""
+    theta1, _ = inverse_kinematics(px, py, l1, l2)
+    elbow_x, elbow_y = elbow_position(theta1, l1)
+    link1, link2 = link_clearances(elbow_x, elbow_y, px, py, ox, oy, r)
+    return np.minimum(link1, link2)
+
+
+def random_scenarios(
+    rng: np.random.Generator,
+    count: int,
+    *,
+    l1: float,
+    l2: float,
+    singularity_margin: float,
+    config: RandomScenarioConfig = RandomScenarioConfig(),
+    candidates: int = 32,
+    max_rounds: int = 200,
+) -> list[Scenario]:
+    """Draw ``count`` scenarios that need avoidance, batched: one obstacle blocks the straight path.
+
+    Start and target lie ``edge_margin`` inside the singularity-free annulus and
+    at least ``min_start_target_distance`` apart; every obstacle satisfies
+    Assumption 1 with 0.05 m to spare and leaves the arm ``arm_clearance`` at
+    both ends; the first one's centre lies within ``path_offset`` of its radius
+    of the straight start-to-target segment. The count is uniform in
+    ``[min_obstacles, max_obstacles]``. Rejection sampling runs on ``candidates``
+    draws per scenario at once; rows that find none draw again.
+    """
+    safe_low, safe_high = singularity_free_radii(l1, l2, singularity_margin)
+    radius_low, radius_high = safe_low + config.edge_margin, safe_high - config.edge_margin
+    if radius_low >= radius_high:
+        raise ValueError("edge_margin leaves no room for starts and targets in the singularity-free annulus")
+    r_min, r_max = config.obstacle_radius
+
+    def sample_points(shape: tuple[int, ...]) -> np.ndarray:
+        # Uniform over the annulus' area.
+        radius = np.sqrt(rng.uniform(radius_low**2, radius_high**2, size=shape))
+        angle = rng.uniform(-np.pi, np.pi, size=shape)
+        return np.stack((radius * np.cos(angle), radius * np.sin(angle)), axis=-1)
+
+    def fits(
+        ox: np.ndarray, oy: np.ndarray, r: np.ndarray, start: np.ndarray, target: np.ndarray
+    ) -> np.ndarray:
+        """Assumption 1 with 0.05 m to spare and the arm clear at both ends; broadcasts."""
+        assumption_1 = norm(ox, oy) > l1 + r + 0.05
+        clear_start = _arm_clearance_batch(start[..., 0], start[..., 1], ox, oy, r, l1, l2)
+        clear_target = _arm_clearance_batch(target[..., 0], target[..., 1], ox, oy, r, l1, l2)
+        return assumption_1 & (clear_start >= config.arm_clearance) & (clear_target >= config.arm_clearance)
+
+    scenarios: list[Scenario | None] = [None] * count
+    pending = np.arange(count)
+    for _ in range(max_rounds):
+        if len(pending) == 0:
+            break
+        k = len(pending)
+        # Start, target and the blocking obstacle near the straight path, drawn
+        # together: the first candidate where all three fit.
+        starts, targets = sample_points((k, candidates)), sample_points((k, candidates))
+        gap = targets - starts
+        length = np.linalg.norm(gap, axis=-1)
+        normal = np.stack((-gap[..., 1], gap[..., 0]), axis=-1) / length[..., None]
+        r = rng.uniform(r_min, r_max, size=(k, candidates))
+        along = rng.uniform(0.25, 0.75, size=(k, candidates))
+        offset = rng.uniform(-config.path_offset, config.path_offset, size=(k, candidates)) * r
+        bx = starts[..., 0] + along * gap[..., 0] + offset * normal[..., 0]
+        by = starts[..., 1] + along * gap[..., 1] + offset * normal[..., 1]
+        counts = rng.integers(config.min_obstacles, config.max_obstacles + 1, size=k)
+        good = length >= config.min_start_target_distance
+        good &= fits(bx, by, r, starts, targets) | (counts == 0)[:, None]
+        rows = np.arange(k)
+        pick = good.argmax(axis=1)
+        ok = good.any(axis=1)
+        start, target = starts[rows, pick], targets[rows, pick]
+        blocking = np.stack((bx[rows, pick], by[rows, pick], r[rows, pick]), axis=-1)
+
+        # The others, anywhere Assumption 1 allows near the reachable disk.
+        others = candidates * max(config.max_obstacles, 1)
+        r = rng.uniform(r_min, r_max, size=(k, others))
+        centre_radius = rng.uniform(l1 + r + 0.05, l1 + l2 + r)
+        angle = rng.uniform(-np.pi, np.pi, size=(k, others))
+        ox, oy = centre_radius * np.cos(angle), centre_radius * np.sin(angle)
+        other_fits = fits(ox, oy, r, start[:, None, :], target[:, None, :])
+        needed = np.maximum(counts - 1, 0)
+        ok &= other_fits.sum(axis=1) >= needed
+        for row in np.flatnonzero(ok):
+            obstacles = [tuple(float(v) for v in blocking[row])] if counts[row] > 0 else []
+            chosen = np.flatnonzero(other_fits[row])[: needed[row]]
+            obstacles += [(float(ox[row, j]), float(oy[row, j]), float(r[row, j])) for j in chosen]
+            scenarios[pending[row]] = Scenario(
+                start=(float(start[row, 0]), float(start[row, 1])),
+                target=(float(target[row, 0]), float(target[row, 1])),
+                target_radius=config.target_radius,
+                obstacles=tuple(obstacles),
+            )
+        pending = pending[~ok]
+    if len(pending):
+        raise RuntimeError(f"no valid random scenario in {max_rounds} rounds; loosen RandomScenarioConfig")
+    return scenarios  # type: ignore[return-value]
+
+
 def random_scenario(
     rng: np.random.Generator,
     *,
@@ -239,66 +342,6 @@ def random_scenario(
     l2: float,
     singularity_margin: float,
     config: RandomScenarioConfig = RandomScenarioConfig(),
-    max_tries: int = 1000,
 ) -> Scenario:
-    """Draw a scenario that needs avoidance: one obstacle blocks the straight start-to-target path.
-
-    Start and target lie ``edge_margin`` inside the singularity-free annulus and
-    at least ``min_start_target_distance`` apart; every obstacle satisfies
-    Assumption 1 with 0.05 m to spare and leaves the arm ``arm_clearance`` at both
-    ends. The count is uniform in ``[min_obstacles, max_obstacles]``.
-    """
-    safe_low, safe_high = singularity_free_radii(l1, l2, singularity_margin)
-    radius_low, radius_high = safe_low + config.edge_margin, safe_high - config.edge_margin
-    r_min, r_max = config.obstacle_radius
-    outer = l1 + l2
-
-    def sample_point() -> np.ndarray:
-        # Uniform over the annulus' area.
-        radius = math.sqrt(rng.uniform(radius_low**2, radius_high**2))
-        angle = rng.uniform(-math.pi, math.pi)
-        return np.array([radius * math.cos(angle), radius * math.sin(angle)])
-
-    def fits(obstacle: Obstacle, start: np.ndarray, target: np.ndarray) -> bool:
-        ox, oy, r = obstacle
-        if math.hypot(ox, oy) <= l1 + r + 0.05:
-            return False
-        return all(
-            arm_clearance_at((float(p[0]), float(p[1])), (obstacle,), l1, l2) >= config.arm_clearance
-            for p in (start, target)
-        )
-
-    for _ in range(max_tries):
-        start, target = sample_point(), sample_point()
-        if np.linalg.norm(target - start) < config.min_start_target_distance:
-            continue
-        count = int(rng.integers(config.min_obstacles, config.max_obstacles + 1))
-        obstacles: list[Obstacle] = []
-        if count > 0:
-            direction = (target - start) / np.linalg.norm(target - start)
-            normal = np.array([-direction[1], direction[0]])
-            for _ in range(50):
-                r = float(rng.uniform(r_min, r_max))
-                along = rng.uniform(0.25, 0.75)
-                offset = rng.uniform(-config.path_offset, config.path_offset) * r
-                centre = start + along * (target - start) + offset * normal
-                candidate = (float(centre[0]), float(centre[1]), r)
-                if fits(candidate, start, target):
-                    obstacles.append(candidate)
-                    break
-            else:
-                continue
-        while len(obstacles) < count:
-            r = float(rng.uniform(r_min, r_max))
-            centre_radius = rng.uniform(l1 + r + 0.05, outer + r)
-            angle = rng.uniform(-math.pi, math.pi)
-            candidate = (centre_radius * math.cos(angle), centre_radius * math.sin(angle), r)
-            if fits(candidate, start, target):
-                obstacles.append(candidate)
-        return Scenario(
-            start=(float(start[0]), float(start[1])),
-            target=(float(target[0]), float(target[1])),
-            target_radius=config.target_radius,
-            obstacles=tuple(obstacles),
-        )
-    raise RuntimeError(f"no valid random scenario in {max_tries} tries; loosen RandomScenarioConfig")
+    """One scenario of :func:`random_scenarios`."""
+    return random_scenarios(rng, 1, l1=l1, l2=l2, singularity_margin=singularity_margin, config=config)[0]

@@ -26,7 +26,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from arm_nav_env.geometry import link_clearances, singularity_distance
+from arm_nav_env.geometry import link_clearances, norm, singularity_distance
 from arm_nav_env.kinematics import elbow_position, forward_kinematics
 from arm_nav_env.observation import observation_size, unpack_observation
 
@@ -186,7 +186,7 @@ class LyapunovPolicy:
         """The paper's ``(u1, u2)`` in m/s for an observation or a batch."""
         fields = unpack_observation(np.asarray(observation, dtype=np.float64), self.max_obstacles)
         self._check_arm(fields)
-        start_distance = np.hypot(fields.target_x - fields.start_x, fields.target_y - fields.start_y)
+        start_distance = norm(fields.target_x - fields.start_x, fields.target_y - fields.start_y)
         return lyapunov_velocity(
             fields.theta1,
             fields.theta2,
@@ -230,8 +230,8 @@ class LyapunovPolicy:
 
     def _check_arm(self, fields: Any) -> None:
         # The observation carries the elbow and end-effector, so the links' lengths are checkable.
-        link1 = np.hypot(fields.elbow_x, fields.elbow_y)
-        link2 = np.hypot(fields.end_effector_x - fields.elbow_x, fields.end_effector_y - fields.elbow_y)
+        link1 = norm(fields.elbow_x, fields.elbow_y)
+        link2 = norm(fields.end_effector_x - fields.elbow_x, fields.end_effector_y - fields.elbow_y)
         if np.any(np.abs(link1 - self.l1) > 1e-3 * self.l1) or np.any(
             np.abs(link2 - self.l2) > 1e-3 * self.l2
         ):

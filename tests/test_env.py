@@ -14,6 +14,7 @@ from gymnasium.utils.env_checker import check_env
 import arm_nav_env
 from arm_nav_env import Scenario, TwoLinkArmObstaclesEnv, unpack_observation
 from arm_nav_env.dynamics import REWARD_TERMS
+from arm_nav_env.geometry import link2_closest_point
 
 ENV_ID = "TwoLinkArmObstacles-v0"
 
@@ -46,7 +47,7 @@ def test_registration_and_fresh_interpreter_make():
         "print(env.reset(seed=0)[0].shape)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "(57,)"
+    assert out.stdout.strip() == "(73,)"
 
 
 @pytest.mark.parametrize("scenario", ["random", "paper-sim1", "paper-ex1", "paper-ex2"])
@@ -126,6 +127,14 @@ def test_observation_holds_the_state_and_unpacks():
     )
     assert fields.distance == pytest.approx(info["distance"], rel=1e-6)
     assert fields.singularity_distance == pytest.approx(info["singularity_distance"], rel=1e-6)
+    # The away vector runs from the centre to link 2's closest point: its norm is clearance + r.
+    x_star, y_star, _ = link2_closest_point(theta1, theta2, 6.0, 6.0, 6.0, 4.0)
+    assert (fields.obstacle_away_x[0], fields.obstacle_away_y[0]) == pytest.approx(
+        (x_star - 6, y_star - 4), abs=1e-5
+    )
+    away = math.hypot(fields.obstacle_away_x[0], fields.obstacle_away_y[0])
+    assert away == pytest.approx(fields.obstacle_clearance[0] + 0.8, abs=1e-5)
+    assert fields.obstacle_away_x[1:].tolist() == [0.0] * 7
     batch = unpack_observation(np.stack([obs, obs]))
     assert batch.obstacle_x.shape == (2, 8)
     with pytest.raises(ValueError, match="shape"):

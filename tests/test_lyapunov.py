@@ -26,8 +26,7 @@ def observation_at(point, scenario):
     env._state.x[:], env._state.y[:] = point
     from arm_nav_env.dynamics import arm_clearances
 
-    link2, _ = arm_clearances(env.model, env._state, env._batch)
-    return env._observe(link2), (float(theta1), float(theta2))
+    return env._observe(arm_clearances(env.model, env._state, env._batch)), (float(theta1), float(theta2))
 
 
 def paper_u(point, target, start, s, v0=1.0):
@@ -200,10 +199,10 @@ def test_arm_slows_down_near_the_target():
 
 
 def test_wrong_observation_shape_is_rejected():
-    with pytest.raises(ValueError, match=r"observation must have shape \(57,\)"):
+    with pytest.raises(ValueError, match=r"observation must have shape \(73,\)"):
         LyapunovPolicy().predict(np.zeros(56, dtype=np.float32))
     with pytest.raises(ValueError, match="observation must have shape"):
-        LyapunovPolicy().predict(np.zeros((2, 3, 57), dtype=np.float32))
+        LyapunovPolicy().predict(np.zeros((2, 3, 73), dtype=np.float32))
 
 
 def test_observation_from_an_arm_with_other_lengths_is_rejected():

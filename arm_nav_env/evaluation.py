@@ -1,0 +1,202 @@
+"""Policy-agnostic evaluation on a fixed set of scenarios, batched through the vector env.
+
+Any object with ``predict(observations) -> (actions, state)`` works: the
+Lyapunov policy, a loaded SB3 model, :class:`RandomPolicy`. Every policy sees
+exactly the scenarios it is given; the first episode of each is measured.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from arm_nav_env.geometry import norm
+from arm_nav_env.observation import ARM_FIELDS
+from arm_nav_env.scenario import Scenario
+from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
+
+OUTCOMES = ("success", "collision", "singularity", "timeout")
+_EE = (ARM_FIELDS.index("end_effector_x"), ARM_FIELDS.index("end_effector_y"))
+
+
+class Policy(Protocol):
+    """What the harness needs: SB3's ``predict``."""
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]: ...
+
+
+class RandomPolicy:
+    """Uniform random actions in ``[-1, 1]²``, seeded."""
+
+    def __init__(self, seed: int = 0) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        shape = (*np.asarray(observation).shape[:-1], 2)
+        return self.rng.uniform(-1.0, 1.0, size=shape).astype(np.float32), None
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """One episode's measurements."""
+
+    outcome: str
+    time: float
+    """Seconds until the episode ended."""
+    steps: int
+    path_length: float
+    """Metres travelled by the end-effector."""
+    min_clearance: float
+    cost: float
+    """Summed ``info["cost"]``: steps within the safety margin of an obstacle."""
+    mean_action_norm: float
+    episode_return: float
+
+
+def run_episodes(
+    policy: Policy,
+    scenarios: Sequence[Scenario],
+    *,
+    env_kwargs: dict[str, Any] | None = None,
+    max_episode_steps: int | None = None,
+    batch_size: int = 1024,
+    progress: Any = None,
+) -> list[EpisodeResult]:
+    """Run one episode of ``policy`` on each scenario; results in the scenarios' order.
+
+    ``progress``, if given, is called with the number of episodes finished in each batch.
+    """
+    results: list[EpisodeResult] = []
+    for first in range(0, len(scenarios), batch_size):
+        chunk = list(scenarios[first : first + batch_size])
+        results += _run_batch(policy, chunk, env_kwargs or {}, max_episode_steps)
+        if progress is not None:
+            progress(len(chunk))
+    return results
+
+
+def _run_batch(
+    policy: Policy, scenarios: list[Scenario], env_kwargs: dict[str, Any], max_episode_steps: int | None
+) -> list[EpisodeResult]:
+    n = len(scenarios)
+    env = TwoLinkArmObstaclesVectorEnv(num_envs=n, max_episode_steps=max_episode_steps, **env_kwargs)
+    obs, info = env.reset(seed=0, options={"scenario": scenarios})
+    active = np.ones(n, dtype=bool)
+    position = obs[:, _EE].astype(np.float64)
+    path = np.zeros(n)
+    min_clearance = info["clearance"].copy()
+    cost, action_norm, returns = np.zeros(n), np.zeros(n), np.zeros(n)
+    steps = np.zeros(n, dtype=np.int64)
+    outcome = np.full(n, "timeout", dtype=object)
+    elapsed = np.zeros(n)
+    while active.any():
+        actions, _ = policy.predict(obs, deterministic=True)
+        actions = np.asarray(actions, dtype=np.float32).reshape(n, 2)
+        obs, rewards, terminated, truncated, info = env.step(actions)
+        done = terminated | truncated
+        final = info.get("final_info", {})
+        # Rows that ended report their final step; the others their current one.
+        end_obs = obs.copy()
+        clearance, step_cost, time = info["clearance"].copy(), info["cost"].copy(), info["time"].copy()
+        if done.any():
+            rows = np.flatnonzero(done)
+            end_obs[rows] = np.stack(list(info["final_obs"][rows]))
+            clearance[rows] = final["clearance"][rows]
+            step_cost[rows] = final["cost"][rows]
+            time[rows] = final["time"][rows]
+            reasons = final["termination_reason"][rows]
+            outcome[rows] = [reason or "timeout" for reason in reasons]
+        new_position = end_obs[:, _EE].astype(np.float64)
+        moved = norm(*(new_position - position).T)
+        path += np.where(active, moved, 0.0)
+        position = new_position
+        min_clearance = np.where(active, np.minimum(min_clearance, clearance), min_clearance)
+        cost += np.where(active, step_cost, 0.0)
+        action_norm += np.where(active, np.minimum(norm(actions[:, 0], actions[:, 1]), 1.0), 0.0)
+        returns += np.where(active, rewards, 0.0)
+        steps += active
+        elapsed = np.where(active, time, elapsed)
+        outcome = np.where(active & ~done, "timeout", outcome)
+        active &= ~done
+    env.close()
+    return [
+        EpisodeResult(
+            outcome=str(outcome[i]),
+            time=float(elapsed[i]),
+            steps=int(steps[i]),
+            path_length=float(path[i]),
+            min_clearance=float(min_clearance[i]),
+            cost=float(cost[i]),
+            mean_action_norm=float(action_norm[i] / max(steps[i], 1)),
+            episode_return=float(returns[i]),
+        )
+        for i in range(n)
+    ]
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """95% Wilson score interval of a binomial proportion."""
+    if trials == 0:
+        return (0.0, 1.0)
+    p = successes / trials
+    denominator = 1 + z * z / trials
+    centre = (p + z * z / (2 * trials)) / denominator
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def mean_interval(values: Sequence[float], z: float = 1.959963984540054) -> tuple[float, float, float]:
+    """Mean and its normal-approximation 95% interval; NaNs if empty."""
+    data = np.asarray(values, dtype=np.float64)
+    if len(data) == 0:
+        return (math.nan, math.nan, math.nan)
+    mean = float(data.mean())
+    half = z * float(data.std(ddof=1)) / math.sqrt(len(data)) if len(data) > 1 else math.nan
+    return (mean, mean - half, mean + half)
+
+
+def summarize(results: Sequence[EpisodeResult]) -> dict[str, Any]:
+    """Rates with Wilson intervals, and means with intervals; times and paths over successes."""
+    n = len(results)
+    summary: dict[str, Any] = {"episodes": n}
+    for name in OUTCOMES:
+        count = sum(r.outcome == name for r in results)
+        low, high = wilson_interval(count, n)
+        summary[f"{name}_count"] = count
+        summary[f"{name}_rate"] = {"value": count / n if n else math.nan, "low": low, "high": high}
+    successes = [r for r in results if r.outcome == "success"]
+    for key, values in (
+        ("time_to_target", [r.time for r in successes]),
+        ("path_length", [r.path_length for r in successes]),
+        ("min_clearance", [r.min_clearance for r in results if math.isfinite(r.min_clearance)]),
+        ("cost", [r.cost for r in results]),
+        ("mean_action_norm", [r.mean_action_norm for r in results]),
+        ("episode_return", [r.episode_return for r in results]),
+    ):
+        mean, low, high = mean_interval(values)
+        summary[key] = {"value": mean, "low": low, "high": high}
+    finite = [r.min_clearance for r in results if math.isfinite(r.min_clearance)]
+    summary["smallest_clearance"] = min(finite) if finite else math.inf
+    summary["total_cost"] = float(sum(r.cost for r in results))
+    return summary
+
+
+def results_as_dicts(results: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
+    """Plain dicts, for CSV and JSON."""
+    return [asdict(r) for r in results]

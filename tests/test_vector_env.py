@@ -1,0 +1,155 @@
+"""The native vector env: registration, SAME_STEP autoreset, and equality with N single envs."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+from arm_nav_env import PRESETS, Scenario, TwoLinkArmObstaclesVectorEnv, unpack_observation
+from arm_nav_env.dynamics import REWARD_TERMS
+from arm_nav_env.scenario import random_scenarios
+
+ENV_ID = "TwoLinkArmObstacles-v0"
+MAX_STEPS = 200
+
+
+def toward_target(obs):
+    f = unpack_observation(obs)
+    direction = np.stack([f.to_target_x, f.to_target_y], axis=-1)
+    return direction / np.linalg.norm(direction, axis=-1, keepdims=True)
+
+
+def into_obstacle(obs):
+    f = unpack_observation(obs)
+    direction = np.stack(
+        [f.obstacle_x[..., 0] - f.end_effector_x, f.obstacle_y[..., 0] - f.end_effector_y], axis=-1
+    )
+    return direction / np.linalg.norm(direction, axis=-1, keepdims=True)
+
+
+def outward(obs):
+    f = unpack_observation(obs)
+    direction = np.stack([f.end_effector_x, f.end_effector_y], axis=-1)
+    return direction / np.linalg.norm(direction, axis=-1, keepdims=True)
+
+
+def still(obs):
+    return np.zeros((*obs.shape[:-1], 2))
+
+
+def test_make_vec_returns_the_native_vector_env():
+    env = gym.make_vec(ENV_ID, num_envs=3, vectorization_mode="vector_entry_point", scenario="paper-ex1")
+    assert isinstance(env.unwrapped, TwoLinkArmObstaclesVectorEnv)
+    assert env.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    assert env.unwrapped.max_episode_steps == 1000
+    assert env.single_observation_space.shape == (73,)
+    assert env.observation_space.shape == (3, 73) and env.action_space.shape == (3, 2)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (3, 73) and obs.dtype == np.float32
+    assert info["distance"].shape == (3,) and info["_distance"].all()
+    assert list(info["termination_reason"]) == [None] * 3
+
+
+def test_vector_env_equals_n_single_envs_step_for_step():
+    rng = np.random.default_rng(7)
+    randoms = random_scenarios(rng, 4, l1=6.0, l2=6.0, singularity_margin=0.25)
+    cases = [
+        (PRESETS["paper-sim1"], toward_target, "success"),
+        (PRESETS["paper-ex1"], into_obstacle, "collision"),
+        (PRESETS["paper-sim1"], outward, "singularity"),
+        (PRESETS["paper-ex2"], still, None),  # truncated
+        *[(scenario, toward_target, None) for scenario in randoms],
+    ]
+    scenarios = [case[0] for case in cases]
+    vector = TwoLinkArmObstaclesVectorEnv(num_envs=len(cases), max_episode_steps=MAX_STEPS)
+    vec_obs, _ = vector.reset(seed=0, options={"scenario": scenarios})
+    singles = [gym.make(ENV_ID, scenario=s, max_episode_steps=MAX_STEPS) for s in scenarios]
+    single_obs = [env.reset(seed=0)[0] for env in singles]
+    np.testing.assert_array_equal(vec_obs, np.stack(single_obs))
+    running = np.ones(len(cases), dtype=bool)
+    endings = {}
+    for _ in range(MAX_STEPS):
+        actions = np.stack([policy(obs) for (_, policy, _), obs in zip(cases, single_obs, strict=True)])
+        vec_obs, vec_rewards, vec_term, vec_trunc, vec_info = vector.step(actions)
+        for i, env in enumerate(singles):
+            if not running[i]:
+                continue
+            obs, reward, terminated, truncated, info = env.step(actions[i])
+            assert vec_term[i] == terminated and vec_trunc[i] == truncated
+            assert vec_rewards[i] == pytest.approx(reward, abs=1e-12)
+            if terminated or truncated:
+                np.testing.assert_array_equal(vec_info["final_obs"][i], obs)
+                assert vec_info["final_info"]["termination_reason"][i] == info["termination_reason"]
+                for name in REWARD_TERMS:
+                    assert vec_info["final_info"][name][i] == pytest.approx(info[name], abs=1e-12)
+                endings[i] = info["termination_reason"] if terminated else "truncated"
+                running[i] = False
+            else:
+                np.testing.assert_array_equal(vec_obs[i], obs)
+                assert vec_info["clearance"][i] == info["clearance"]
+                single_obs[i] = obs
+        if not running.any():
+            break
+    assert endings[0] == "success" and endings[1] == "collision" and endings[2] == "singularity"
+    assert endings[3] == "truncated"
+    assert set(endings) == set(range(len(cases)))
+
+
+def test_same_step_autoreset_starts_a_new_episode():
+    vector = TwoLinkArmObstaclesVectorEnv(num_envs=2, scenario="paper-sim1")
+    obs, _ = vector.reset(seed=0)
+    start_obs = obs.copy()
+    for _ in range(500):
+        obs, rewards, terminated, _truncated, info = vector.step(np.stack([toward_target(o) for o in obs]))
+        if terminated.any():
+            break
+    assert terminated.all()  # both ran the same episode
+    assert info["_final_obs"].all()
+    np.testing.assert_array_equal(obs, start_obs)  # back at paper-sim1's start
+    assert list(info["final_info"]["termination_reason"]) == ["success", "success"]
+    assert list(info["termination_reason"]) == [None, None]
+    assert np.all(rewards > 9.0)  # the final step's reward, success bonus included
+    assert np.all(info["time"] == 0.0)
+
+
+def test_reset_options_and_errors():
+    vector = TwoLinkArmObstaclesVectorEnv(num_envs=2)
+    vector.reset(seed=1, options={"scenario": ["paper-ex1", PRESETS["paper-ex2"]]})
+    assert vector.scenarios == [PRESETS["paper-ex1"], PRESETS["paper-ex2"]]
+    vector.reset(seed=1, options={"scenario": "paper-sim1"})
+    assert vector.scenarios == [PRESETS["paper-sim1"]] * 2
+    with pytest.raises(ValueError, match="3 entries for num_envs=2"):
+        vector.reset(options={"scenario": ["paper-ex1"] * 3})
+    with pytest.raises(ValueError, match=r"Assumption 1"):
+        vector.reset(
+            options={"scenario": Scenario(start=(8, -5), target=(5, 8), obstacles=((-6.5, -1, 0.8),))}
+        )
+    with pytest.raises(ValueError, match=r"actions must have shape \(2, 2\)"):
+        vector.step(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="action must be finite"):
+        vector.step(np.array([[0.0, 0.0], [math.nan, 0.0]]))
+    with pytest.raises(ValueError, match="num_envs"):
+        TwoLinkArmObstaclesVectorEnv(num_envs=0)
+
+
+def test_seeded_random_scenarios_are_reproducible():
+    a, b = TwoLinkArmObstaclesVectorEnv(num_envs=4), TwoLinkArmObstaclesVectorEnv(num_envs=4)
+    obs_a, _ = a.reset(seed=5)
+    obs_b, _ = b.reset(seed=5)
+    np.testing.assert_array_equal(obs_a, obs_b)
+    actions = np.random.default_rng(0).uniform(-1, 1, (300, 4, 2))
+    for action in actions:
+        step_a, step_b = a.step(action), b.step(action)
+        np.testing.assert_array_equal(step_a[0], step_b[0])
+        np.testing.assert_array_equal(step_a[1], step_b[1])
+
+
+def test_render_returns_one_frame_per_env():
+    vector = TwoLinkArmObstaclesVectorEnv(num_envs=2, render_mode="rgb_array", scenario="paper-ex1")
+    vector.reset(seed=0)
+    vector.step(np.zeros((2, 2)))
+    frames = vector.render()
+    assert len(frames) == 2 and frames[0].shape == (600, 600, 3) and frames[0].dtype == np.uint8
+    vector.close()

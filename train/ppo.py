@@ -1,0 +1,289 @@
+"""Train Stable-Baselines3 PPO on ``TwoLinkArmObstacles-v0``.
+
+One readable script: hyperparameters from ``train/hyperparams/ppo.yml`` (keyed by
+env id, rl-baselines3-zoo format), the native vector env through the SB3
+adapter, VecNormalize, an evaluation callback on a fixed seeded scenario set,
+checkpoints, TensorBoard and a progress bar. The run folder keeps its config,
+command, evaluations and the final model::
+
+    python -m train.ppo --total-timesteps 3000000 --out runs/ppo
+    python -m train.ppo --resume runs/ppo/checkpoints/ppo_1000000_steps.zip --out runs/ppo --force
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import itertools
+import json
+import shlex
+import sys
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+DEFAULT_HYPERPARAMS = Path(__file__).with_name("hyperparams") / "ppo.yml"
+EVAL_SEED = 20261213
+"""Seed of the fixed evaluation scenario set, shared by training runs."""
+
+
+@dataclass
+class Args:
+    """Command-line options of ``python -m train.ppo``."""
+
+    env_id: str = "TwoLinkArmObstacles-v0"
+    """Gymnasium id; the key into the hyperparameter file."""
+    total_timesteps: int | None = None
+    """Environment steps to train for in all; default: ``n_timesteps`` of the hyperparameter file."""
+    n_envs: int | None = None
+    """Parallel envs in the native vector env; default: the hyperparameter file's."""
+    seed: int = 0
+    """Seed of the env, the policy and the sampling."""
+    device: str = "cpu"
+    """Torch device; an MLP policy trains fastest on the CPU."""
+    out: Path = Path("runs/ppo")
+    """Run folder: config, command, checkpoints, TensorBoard logs, the final model."""
+    force: bool = False
+    """Reuse a run folder that is not empty (needed to resume into it)."""
+    hyperparams: Path = DEFAULT_HYPERPARAMS
+    """YAML hyperparameter file keyed by env id."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Keyword arguments of the env, given as ``--env-kwarg key=value`` (YAML values)."""
+    eval_freq: int = 100_000
+    """Evaluate every this many timesteps (0: never)."""
+    eval_episodes: int = 200
+    """Size of the fixed evaluation scenario set."""
+    checkpoint_freq: int = 500_000
+    """Save a checkpoint every this many timesteps (0: never)."""
+    resume: Path | None = None
+    """Checkpoint ``.zip`` to continue from; its VecNormalize statistics are loaded too."""
+    progress_bar: bool = True
+    """Show a progress bar (tqdm and rich)."""
+
+
+def parse_args(argv: list[str] | None = None) -> Args:
+    """Build :class:`Args` from the command line; each option's help is its field docstring."""
+    docs = _field_docs()
+    parser = argparse.ArgumentParser(prog="python -m train.ppo", description=__doc__.split("\n\n")[0])
+    defaults = Args()
+    for item in fields(Args):
+        flag = "--" + item.name.replace("_", "-")
+        default = getattr(defaults, item.name)
+        if item.name == "env_kwargs":
+            parser.add_argument(
+                "--env-kwarg",
+                dest="env_kwargs",
+                action="append",
+                default=[],
+                metavar="KEY=VALUE",
+                help=docs[item.name],
+            )
+        elif isinstance(default, bool):
+            parser.add_argument(
+                flag, action=argparse.BooleanOptionalAction, default=default, help=docs[item.name]
+            )
+        else:
+            kind = {"total_timesteps": int, "n_envs": int, "resume": Path}.get(item.name, type(default))
+            parser.add_argument(
+                flag, type=kind, default=default, help=f"{docs[item.name]} (default: {default})"
+            )
+    namespace = parser.parse_args(argv)
+    values = vars(namespace)
+    env_kwargs = {}
+    for pair in values["env_kwargs"]:
+        key, sep, text = pair.partition("=")
+        if not sep or not key:
+            parser.error(f"--env-kwarg needs KEY=VALUE, got {pair!r}")
+        env_kwargs[key] = yaml.safe_load(text)
+    values["env_kwargs"] = env_kwargs
+    return Args(**values)
+
+
+def _field_docs() -> dict[str, str]:
+    """Each Args field's docstring, read from the source (cleanrl style)."""
+    import ast
+    import inspect
+
+    tree = ast.parse(inspect.getsource(Args))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
+    for node, following in itertools.pairwise(body):
+        if isinstance(node, ast.AnnAssign) and isinstance(following, ast.Expr):
+            docs[node.target.id] = " ".join(str(following.value.value).split())  # type: ignore[attr-defined]
+    return docs
+
+
+def load_hyperparams(path: Path, env_id: str) -> dict[str, Any]:
+    """The zoo-format entry for ``env_id``: ``policy_kwargs`` and ``normalize`` strings become dicts."""
+    with path.open(encoding="utf-8") as handle:
+        table = yaml.safe_load(handle)
+    if env_id not in table:
+        raise KeyError(f"{path} has no hyperparameters for {env_id!r} (keys: {sorted(table)})")
+    params = dict(table[env_id])
+    import torch.nn as nn
+
+    namespace = {"__builtins__": {}, "dict": dict, "nn": nn}
+    for key in ("policy_kwargs", "normalize"):
+        if isinstance(params.get(key), str):
+            params[key] = eval(
+                params[key], namespace
+            )  # the zoo's convention; only dict() and nn.* are in scope
+    return params
+
+
+def eval_scenarios(count: int, env_kwargs: dict[str, Any]) -> list:
+    """The fixed evaluation set: ``count`` random scenarios drawn with :data:`EVAL_SEED`."""
+    from arm_nav_env.settings import EnvSettings
+
+    settings = EnvSettings.create(**{k: v for k, v in env_kwargs.items() if k != "render_mode"})
+    return settings.draw(["random"] * count, np.random.default_rng(EVAL_SEED))
+
+
+def train(args: Args) -> Path:
+    """Run training; returns the path of the final model."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    import arm_nav_env  # noqa: F401
+    from arm_nav_env.evaluation import run_episodes, summarize
+    from arm_nav_env.files import prepare_output_dir, write_atomically, write_text
+    from arm_nav_env.sb3 import make_sb3_vec_env
+    from train.policy import MODEL_FILE, NORMALIZATION_FILE, NormalizedPolicy
+
+    params = load_hyperparams(args.hyperparams, args.env_id)
+    n_envs = args.n_envs or int(params.pop("n_envs", 16))
+    params.pop("n_envs", None)
+    total = int(args.total_timesteps or params.pop("n_timesteps"))
+    params.pop("n_timesteps", None)
+    normalize = params.pop("normalize", False)
+    normalize = {"norm_obs": True, "norm_reward": True} if normalize is True else (normalize or {})
+    policy = params.pop("policy", "MlpPolicy")
+
+    out = prepare_output_dir(args.out, args.force)
+    config = {
+        "args": {
+            **asdict(args),
+            "out": str(args.out),
+            "hyperparams": str(args.hyperparams),
+            "resume": str(args.resume) if args.resume else None,
+        },
+        "resolved": {
+            "n_envs": n_envs,
+            "total_timesteps": total,
+            "policy": policy,
+            "normalize": normalize,
+            **{k: repr(v) if k == "policy_kwargs" else v for k, v in params.items()},
+        },
+        "versions": _versions(),
+    }
+    write_text(out / "config.json", json.dumps(config, indent=2, default=str) + "\n", force=True)
+    write_text(
+        out / "command.txt", shlex.join([sys.executable, "-m", "train.ppo", *sys.argv[1:]]) + "\n", force=True
+    )
+
+    torch.manual_seed(args.seed)
+    venv = VecMonitor(make_sb3_vec_env(n_envs, seed=args.seed, **args.env_kwargs))
+    if args.resume is not None:
+        from train.policy import _normalization_beside
+
+        stats = _normalization_beside(Path(args.resume))
+        if normalize and stats is None:
+            raise FileNotFoundError(f"no VecNormalize statistics beside checkpoint {args.resume}")
+        env = VecNormalize.load(str(stats), venv) if stats is not None else venv
+        model = PPO.load(args.resume, env=env, device=args.device, tensorboard_log=str(out / "tensorboard"))
+    else:
+        env = VecNormalize(venv, gamma=params.get("gamma", 0.99), **normalize) if normalize else venv
+        model = PPO(
+            policy,
+            env,
+            seed=args.seed,
+            device=args.device,
+            tensorboard_log=str(out / "tensorboard"),
+            verbose=0,
+            **params,
+        )
+
+    scenarios = eval_scenarios(args.eval_episodes, args.env_kwargs) if args.eval_freq > 0 else []
+
+    class SuccessRateCallback(BaseCallback):
+        """Evaluate the deterministic policy on the fixed scenario set; log and append to evaluations.csv."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.next_eval = (
+                (model.num_timesteps // args.eval_freq + 1) * args.eval_freq if args.eval_freq else None
+            )
+
+        def _on_step(self) -> bool:
+            if self.next_eval is not None and self.num_timesteps >= self.next_eval:
+                self.next_eval += args.eval_freq
+                self.evaluate()
+            return True
+
+        def evaluate(self) -> None:
+            stats = env.obs_rms if isinstance(env, VecNormalize) else None
+            frozen = NormalizedPolicy(
+                self.model, stats, getattr(env, "clip_obs", 10.0), getattr(env, "epsilon", 1e-8)
+            )
+            summary = summarize(run_episodes(frozen, scenarios, env_kwargs=args.env_kwargs))
+            row = {"timesteps": self.num_timesteps}
+            for name in ("success", "collision", "singularity", "timeout"):
+                row[f"{name}_rate"] = summary[f"{name}_rate"]["value"]
+                self.logger.record(f"eval/{name}_rate", row[f"{name}_rate"])
+            row["time_to_target"] = summary["time_to_target"]["value"]
+            self.logger.record("eval/time_to_target", row["time_to_target"])
+            path = out / "evaluations.csv"
+            new = not path.exists()
+            with path.open("a", newline="", encoding="utf-8") as handle:
+                writer = csv.DictWriter(handle, fieldnames=list(row))
+                if new:
+                    writer.writeheader()
+                writer.writerow(row)
+
+    callbacks: list[Any] = [SuccessRateCallback()]
+    if args.checkpoint_freq > 0:
+        callbacks.append(
+            CheckpointCallback(
+                save_freq=max(args.checkpoint_freq // n_envs, 1),
+                save_path=str(out / "checkpoints"),
+                name_prefix="ppo",
+                save_vecnormalize=True,
+            )
+        )
+    remaining = total - model.num_timesteps
+    if remaining > 0:
+        model.learn(
+            remaining,
+            callback=CallbackList(callbacks),
+            reset_num_timesteps=args.resume is None,
+            progress_bar=args.progress_bar,
+            tb_log_name="ppo",
+        )
+    write_atomically(out / MODEL_FILE, lambda tmp: model.save(tmp), force=True)
+    if isinstance(env, VecNormalize):
+        write_atomically(out / NORMALIZATION_FILE, lambda tmp: env.save(str(tmp)), force=True)
+    env.close()
+    print(f"trained {model.num_timesteps} timesteps; model at {out / MODEL_FILE}")
+    return out / MODEL_FILE
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import version
+
+    return {
+        name: version(name) for name in ("arm-nav-env", "gymnasium", "numpy", "stable-baselines3", "torch")
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command-line entry point."""
+    train(parse_args(argv))
+
+
+if __name__ == "__main__":
+    main()
