@@ -61,7 +61,7 @@ class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Observation Space
 
-    `Box(low, high, (17 + 7·max_obstacles,), float32)`, finite bounds; with
+    `Box(low, high, (19 + 7·max_obstacles,), float32)`, finite bounds; with
     `L = l1 + l2`. `arm_nav_env.unpack_observation` splits it into named fields.
 
     | Num            | Observation                                   | Min  | Max  | Unit |
@@ -75,21 +75,23 @@ class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
     | 6              | target x − end-effector x                     | -2L  | 2L   | m    |
     | 7              | target y − end-effector y                     | -2L  | 2L   | m    |
     | 8              | distance to the target centre                 | 0    | 2L   | m    |
-    | 9              | R0 = l2 sin θ2, distance to the singular line | 0    | l2   | m    |
-    | 10             | elbow x                                       | -l1  | l1   | m    |
-    | 11             | elbow y                                       | -l1  | l1   | m    |
-    | 12             | target x (p1)                                 | -L   | L    | m    |
-    | 13             | target y (p2)                                 | -L   | L    | m    |
-    | 14             | start x, x(0)                                 | -L   | L    | m    |
-    | 15             | start y, y(0)                                 | -L   | L    | m    |
-    | 16             | target radius r_T                             | 0    | L    | m    |
-    | 17 + 7k        | obstacle k centre x                           | -2L  | 2L   | m    |
-    | 18 + 7k        | obstacle k centre y                           | -2L  | 2L   | m    |
-    | 19 + 7k        | obstacle k radius                             | 0    | L    | m    |
-    | 20 + 7k        | obstacle k present (1) or empty slot (0)      | 0    | 1    | -    |
-    | 21 + 7k        | link-2 clearance R_k to obstacle k            | -L   | 4L   | m    |
-    | 22 + 7k        | x of X*_k − o_k, centre to link 2's nearest   | -4L  | 4L   | m    |
-    | 23 + 7k        | y of X*_k − o_k                               | -4L  | 4L   | m    |
+    | 9              | unit direction to the target, x               | -1   | 1    | -    |
+    | 10             | unit direction to the target, y               | -1   | 1    | -    |
+    | 11             | R0 = l2 sin θ2, distance to the singular line | 0    | l2   | m    |
+    | 12             | elbow x                                       | -l1  | l1   | m    |
+    | 13             | elbow y                                       | -l1  | l1   | m    |
+    | 14             | target x (p1)                                 | -L   | L    | m    |
+    | 15             | target y (p2)                                 | -L   | L    | m    |
+    | 16             | start x, x(0)                                 | -L   | L    | m    |
+    | 17             | start y, y(0)                                 | -L   | L    | m    |
+    | 18             | target radius r_T                             | 0    | L    | m    |
+    | 19 + 7k        | obstacle k centre x                           | -2L  | 2L   | m    |
+    | 20 + 7k        | obstacle k centre y                           | -2L  | 2L   | m    |
+    | 21 + 7k        | obstacle k radius                             | 0    | L    | m    |
+    | 22 + 7k        | obstacle k present (1) or empty slot (0)      | 0    | 1    | -    |
+    | 23 + 7k        | link-2 clearance R_k to obstacle k            | -L   | 4L   | m    |
+    | 24 + 7k        | x of X*_k − o_k, centre to link 2's nearest   | -4L  | 4L   | m    |
+    | 25 + 7k        | y of X*_k − o_k                               | -4L  | 4L   | m    |
 
     Slots `k = 0 … max_obstacles − 1` hold the scenario's obstacles in order;
     empty slots are zero with the clearance at `4L`. `X*_k` is the point of
@@ -150,7 +152,7 @@ class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
     >>> env = gym.make("TwoLinkArmObstacles-v0", scenario="paper-sim1")
     >>> obs, info = env.reset(seed=0)
     >>> obs.shape
-    (73,)
+    (75,)
     >>> round(info["distance"], 3)
     13.153
     >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())

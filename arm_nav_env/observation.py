@@ -30,6 +30,8 @@ ARM_FIELDS = (
     "to_target_x",
     "to_target_y",
     "distance",
+    "target_direction_x",
+    "target_direction_y",
     "singularity_distance",
     "elbow_x",
     "elbow_y",
@@ -63,6 +65,8 @@ def observation_bounds(
         "to_target_x": 2 * reach,
         "to_target_y": 2 * reach,
         "distance": 2 * reach,
+        "target_direction_x": 1.0,
+        "target_direction_y": 1.0,
         "singularity_distance": model.l2,
         "elbow_x": model.l1,
         "elbow_y": model.l1,
@@ -119,6 +123,8 @@ def write_arm_observation(
     to_target_x = batch.target[:, 0] - state.x
     to_target_y = batch.target[:, 1] - state.y
     elbow_x, elbow_y = elbow_position(state.theta1, model.l1)
+    distance = norm(to_target_x, to_target_y)
+    inverse = 1.0 / np.maximum(distance, 1e-9)
     arm = np.stack(
         (
             np.cos(state.theta1),
@@ -129,7 +135,9 @@ def write_arm_observation(
             state.y,
             to_target_x,
             to_target_y,
-            norm(to_target_x, to_target_y),
+            distance,
+            to_target_x * inverse,
+            to_target_y * inverse,
             singularity_distance(state.theta2, model.l2),
             elbow_x,
             elbow_y,
@@ -160,6 +168,8 @@ class ObservationFields(NamedTuple):
     to_target_x: np.ndarray
     to_target_y: np.ndarray
     distance: np.ndarray
+    target_direction_x: np.ndarray
+    target_direction_y: np.ndarray
     singularity_distance: np.ndarray
     elbow_x: np.ndarray
     elbow_y: np.ndarray

@@ -151,3 +151,15 @@ class ArmRenderer:
         if self.window is not None:
             pygame.display.quit()
             self.window = None
+
+
+def caption_frame(frame: np.ndarray, text: str, height: int = 28) -> np.ndarray:
+    """``frame`` with a caption bar of ``text`` on top, for side-by-side videos."""
+    pygame.font.init()
+    font = pygame.font.Font(None, 24)
+    bar = pygame.Surface((frame.shape[1], height))
+    bar.fill((40, 44, 52))
+    label = font.render(text, True, (240, 240, 240))
+    bar.blit(label, (10, (height - label.get_height()) // 2))
+    strip = np.transpose(np.array(pygame.surfarray.pixels3d(bar)), axes=(1, 0, 2))
+    return np.concatenate([strip, frame], axis=0)

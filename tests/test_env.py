@@ -47,7 +47,7 @@ def test_registration_and_fresh_interpreter_make():
         "print(env.reset(seed=0)[0].shape)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "(73,)"
+    assert out.stdout.strip() == "(75,)"
 
 
 @pytest.mark.parametrize("scenario", ["random", "paper-sim1", "paper-ex1", "paper-ex2"])

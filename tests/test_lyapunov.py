@@ -199,10 +199,10 @@ def test_arm_slows_down_near_the_target():
 
 
 def test_wrong_observation_shape_is_rejected():
-    with pytest.raises(ValueError, match=r"observation must have shape \(73,\)"):
+    with pytest.raises(ValueError, match=r"observation must have shape \(75,\)"):
         LyapunovPolicy().predict(np.zeros(56, dtype=np.float32))
     with pytest.raises(ValueError, match="observation must have shape"):
-        LyapunovPolicy().predict(np.zeros((2, 3, 73), dtype=np.float32))
+        LyapunovPolicy().predict(np.zeros((2, 3, 75), dtype=np.float32))
 
 
 def test_observation_from_an_arm_with_other_lengths_is_rejected():

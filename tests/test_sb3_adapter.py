@@ -17,7 +17,7 @@ def test_adapter_has_sb3_semantics():
     env = make_sb3_vec_env(3, seed=4, scenario="paper-sim1", max_episode_steps=5)
     assert isinstance(env, VecEnv) and env.num_envs == 3
     obs = env.reset()
-    assert obs.shape == (3, 73)
+    assert obs.shape == (3, 75)
     for step in range(5):
         obs, rewards, dones, infos = env.step(np.zeros((3, 2), dtype=np.float32))
         assert rewards.dtype == np.float32 and dones.dtype == bool
@@ -26,7 +26,7 @@ def test_adapter_has_sb3_semantics():
     assert dones.all()
     for info in infos:
         assert info["TimeLimit.truncated"] is True
-        assert info["terminal_observation"].shape == (73,)
+        assert info["terminal_observation"].shape == (75,)
         assert info["is_success"] is False and info["termination_reason"] is None
     assert env.get_attr("max_obstacles") == [8, 8, 8]
     assert env.get_attr("scenarios", indices=[1]) == [arm_nav_env.PRESETS["paper-sim1"]]

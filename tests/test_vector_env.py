@@ -44,10 +44,10 @@ def test_make_vec_returns_the_native_vector_env():
     assert isinstance(env.unwrapped, TwoLinkArmObstaclesVectorEnv)
     assert env.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
     assert env.unwrapped.max_episode_steps == 1000
-    assert env.single_observation_space.shape == (73,)
-    assert env.observation_space.shape == (3, 73) and env.action_space.shape == (3, 2)
+    assert env.single_observation_space.shape == (75,)
+    assert env.observation_space.shape == (3, 75) and env.action_space.shape == (3, 2)
     obs, info = env.reset(seed=0)
-    assert obs.shape == (3, 73) and obs.dtype == np.float32
+    assert obs.shape == (3, 75) and obs.dtype == np.float32
     assert info["distance"].shape == (3,) and info["_distance"].all()
     assert list(info["termination_reason"]) == [None] * 3
 

@@ -1,13 +1,13 @@
 # PPO hyperparameters keyed by env id, in rl-baselines3-zoo's format.
 TwoLinkArmObstacles-v0:
-  n_envs: 32
+  n_envs: 16
   n_timesteps: !!float 3e6
   policy: 'MlpPolicy'
   normalize: "{'norm_obs': True, 'norm_reward': True}"
   n_steps: 256
-  batch_size: 2048
+  batch_size: 1024
   n_epochs: 10
-  gamma: 0.995
+  gamma: 0.99
   gae_lambda: 0.95
   learning_rate: !!float 3e-4
   clip_range: 0.2
