@@ -303,7 +303,7 @@ def _bar_chart(results: dict[str, dict[str, Any]], set_name: str, path: Path) ->
             x + index * width - 0.4 + width / 2,
             values,
             width,
-            yerr=[values - low, high - values],
+            yerr=[np.maximum(values - low, 0.0), np.maximum(high - values, 0.0)],
             capsize=3,
             label=policy_name,
         )

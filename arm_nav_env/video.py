@@ -12,20 +12,29 @@ from arm_nav_env.files import write_atomically
 
 
 def write_video(path: str | Path, frames: Sequence[np.ndarray], fps: int, force: bool = False) -> Path:
-    """Encode ``frames`` (``(H, W, 3)`` uint8) as an H.264 mp4 at ``fps``, atomically."""
+    """Encode ``frames`` (``(H, W, 3)`` uint8, even sizes) as an H.264 mp4 at ``fps``, atomically.
+
+    Written frame by frame with imageio-ffmpeg, so the file holds exactly
+    ``len(frames)`` frames (moviepy's time-based ImageSequenceClip may drop the last).
+    """
     try:
-        from moviepy import ImageSequenceClip
+        import imageio_ffmpeg
     except ImportError as error:
         raise DependencyNotInstalled(
-            'moviepy is not installed; run `pip install "arm-nav-env[video]"`'
+            'imageio-ffmpeg is not installed; run `pip install "arm-nav-env[video]"`'
         ) from error
     if not frames:
         raise ValueError("no frames to write")
+    height, width = np.asarray(frames[0]).shape[:2]
 
     def encode(tmp: Path) -> None:
-        clip = ImageSequenceClip([np.asarray(frame) for frame in frames], fps=fps)
-        clip.write_videofile(str(tmp), codec="libx264", audio=False, logger=None)
-        clip.close()
+        writer = imageio_ffmpeg.write_frames(
+            str(tmp), (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p", macro_block_size=1
+        )
+        writer.send(None)
+        for frame in frames:
+            writer.send(np.ascontiguousarray(frame, dtype=np.uint8))
+        writer.close()
 
     return write_atomically(path, encode, force)
 

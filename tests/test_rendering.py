@@ -1,0 +1,134 @@
+"""Rendering: frames show what the world-to-screen mapping says, videos decode, rollout writes files."""
+
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pygame = pytest.importorskip("pygame")
+
+import arm_nav_env  # noqa: E402, F401
+from arm_nav_env import TwoLinkArmObstaclesEnv  # noqa: E402
+from arm_nav_env.kinematics import elbow_position  # noqa: E402
+
+
+def colour_distance(pixel, colour):
+    return float(np.abs(np.asarray(pixel, dtype=int) - np.asarray(colour)).max())
+
+
+def test_frame_shows_obstacle_target_and_arm_where_the_mapping_puts_them():
+    from arm_nav_env import rendering
+
+    env = TwoLinkArmObstaclesEnv(scenario="paper-ex1", render_mode="rgb_array")
+    assert env._renderer is None  # nothing pygame before the first render
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (600, 600, 3) and frame.dtype == np.uint8
+    to_screen = env._renderer.to_screen
+    column, row = to_screen(6.0, 4.0)  # obstacle centre
+    assert colour_distance(frame[row, column], rendering.OBSTACLE) <= 2
+    column, row = to_screen(5.0, 8.0)  # target centre
+    assert colour_distance(frame[row, column], rendering.TARGET) <= 2
+    theta1, _ = env.joint_angles
+    elbow = elbow_position(theta1, 6.0)
+    column, row = to_screen(elbow[0] / 2, elbow[1] / 2)  # middle of link 1
+    assert colour_distance(frame[row, column], rendering.LINK1) <= 2
+    x, y = env.end_effector
+    column, row = to_screen((elbow[0] + x) / 2, (elbow[1] + y) / 2)  # middle of link 2
+    assert colour_distance(frame[row, column], rendering.LINK2) <= 2
+    column, row = to_screen(-11.0, -11.0)  # outside the reachable disk: background
+    assert colour_distance(frame[row, column], rendering.BACKGROUND) <= 2
+    # y points up: the target (y = 8) is drawn above the start (y = −5).
+    assert to_screen(5.0, 8.0)[1] < to_screen(8.0, -5.0)[1]
+    env.close()
+
+
+def test_record_video_writes_an_mp4_with_one_frame_per_step(tmp_path):
+    imageio = pytest.importorskip("imageio.v3")
+    pytest.importorskip("moviepy")
+    env = gym.make("TwoLinkArmObstacles-v0", scenario="paper-ex1", render_mode="rgb_array")
+    env = gym.wrappers.RecordVideo(
+        env, str(tmp_path / "videos"), episode_trigger=lambda _: True, disable_logger=True
+    )
+    env.reset(seed=0)
+    steps = 0
+    direction = np.array([6.0 - 8.0, 4.0 + 5.0]) / np.hypot(2.0, 9.0)
+    while True:
+        _, _, terminated, truncated, _ = env.step(direction.astype(np.float32))
+        steps += 1
+        if terminated or truncated:
+            break
+    env.close()
+    videos = sorted((tmp_path / "videos").glob("*.mp4"))
+    assert len(videos) == 1
+    frames = imageio.imread(videos[0], plugin="pyav") if _has_pyav() else _ffmpeg_frames(videos[0])
+    # RecordVideo records the reset frame and one per step; moviepy's ImageSequenceClip
+    # samples frames by time and can drop the last one (our write_video does not).
+    assert steps <= len(frames) <= steps + 1
+
+
+def test_write_video_keeps_every_frame(tmp_path):
+    pytest.importorskip("imageio_ffmpeg")
+    from arm_nav_env.video import write_video
+
+    frames = [np.full((64, 96, 3), 3 * i, dtype=np.uint8) for i in range(37)]
+    path = write_video(tmp_path / "clip.mp4", frames, fps=10)
+    decoded = _ffmpeg_frames(path)
+    assert len(decoded) == 37
+    assert decoded[-1].mean() == pytest.approx(3 * 36, abs=3)
+
+
+def _has_pyav():
+    try:
+        import av  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _ffmpeg_frames(path):
+    import imageio.v2 as imageio_v2
+
+    with imageio_v2.get_reader(path, format="ffmpeg") as reader:
+        return [frame for frame in reader]
+
+
+def test_missing_pygame_gives_the_install_hint():
+    code = (
+        "import sys; sys.modules['pygame'] = None\n"
+        "from arm_nav_env import TwoLinkArmObstaclesEnv\n"
+        "env = TwoLinkArmObstaclesEnv(render_mode='rgb_array'); env.reset(seed=0)\n"
+        "try:\n    env.render()\nexcept Exception as e:\n    print(type(e).__name__, e)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.startswith("DependencyNotInstalled") and "arm-nav-env[render]" in out
+
+
+def test_rollout_command_writes_files_and_refuses_to_overwrite(tmp_path):
+    from arm_nav_env.cli import main
+
+    video, plot = tmp_path / "out.mp4", tmp_path / "out.png"
+    args = [
+        "rollout",
+        "--policy",
+        "lyapunov",
+        "--scenario",
+        "paper-sim1",
+        "--seed",
+        "0",
+        "--video",
+        str(video),
+        "--plot",
+        str(plot),
+    ]
+    main(args)
+    assert video.stat().st_size > 10_000 and plot.stat().st_size > 10_000
+    before = video.stat().st_mtime_ns
+    with pytest.raises(SystemExit, match="already exists"):
+        main(args)
+    assert video.stat().st_mtime_ns == before
+    main([*args, "--force"])
+    assert video.stat().st_mtime_ns != before
+    assert not list(tmp_path.glob(".*"))  # no temporary files left behind
