@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -14,12 +15,14 @@ try:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
     from matplotlib.patches import Circle
 except ImportError as error:  # pragma: no cover - only without matplotlib
     raise ImportError('matplotlib is not installed; run `pip install "arm-nav-env[plot]"`') from error
 
 
-def draw_scenario(ax, scenario: Scenario, l1: float, l2: float, d_max: float) -> None:
+def draw_scenario(ax: Axes, scenario: Scenario, l1: float, l2: float, d_max: float) -> None:
     """Workspace edge, obstacles with their sensing band, target disk, start."""
     reach = l1 + l2
     ax.add_patch(Circle((0, 0), reach, fill=False, ls="--", lw=0.8, color="0.6"))
@@ -39,7 +42,7 @@ def draw_scenario(ax, scenario: Scenario, l1: float, l2: float, d_max: float) ->
 
 
 def draw_arm_path(
-    ax,
+    ax: Axes,
     theta1: np.ndarray,
     theta2: np.ndarray,
     l1: float,
@@ -70,7 +73,7 @@ def trajectory_figure(
     d_max: float,
     title: str,
     snapshots: int = 6,
-):
+) -> Figure:
     """A figure with the scenario and each ``(label, θ1(t), θ2(t))`` path; the first gets arm snapshots."""
     fig, ax = plt.subplots(figsize=(6.2, 6.2), dpi=110)
     draw_scenario(ax, scenario, l1, l2, d_max)
@@ -94,7 +97,7 @@ def trajectory_figure(
     return fig
 
 
-def save_figure(fig, path, force: bool = False) -> None:
+def save_figure(fig: Figure, path: str | Path, force: bool = False) -> None:
     """Save atomically and close."""
     from arm_nav_env.files import write_atomically
 

@@ -108,9 +108,17 @@ class ArmRenderer:
         for ox, oy, r in scenario.obstacles:
             self._disk(ox, oy, r, OBSTACLE, OBSTACLE_EDGE)
         px, py = scenario.target
+        cx, cy = self.to_screen(px, py)
+        halo = max(9, round(scenario.target_radius * self.scale) + 6)  # a small target stays findable
+        gfxdraw.aacircle(surface, cx, cy, halo, TARGET)
+        gfxdraw.aacircle(surface, cx, cy, halo - 1, TARGET)
         self._disk(px, py, max(scenario.target_radius, 2.5 / self.scale), TARGET, TARGET_EDGE)
+        sx, sy = self.to_screen(*scenario.start)
+        gfxdraw.aacircle(surface, sx, sy, 5, TRAIL)
         if len(trail) > 1:
-            pygame.draw.aalines(surface, TRAIL, False, [self.to_screen(*p) for p in trail])
+            points = [self.to_screen(*p) for p in trail]
+            pygame.draw.lines(surface, TRAIL, False, points, 2)
+            pygame.draw.aalines(surface, TRAIL, False, points)
         elbow = tuple(float(v) for v in elbow_position(theta1, model.l1))
         tip = tuple(float(v) for v in forward_kinematics(theta1, theta2, model.l1, model.l2))
         self._thick_line((0.0, 0.0), elbow, 9, LINK1)

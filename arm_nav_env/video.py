@@ -42,5 +42,8 @@ def write_video(path: str | Path, frames: Sequence[np.ndarray], fps: int, force:
 def side_by_side(left: Sequence[np.ndarray], right: Sequence[np.ndarray]) -> list[np.ndarray]:
     """Frames of two episodes next to each other; the shorter holds its last frame."""
     length = max(len(left), len(right))
-    pad = lambda frames: list(frames) + [frames[-1]] * (length - len(frames))  # noqa: E731
+
+    def pad(frames: Sequence[np.ndarray]) -> list[np.ndarray]:
+        return list(frames) + [frames[-1]] * (length - len(frames))
+
     return [np.concatenate([a, b], axis=1) for a, b in zip(pad(left), pad(right), strict=True)]

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
 import arm_nav_env  # noqa: F401  (registers the env)
@@ -93,8 +94,8 @@ def simulate_continuous(
     p1, p2 = scenario.target
     start_distance = math.dist(scenario.start, scenario.target)
 
-    def control(theta1: float, theta2: float) -> tuple[float, float]:
-        u1, u2 = lyapunov_velocity(
+    def control(theta1: ArrayLike, theta2: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        return lyapunov_velocity(
             theta1,
             theta2,
             p1,
@@ -110,13 +111,12 @@ def simulate_continuous(
             d_max=d_max,
             variant=variant,
         )
-        return float(u1), float(u2)
 
     def rhs(_t: float, state: np.ndarray) -> tuple[float, float]:
         u1, u2 = control(state[0], state[1])
         return joint_rates_as_printed(state[0], state[1], u1, u2, l1, l2)
 
-    def clearance_of(theta1, theta2):
+    def clearance_of(theta1: ArrayLike, theta2: ArrayLike) -> np.ndarray:
         x, y = forward_kinematics(theta1, theta2, l1, l2)
         ex, ey = elbow_position(theta1, l1)
         link1, link2 = link_clearances(
@@ -131,15 +131,15 @@ def simulate_continuous(
         both = np.minimum(link1, link2)
         return np.where(present > 0, both, np.inf).min(axis=-1)
 
-    def reached(_t, s):
+    def reached(_t: float, s: np.ndarray) -> float:
         x, y = forward_kinematics(s[0], s[1], l1, l2)
         return math.hypot(p1 - x, p2 - y) - scenario.target_radius
 
-    def collided(_t, s):
+    def collided(_t: float, s: np.ndarray) -> float:
         value = float(clearance_of(s[0], s[1]))
         return value if math.isfinite(value) else 1.0
 
-    def singular(_t, s):
+    def singular(_t: float, s: np.ndarray) -> float:
         return float(singularity_distance(s[1], l2)) - model.singularity_margin
 
     events = (reached, collided, singular)
@@ -165,22 +165,7 @@ def simulate_continuous(
     times = np.append(np.arange(0.0, t_end, sample_dt), t_end)
     theta1, theta2 = solution.sol(times)
     x, y = forward_kinematics(theta1, theta2, l1, l2)
-    u1, u2 = lyapunov_velocity(
-        theta1,
-        theta2,
-        p1,
-        p2,
-        start_distance,
-        ox,
-        oy,
-        r,
-        present,
-        l1=l1,
-        l2=l2,
-        v0=v0,
-        d_max=d_max,
-        variant=variant,
-    )
+    u1, u2 = control(theta1, theta2)
     lyapunov = 0.5 * ((p1 - x) ** 2 + (p2 - y) ** 2)
     lyapunov_rate = -((p1 - x) * u1 + (p2 - y) * u2)  # dL/dt = −(p − P)·u, exactly
     return Run(

@@ -90,3 +90,29 @@ def test_shipped_model_acts_in_the_action_space_and_refuses_other_observation_si
     obs, _ = other.reset(seed=0)
     with pytest.raises(ValueError, match="trained on observations of shape"):
         policy.predict(obs)
+
+
+@pytest.mark.slow
+def test_real_training_learns_to_reach_targets(tmp_path):
+    """300k steps of the committed config: the eval success rate passes 40% (the shipped run: ~50% at 100k)."""
+    import csv
+
+    out = tmp_path / "real"
+    main(
+        [
+            "--total-timesteps",
+            "300000",
+            "--eval-freq",
+            "100000",
+            "--eval-episodes",
+            "100",
+            "--checkpoint-freq",
+            "0",
+            "--no-progress-bar",
+            "--out",
+            str(out),
+        ]
+    )
+    with (out / "evaluations.csv").open() as handle:
+        rates = [float(row["success_rate"]) for row in csv.DictReader(handle)]
+    assert rates[-1] >= 0.4
