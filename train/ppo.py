@@ -18,6 +18,7 @@ import itertools
 import json
 import shlex
 import sys
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -26,6 +27,8 @@ import numpy as np
 import yaml
 
 DEFAULT_HYPERPARAMS = Path(__file__).with_name("hyperparams") / "ppo.yml"
+BEST_MODEL_FILE = "best/model.zip"
+BEST_NORMALIZATION_FILE = "best/vecnormalize.pkl"
 EVAL_SEED = 20261213
 """Seed of the fixed evaluation scenario set, shared by training runs."""
 
@@ -128,10 +131,22 @@ def load_hyperparams(path: Path, env_id: str) -> dict[str, Any]:
     namespace = {"__builtins__": {}, "dict": dict, "nn": nn}
     for key in ("policy_kwargs", "normalize"):
         if isinstance(params.get(key), str):
-            params[key] = eval(
-                params[key], namespace
-            )  # the zoo's convention; only dict() and nn.* are in scope
+            # The zoo's convention; only dict() and nn.* are in scope.
+            params[key] = eval(params[key], namespace)
+    for key in ("learning_rate", "clip_range"):
+        value = params.get(key)
+        if isinstance(value, str) and value.startswith("lin_"):
+            params[key] = linear_schedule(float(value[len("lin_") :]))
     return params
+
+
+def linear_schedule(initial: float) -> Callable[[float], float]:
+    """The zoo's ``lin_<value>``: ``initial`` at the start of training, 0 at the end."""
+
+    def schedule(progress_remaining: float) -> float:
+        return progress_remaining * initial
+
+    return schedule
 
 
 def eval_scenarios(count: int, env_kwargs: dict[str, Any]) -> list:
@@ -237,6 +252,15 @@ def train(args: Args) -> Path:
                 self.logger.record(f"eval/{name}_rate", row[f"{name}_rate"])
             row["time_to_target"] = summary["time_to_target"]["value"]
             self.logger.record("eval/time_to_target", row["time_to_target"])
+            # Keep the best model on the evaluation set (success, then fewer collisions).
+            score = (row["success_rate"], -row["collision_rate"])
+            if self.best is None or score > self.best:
+                self.best = score
+                write_atomically(out / BEST_MODEL_FILE, lambda tmp: self.model.save(tmp), force=True)
+                if isinstance(env, VecNormalize):
+                    write_atomically(
+                        out / BEST_NORMALIZATION_FILE, lambda tmp: env.save(str(tmp)), force=True
+                    )
             path = out / "evaluations.csv"
             new = not path.exists()
             with path.open("a", newline="", encoding="utf-8") as handle:

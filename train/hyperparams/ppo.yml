@@ -1,7 +1,7 @@
 # PPO hyperparameters keyed by env id, in rl-baselines3-zoo's format.
 TwoLinkArmObstacles-v0:
   n_envs: 16
-  n_timesteps: !!float 3e6
+  n_timesteps: !!float 4e6
   policy: 'MlpPolicy'
   normalize: "{'norm_obs': True, 'norm_reward': True}"
   n_steps: 256
@@ -9,7 +9,7 @@ TwoLinkArmObstacles-v0:
   n_epochs: 10
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: !!float 3e-4
+  learning_rate: lin_3e-4
   clip_range: 0.2
   ent_coef: 0.0
   vf_coef: 0.5
