@@ -233,6 +233,7 @@ def train(args: Args) -> Path:
             self.next_eval = (
                 (model.num_timesteps // args.eval_freq + 1) * args.eval_freq if args.eval_freq else None
             )
+            self.best: tuple[float, float] | None = None
 
         def _on_step(self) -> bool:
             if self.next_eval is not None and self.num_timesteps >= self.next_eval:
