@@ -79,7 +79,6 @@ def test_same_seed_same_run(tmp_path):
     assert all(np.array_equal(a[k].numpy(), b[k].numpy()) for k in a)
 
 
-@pytest.mark.skipif(not (SHIPPED_MODEL / "model.zip").exists(), reason="no shipped model in this checkout")
 def test_shipped_model_acts_in_the_action_space_and_refuses_other_observation_sizes():
     policy = load_policy(SHIPPED_MODEL)
     env = gym.make_vec("TwoLinkArmObstacles-v0", num_envs=16, vectorization_mode="vector_entry_point")
