@@ -38,7 +38,14 @@ def test_hyperparameters_are_zoo_style():
 def test_smoke_training_writes_a_model_that_loads_and_resumes(tmp_path):
     out = tmp_path / "run"
     main([*SMOKE, "--out", str(out), "--seed", "3"])
-    for name in ("model.zip", "vecnormalize.pkl", "config.json", "command.txt", "evaluations.csv", "best/model.zip"):
+    for name in (
+        "model.zip",
+        "vecnormalize.pkl",
+        "config.json",
+        "command.txt",
+        "evaluations.csv",
+        "best/model.zip",
+    ):
         assert (out / name).exists(), name
     config = json.loads((out / "config.json").read_text())
     assert config["resolved"]["total_timesteps"] == 2048 and config["args"]["seed"] == 3
