@@ -9,7 +9,7 @@ construction. Pure numpy; state arrays have shape ``(N,)``, obstacle arrays
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 from functools import cached_property
 
@@ -248,7 +248,7 @@ def action_to_velocity(model: ArmModel, action: Array) -> Array:
     return action * scale[:, None]
 
 
-def _where_possible(mask: NDArray[np.bool_], solve, *args) -> Array:
+def _where_possible(mask: NDArray[np.bool_], solve: Callable[..., Array], *args: object) -> Array:
     """``solve(*args)`` where ``mask`` holds and ``inf`` elsewhere, skipping the work if nowhere."""
     if not mask.any():
         return np.full(mask.shape, np.inf)

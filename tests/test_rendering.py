@@ -132,3 +132,33 @@ def test_rollout_command_writes_files_and_refuses_to_overwrite(tmp_path):
     main([*args, "--force"])
     assert video.stat().st_mtime_ns != before
     assert not list(tmp_path.glob(".*"))  # no temporary files left behind
+
+
+def test_rollout_takes_a_saved_model(tmp_path, capsys):
+    from arm_nav_env.cli import SHIPPED_MODEL, main
+
+    main(
+        [
+            "rollout",
+            "--policy",
+            str(SHIPPED_MODEL),
+            "--scenario",
+            "paper-sim1",
+            "--plot",
+            str(tmp_path / "ppo.png"),
+        ]
+    )
+    printed = capsys.readouterr().out
+    assert printed.startswith("ppo on paper-sim1 (seed 0): success")
+    assert (tmp_path / "ppo.png").stat().st_size > 10_000
+    with pytest.raises(SystemExit, match="not 'lyapunov'"):
+        main(["rollout", "--policy", str(tmp_path / "missing.zip")])
+
+
+def test_human_mode_draws_to_a_window_and_returns_none():
+    env = TwoLinkArmObstaclesEnv(scenario="paper-ex1", render_mode="human", dt=0.5)
+    assert env.metadata["render_fps"] == 2
+    env.reset(seed=0)  # human mode renders on reset and step
+    assert env.render() is None
+    assert pygame.display.get_surface() is not None
+    env.close()
