@@ -38,7 +38,6 @@ ARM_FIELDS = (
 )
 TASK_FIELDS = ("target_x", "target_y", "start_x", "start_y", "target_radius")
 SLOT_FIELDS = ("x", "y", "radius", "present", "clearance", "away_x", "away_y")
-OBSTACLE_FIELDS = tuple(f"obstacle_{name}" for name in SLOT_FIELDS)
 
 
 def observation_size(max_obstacles: int) -> int:
@@ -104,12 +103,6 @@ def task_observation(model: ArmModel, batch: ScenarioBatch) -> NDArray[np.float3
     slots[..., 2] = np.where(present, batch.obstacle_radius, 0.0)
     slots[..., 3] = present
     return obs
-
-
-def slot_columns(max_obstacles: int, name: str) -> NDArray[np.intp]:
-    """Indices of one per-slot field (``"clearance"``, ``"away_x"``, ...) in every slot."""
-    first = len(ARM_FIELDS) + len(TASK_FIELDS)
-    return first + len(SLOT_FIELDS) * np.arange(max_obstacles) + SLOT_FIELDS.index(name)
 
 
 def write_arm_observation(

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from arm_nav_env.dynamics import ArmModel, RewardWeights
-from arm_nav_env.observation import CLEARANCE_BOUND, OBSTACLE_CENTRE_BOUND, observation_bounds
+from arm_nav_env.observation import OBSTACLE_CENTRE_BOUND, observation_bounds
 from arm_nav_env.scenario import (
     PRESETS,
     RandomScenarioConfig,
@@ -145,6 +145,3 @@ class EnvSettings:
         for row, scenario in zip(random_rows, drawn, strict=True):
             scenarios[row] = scenario
         return scenarios
-
-
-__all__ = ["CLEARANCE_BOUND", "RENDER_MODES", "EnvSettings", "ScenarioSpec"]

@@ -192,8 +192,9 @@ def train(args: Args) -> Path:
             "total_timesteps": total,
             "policy": policy,
             "normalize": normalize,
-            **{k: repr(v) if k == "policy_kwargs" else v for k, v in params.items()},
+            **{k: v for k, v in params.items() if k not in ("policy_kwargs", "learning_rate", "clip_range")},
         },
+        "hyperparams_entry": yaml.safe_load(args.hyperparams.read_text(encoding="utf-8"))[args.env_id],
         "versions": _versions(),
     }
     write_text(out / "config.json", json.dumps(config, indent=2, default=str) + "\n", force=True)
