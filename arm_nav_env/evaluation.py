@@ -120,8 +120,9 @@ def _run_batch(
             clearance[rows] = final["clearance"][rows]
             step_cost[rows] = final["cost"][rows]
             time[rows] = final["time"][rows]
-            reasons = final["termination_reason"][rows]
-            outcome[rows] = [reason or "timeout" for reason in reasons]
+            # Only first episodes count: rows already finished run autoreset episodes.
+            first = np.flatnonzero(done & active)
+            outcome[first] = [reason or "timeout" for reason in final["termination_reason"][first]]
         new_position = end_obs[:, _EE].astype(np.float64)
         moved = norm(*(new_position - position).T)
         path += np.where(active, moved, 0.0)
@@ -132,7 +133,6 @@ def _run_batch(
         returns += np.where(active, rewards, 0.0)
         steps += active
         elapsed = np.where(active, time, elapsed)
-        outcome = np.where(active & ~done, "timeout", outcome)
         active &= ~done
     env.close()
     return [

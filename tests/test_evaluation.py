@@ -63,3 +63,14 @@ def test_wilson_interval_known_cases():
     assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
     assert wilson_interval(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)
     assert wilson_interval(0, 0) == (0.0, 1.0)
+
+
+def test_a_batch_gives_each_scenario_the_result_it_gets_alone():
+    # Rows that finish early keep running autoreset episodes; those must not overwrite them.
+    scenarios = [*PRESETS.values(), *EnvSettings.create().draw(["random"] * 21, np.random.default_rng(1))]
+    batched = run_episodes(LyapunovPolicy(), scenarios, batch_size=len(scenarios))
+    alone = [run_episodes(LyapunovPolicy(), [scenario])[0] for scenario in scenarios]
+    assert [r.outcome for r in batched] == [r.outcome for r in alone]
+    assert [r.time for r in batched] == pytest.approx([r.time for r in alone])
+    assert [r.min_clearance for r in batched] == pytest.approx([r.min_clearance for r in alone])
+    assert {r.outcome for r in batched} >= {"success", "collision", "timeout"}
