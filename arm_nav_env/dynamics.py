@@ -83,13 +83,13 @@ class RewardWeights:
     progress: float = 1.0
     """Per metre of distance to the target gained in the step."""
     success: float = 10.0
-    collision: float = 10.0
-    singularity: float = 10.0
+    collision: float = 50.0
+    singularity: float = 50.0
     time: float = 0.01
     """Per step."""
     control: float = 0.001
     """Per unit of squared normalised action."""
-    proximity: float = 0.1
+    proximity: float = 1.0
     """Per step, scaled by how deep the arm is inside the safety margin."""
 
     def __post_init__(self) -> None:

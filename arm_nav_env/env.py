@@ -104,8 +104,8 @@ class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
     (weights are constructor arguments, see `RewardWeights`):
     `reward_progress` (metres of distance to the target gained, ×1),
     `reward_success` (+10 on entering the target disk), `reward_collision`
-    (−10), `reward_singularity` (−10), `reward_time` (−0.01 per step),
-    `reward_control` (−0.001 |a|²) and `reward_proximity` (up to −0.1 per step
+    (−50), `reward_singularity` (−50), `reward_time` (−0.01 per step),
+    `reward_control` (−0.001 |a|²) and `reward_proximity` (up to −1 per step
     while the clearance is inside `safety_margin`).
 
     ## Starting State

@@ -58,8 +58,8 @@ def test_terminal_observation_of_a_success():
     assert arm_nav_env.unpack_observation(infos[0]["terminal_observation"]).distance <= 0.2 + 1e-5
 
 
-def evaluate(model, scenario="paper-sim1"):
-    env = gym.make("TwoLinkArmObstacles-v0", scenario=scenario)
+def evaluate(model, **kwargs):
+    env = gym.make("TwoLinkArmObstacles-v0", **kwargs)
     obs, info = env.reset(seed=0)
     total = 0.0
     for _ in range(1000):
@@ -72,14 +72,15 @@ def evaluate(model, scenario="paper-sim1"):
 
 @pytest.mark.parametrize("kind", ["native", "dummy"])
 def test_ppo_learns_on_the_adapter_and_on_dummy_vec_env(kind):
-    kwargs = {"scenario": "paper-sim1"}
+    # Mild penalties keep this 16k-step run about the adapter, not about reward tuning.
+    kwargs = {"scenario": "paper-sim1", "reward_weights": {"singularity": 10.0, "proximity": 0.1}}
     if kind == "native":
         venv = VecMonitor(make_sb3_vec_env(8, seed=0, **kwargs))
     else:
         venv = make_vec_env("TwoLinkArmObstacles-v0", n_envs=8, seed=0, env_kwargs=kwargs)
     model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, learning_rate=1e-3, seed=0, device="cpu")
-    before, before_distance = evaluate(model)
+    before, before_distance = evaluate(model, **kwargs)
     model.learn(16_384)
-    after, after_distance = evaluate(model)
+    after, after_distance = evaluate(model, **kwargs)
     assert after > before + 3.0
     assert after_distance < 0.6 * before_distance

@@ -100,7 +100,7 @@ def test_shipped_model_acts_in_the_action_space_and_refuses_other_observation_si
 
 @pytest.mark.slow
 def test_real_training_learns_to_reach_targets(tmp_path):
-    """300k steps of the committed config: the eval success rate passes 40% (the shipped run: ~50% at 100k)."""
+    """300k steps of the committed config: the eval success rate passes 40% (the shipped run: about 70% at 300k)."""
     import csv
 
     out = tmp_path / "real"

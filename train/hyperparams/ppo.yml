@@ -1,7 +1,7 @@
 # PPO hyperparameters keyed by env id, in rl-baselines3-zoo's format.
 TwoLinkArmObstacles-v0:
   n_envs: 16
-  n_timesteps: !!float 4e6
+  n_timesteps: !!float 6e6
   policy: 'MlpPolicy'
   normalize: "{'norm_obs': True, 'norm_reward': True}"
   n_steps: 256
