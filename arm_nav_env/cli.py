@@ -239,7 +239,7 @@ def markdown_table(results: dict[str, dict[str, Any]]) -> str:
     """One row per scenario set and policy; rates in % with 95% Wilson intervals."""
     header = (
         "| scenarios | policy | episodes | success % | collision % | singularity % | timeout % | "
-        "time to target (s) | path length (m) | smallest clearance (m) | cost (steps) | mean |a| |\n"
+        "time to target (s) | path length (m) | smallest clearance (m) | cost (steps) | mean ‖a‖ |\n"
         "|---|---|---|---|---|---|---|---|---|---|---|---|"
     )
     rows = [header]
