@@ -53,8 +53,10 @@ class ArmRenderer:
         self.fps = fps
         self.size = size
         self.scale = (size / 2 - 14) / model.reach  # pixels per metre
-        pygame.display.init()  # not pygame.init(): the mixer would probe audio devices
         if render_mode == "human":
+            # Only the display, not pygame.init(): the mixer would probe audio devices.
+            # rgb_array needs no display at all, so it works headless without SDL warnings.
+            pygame.display.init()
             self.window = pygame.display.set_mode((size, size))
             pygame.display.set_caption("TwoLinkArmObstacles-v0")
             self.clock = pygame.time.Clock()
