@@ -144,11 +144,8 @@ def arm_clearance_at(point: Point, obstacles: Sequence[Obstacle], l1: float, l2:
     """Smallest clearance of either link to any obstacle with the end-effector at ``point``."""
     if not obstacles:
         return math.inf
-    theta1, _ = inverse_kinematics(point[0], point[1], l1, l2)
-    elbow_x, elbow_y = elbow_position(theta1, l1)
     ox, oy, r = np.asarray(obstacles, dtype=np.float64).T
-    link1, link2 = link_clearances(elbow_x, elbow_y, point[0], point[1], ox, oy, r)
-    return float(min(link1.min(), link2.min()))
+    return float(_arm_clearance_batch(point[0], point[1], ox, oy, r, l1, l2).min())
 
 
 def validate_scenario(

@@ -199,8 +199,15 @@ class TwoLinkArmObstaclesVectorEnv(VectorEnv):
             start_batch = self._batch.take(rows)
             fresh = arm_clearances(self.model, start_state, start_batch)
             transition.clearances.replace_rows(rows, fresh, np.arange(len(rows)))
-            codes = np.where(done, 0, codes).astype(np.int8)
-            info.update(self._info(transition.clearance, codes))
+            # Only the reset rows' measurements change (distance, time and clearance
+            # arrays were updated in place above).
+            restarted = state_info(
+                self.model, start_state, self._distance[rows], fresh.smallest, self._elapsed[rows]
+            )
+            for key, value in restarted.items():
+                info[key][rows] = value
+            info["is_success"][rows] = False
+            info["termination_reason"][rows] = None
             first_obs = self._task_obs[rows]
             write_arm_observation(self.model, first_obs, start_state, start_batch, fresh)
             obs[rows] = first_obs
