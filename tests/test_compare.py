@@ -6,6 +6,9 @@ import json
 import pytest
 
 from arm_nav_env.cli import main
+
+# compare always draws outcomes.png
+pytest.importorskip("matplotlib", reason="arm-nav compare needs the 'plot' extra")
 from arm_nav_env.scenario import scenarios_from_json
 
 

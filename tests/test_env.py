@@ -52,6 +52,7 @@ def test_registration_and_fresh_interpreter_make():
 
 @pytest.mark.parametrize("scenario", ["random", "paper-sim1", "paper-ex1", "paper-ex2"])
 def test_gymnasium_check_env_passes_without_warnings(scenario):
+    pytest.importorskip("pygame", reason="check_env renders in every render mode: needs the 'render' extra")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(gym.make(ENV_ID, scenario=scenario).unwrapped)
@@ -78,6 +79,7 @@ def test_same_seed_gives_identical_rollouts():
 
 
 def test_pickle_round_trip_continues_identically():
+    pytest.importorskip("pygame", reason="rendering needs the 'render' extra")
     env = TwoLinkArmObstaclesEnv(render_mode="rgb_array")
     env.reset(seed=11)
     env.render()  # a renderer exists now; pickling must drop it

@@ -58,29 +58,70 @@ def test_terminal_observation_of_a_success():
     assert arm_nav_env.unpack_observation(infos[0]["terminal_observation"]).distance <= 0.2 + 1e-5
 
 
-def evaluate(model, **kwargs):
-    env = gym.make("TwoLinkArmObstacles-v0", **kwargs)
-    obs, info = env.reset(seed=0)
-    total = 0.0
-    for _ in range(1000):
-        obs, reward, terminated, truncated, info = env.step(model.predict(obs, deterministic=True)[0])
-        total += reward
-        if terminated or truncated:
-            break
-    return total, info["distance"]
+# Learning is measured on obstacle-free random tasks, where the best action is
+# the unit direction to the target: the probe is how well the deterministic
+# action points there over 128 fixed scenarios (cosine, 0 for an untrained net)
+# and how much of the distance 30 steps cover. Measured over seeds 0-9, torch
+# threads 1, 2 and 4, both VecEnvs: cosine 0.94-0.99 and covered fraction
+# 0.22-0.28 after 16k steps, about 0 before; with the progress reward's sign
+# flipped, cosine about -0.86. The thresholds leave 0.15 and 0.07 of margin.
+LEARNING_TASK = {"scenario": "random", "min_random_obstacles": 0, "max_random_obstacles": 0}
+LEARNING_WEIGHTS = {"singularity": 10.0, "proximity": 0.1}
+
+
+@pytest.fixture
+def one_torch_thread():
+    """Training results depend on torch's thread count; pin it for the test, then restore it."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def probe(model):
+    """(mean cosine of action and target direction, mean fraction of the distance covered in 30 steps)."""
+    env = arm_nav_env.TwoLinkArmObstaclesVectorEnv(num_envs=128, **LEARNING_TASK)
+    obs, info = env.reset(seed=12345)
+    targets = np.array([scenario.target for scenario in env.scenarios])
+    direction = targets - env.end_effector
+    action = model.predict(obs, deterministic=True)[0]
+    cosine = (action * direction).sum(-1) / (
+        np.linalg.norm(action, axis=-1) * np.linalg.norm(direction, axis=-1) + 1e-12
+    )
+    start_distance = info["distance"].copy()
+    final_distance, ended = start_distance.copy(), np.zeros(128, dtype=bool)
+    for _ in range(30):
+        obs, _, terminated, truncated, info = env.step(model.predict(obs, deterministic=True)[0])
+        final_distance = np.where(ended, final_distance, info["distance"])
+        ended |= terminated | truncated
+    return float(cosine.mean()), float(((start_distance - final_distance) / start_distance).mean())
+
+
+def train_briefly(kind, progress=1.0):
+    kwargs = {**LEARNING_TASK, "reward_weights": {**LEARNING_WEIGHTS, "progress": progress}}
+    if kind == "native":
+        venv = VecMonitor(make_sb3_vec_env(8, seed=0, max_episode_steps=200, **kwargs))
+    else:
+        venv = make_vec_env(
+            "TwoLinkArmObstacles-v0", n_envs=8, seed=0, env_kwargs={**kwargs, "max_episode_steps": 200}
+        )
+    model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, learning_rate=1e-3, seed=0, device="cpu")
+    before = probe(model)
+    model.learn(16_384)
+    return before, probe(model)
 
 
 @pytest.mark.parametrize("kind", ["native", "dummy"])
-def test_ppo_learns_on_the_adapter_and_on_dummy_vec_env(kind):
-    # Mild penalties keep this 16k-step run about the adapter, not about reward tuning.
-    kwargs = {"scenario": "paper-sim1", "reward_weights": {"singularity": 10.0, "proximity": 0.1}}
-    if kind == "native":
-        venv = VecMonitor(make_sb3_vec_env(8, seed=0, **kwargs))
-    else:
-        venv = make_vec_env("TwoLinkArmObstacles-v0", n_envs=8, seed=0, env_kwargs=kwargs)
-    model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, learning_rate=1e-3, seed=0, device="cpu")
-    before, before_distance = evaluate(model, **kwargs)
-    model.learn(16_384)
-    after, after_distance = evaluate(model, **kwargs)
-    assert after > before + 3.0
-    assert after_distance < 0.6 * before_distance
+def test_ppo_learns_on_the_adapter_and_on_dummy_vec_env(kind, one_torch_thread):
+    (cosine_before, covered_before), (cosine_after, covered_after) = train_briefly(kind)
+    assert abs(cosine_before) < 0.3 and abs(covered_before) < 0.02
+    assert cosine_after > 0.8
+    assert covered_after > 0.15
+
+
+def test_ppo_learns_the_opposite_when_progress_is_penalised(one_torch_thread):
+    # The negative control: the probe follows the reward, it does not pass by itself.
+    _, (cosine_after, covered_after) = train_briefly("native", progress=-1.0)
+    assert cosine_after < -0.5 and covered_after < 0.0

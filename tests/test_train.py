@@ -115,6 +115,8 @@ def test_real_training_learns_to_reach_targets(tmp_path):
             "--checkpoint-freq",
             "0",
             "--no-progress-bar",
+            "--torch-threads",
+            "1",
             "--out",
             str(out),
         ]

@@ -147,6 +147,7 @@ def test_seeded_random_scenarios_are_reproducible():
 
 
 def test_render_returns_one_frame_per_env():
+    pytest.importorskip("pygame", reason="rendering needs the 'render' extra")
     vector = TwoLinkArmObstaclesVectorEnv(num_envs=2, render_mode="rgb_array", scenario="paper-ex1")
     vector.reset(seed=0)
     vector.step(np.zeros((2, 2)))

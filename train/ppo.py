@@ -47,6 +47,8 @@ class Args:
     """Seed of the env, the policy and the sampling."""
     device: str = "cpu"
     """Torch device; an MLP policy trains fastest on the CPU."""
+    torch_threads: int = 0
+    """Torch CPU threads (0: torch's default); the trained weights depend on it, so pin it to reproduce a run."""
     out: Path = Path("runs/ppo")
     """Run folder: config, command, checkpoints, TensorBoard logs, the final model."""
     force: bool = False
@@ -179,6 +181,10 @@ def train(args: Args) -> Path:
     normalize = {"norm_obs": True, "norm_reward": True} if normalize is True else (normalize or {})
     policy = params.pop("policy", "MlpPolicy")
 
+    if args.torch_threads < 0:
+        raise ValueError(f"torch_threads must be >= 0 (0: torch's default), got {args.torch_threads}")
+    if args.torch_threads:
+        torch.set_num_threads(args.torch_threads)
     out = prepare_output_dir(args.out, args.force)
     config = {
         "args": {
@@ -190,6 +196,7 @@ def train(args: Args) -> Path:
         "resolved": {
             "n_envs": n_envs,
             "total_timesteps": total,
+            "torch_threads": torch.get_num_threads(),
             "policy": policy,
             "normalize": normalize,
             **{k: v for k, v in params.items() if k not in ("policy_kwargs", "learning_rate", "clip_range")},
