@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-from arm_nav_env.dynamics import ArmModel, RewardWeights
+from arm_nav_env.core import MAX_EPISODE_STEPS, EnvParams, RewardWeights
 from arm_nav_env.env import TwoLinkArmObstaclesEnv
 from arm_nav_env.observation import ObservationFields, observation_size, unpack_observation
 from arm_nav_env.scenario import (
@@ -24,7 +24,6 @@ from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
 __version__ = "0.1.0"
 
 ENV_IDS = ("TwoLinkArmObstacles-v0",)
-MAX_EPISODE_STEPS = 1000
 
 if ENV_IDS[0] not in registry:
     register(
@@ -38,7 +37,7 @@ __all__ = [
     "ENV_IDS",
     "MAX_EPISODE_STEPS",
     "PRESETS",
-    "ArmModel",
+    "EnvParams",
     "ObservationFields",
     "RandomScenarioConfig",
     "RewardWeights",

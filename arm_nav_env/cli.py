@@ -86,9 +86,9 @@ def rollout(args: argparse.Namespace) -> dict[str, Any]:
         fig = trajectory_figure(
             episode["scenario"],
             [(name, theta1, theta2)],
-            l1=base.model.l1,
-            l2=base.model.l2,
-            d_max=base.d_max,
+            l1=base.params.l1,
+            l2=base.params.l2,
+            d_max=getattr(policy, "d_max", None),
             title=title,
         )
         save_figure(fig, args.plot, force=args.force)
@@ -113,17 +113,10 @@ def run_single_episode(
     base = env.unwrapped
     frames = [env.render()] if record else []
     angles = [base.joint_angles]
-    position = np.array(base.end_effector)
-    path, clearance, steps = 0.0, info["clearance"], 0
     while True:
         action, _ = policy.predict(obs, deterministic=True)
         obs, _, terminated, truncated, info = env.step(action)
-        steps += 1
         angles.append(base.joint_angles)
-        new_position = np.array(base.end_effector)
-        path += float(np.linalg.norm(new_position - position))
-        position = new_position
-        clearance = min(clearance, info["clearance"])
         if record:
             frames.append(env.render())
         if terminated or truncated:
@@ -132,9 +125,9 @@ def run_single_episode(
         "scenario": base.scenario,
         "outcome": info["termination_reason"] or "timeout",
         "time": info["time"],
-        "steps": steps,
-        "path_length": path,
-        "min_clearance": clearance,
+        "steps": info["episode_steps"],
+        "path_length": info["episode_path_length"],
+        "min_clearance": info["episode_min_clearance"],
         "angles": angles,
         "frames": frames,
     }
@@ -161,10 +154,10 @@ def compare(args: argparse.Namespace) -> dict[str, Any]:
         random_name = Path(args.scenarios).stem
         random_set = scenarios_from_json(Path(args.scenarios).read_text(encoding="utf-8"))
         for scenario in random_set:
-            env.unwrapped.settings.checked(scenario)
+            env.unwrapped.params.resolve(scenario)
     else:
         random_name = "random"
-        random_set = env.unwrapped.settings.draw(["random"] * args.episodes, np.random.default_rng(args.seed))
+        random_set = env.unwrapped.params.draw(["random"] * args.episodes, np.random.default_rng(args.seed))
     sets = {name: [arm_nav_env.PRESETS[name]] for name in ("paper-sim1", "paper-ex1", "paper-ex2")}
     sets[random_name] = random_set
 
@@ -362,11 +355,11 @@ def _progress_bar(total: int, enabled: bool) -> Any:
 
 def scenarios_command(args: argparse.Namespace) -> None:
     """Write a seeded random scenario set as JSON."""
+    from arm_nav_env.core import EnvParams
     from arm_nav_env.files import write_text
     from arm_nav_env.scenario import scenarios_to_json
-    from arm_nav_env.settings import EnvSettings
 
-    scenarios = EnvSettings.create().draw(["random"] * args.count, np.random.default_rng(args.seed))
+    scenarios = EnvParams().draw(["random"] * args.count, np.random.default_rng(args.seed))
     write_text(args.out, scenarios_to_json(scenarios) + "\n", force=args.force)
     print(f"wrote {args.count} scenarios to {args.out}")
 

@@ -1,32 +1,21 @@
-"""The ``TwoLinkArmObstacles-v0`` environment."""
+"""The ``TwoLinkArmObstacles-v0`` environment: a batch of one over the functional core."""
 
 from __future__ import annotations
 
+import inspect
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from arm_nav_env.dynamics import (
-    TERMINATION_REASONS,
-    ArmState,
-    Clearances,
-    RewardWeights,
-    ScenarioBatch,
-    action_to_velocity,
-    arm_clearances,
-    reward_terms,
-    state_info,
-    step_arms,
-    termination_codes,
-)
-from arm_nav_env.observation import task_observation, write_arm_observation
+from arm_nav_env import core
+from arm_nav_env.core import EnvParams, ScenarioSpec
 from arm_nav_env.scenario import Scenario
-from arm_nav_env.settings import RENDER_MODES, EnvSettings, ScenarioSpec
+from arm_nav_env.shell import ArmNavShell
 
 
-class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
+class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
     """
     ## Description
 
@@ -44,15 +33,16 @@ class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
     by the exact flow of system (1) under that hold: the end-effector moves on a
     straight line and the joints follow the paper's inverse kinematics on the
     branch `0 < θ2 < π`. Target entry and the singularity margin are solved
-    exactly on that segment; collisions are checked at sub-steps at most
-    `collision_resolution` metres of link motion apart, so the arm cannot pass
-    through an obstacle within a step.
+    exactly on that segment, and the first contact of either link with an
+    obstacle by conservative advancement (`arm_nav_env.collision`), which
+    cannot skip a contact for any obstacle size or step length: the arm stops
+    at the contact, with its clearance within 1e-9 m of zero.
 
     ## Action Space
 
     `Box(-1, 1, (2,), float32)`: the end-effector velocity `(u1, u2)` divided by
-    `v_max`. Actions of norm above 1 are scaled to norm 1; a NaN or infinite
-    action raises `ValueError`.
+    `v_max`. Actions of norm above 1 are scaled to norm 1 (huge finite ones
+    too); a NaN or infinite action raises `ValueError`.
 
     | Num | Action                              | Min | Max | Unit  |
     |-----|-------------------------------------|-----|-----|-------|
@@ -121,9 +111,17 @@ class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
     Terminates on success (end-effector inside the target disk), collision
     (either link touches an obstacle) or singularity (`R0 ≤ singularity_margin`,
     which includes leaving the reachable annulus); `info["termination_reason"]`
-    says which. Truncates after 1000 steps (100 s at `dt = 0.1`): the paper's
+    says which. Truncates after `max_episode_steps` = 1000 steps (100 s at
+    `dt = 0.1`; `gym.make`'s TimeLimit uses the same number): the paper's
     controller slows exponentially and needs about `(D0/|v0|) ln(D0/r_T)`
-    seconds, 55 s for Table I.
+    seconds, 55 s for Table I. Stepping an ended episode without `reset()`
+    raises `ResetNeeded`.
+
+    `info` holds every reward term, `is_success`, `termination_reason`,
+    `distance`, `clearance`, `singularity_distance`, `lyapunov`, `cost`, `time`
+    and the episode's metrics so far: `episode_steps`, `episode_path_length`,
+    `episode_min_clearance`, `episode_cost`, `episode_mean_action_norm`,
+    `episode_return`.
 
     ## Arguments
 
@@ -132,18 +130,27 @@ class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
       overrides it for one episode.
     - `l1`, `l2`: link lengths, m (6, 6). `dt`: control step, s (0.1).
       `v_max`: largest end-effector speed, m/s (1).
+      `v_max * dt` must not exceed the workspace's diameter `2 (l1 + l2)`.
     - `max_obstacles`: observation slots (8). `min_random_obstacles`,
-      `max_random_obstacles`: count range of random scenarios (1, 4).
-    - `d_max`: the paper's sensing region, m (1); observation consumers such as
-      the Lyapunov policy read it from the env.
-    - `singularity_margin` (0.25 m), `safety_margin` (0.25 m),
-      `collision_resolution` (0.05 m), `enforce_assumption_1` (True).
-    - `reward_weights`: a `RewardWeights` or a dict of its fields.
+      `max_random_obstacles`: count range of random scenarios (1, 4); random
+      scenarios scale with the arm's reach.
+    - `singularity_margin` (0.25 m, > 0), `safety_margin` (0.25 m),
+      `enforce_assumption_1` (True).
+    - `reward_weights`: a `RewardWeights` or a dict of some of its fields.
+    - `max_episode_steps`: truncation (1000; `None` for never).
     - `render_mode`: `None`, `"human"` or `"rgb_array"`.
+
+    All but `render_mode` are the fields of `arm_nav_env.EnvParams`, the one
+    place they are validated: a wrong type or value raises `ValueError` naming
+    the field (`enforce_assumption_1="False"` is refused, not read as true).
+    The paper's sensing region `d_max` belongs to its controller
+    (`baselines.LyapunovPolicy`), not to the env.
 
     ## Version History
 
-    - v0: initial version.
+    - v0: initial version; exact continuous collision detection replaced
+      sub-step checks (`collision_resolution` is gone) and `d_max` moved to
+      the controller.
 
     ## Example
 
@@ -160,59 +167,16 @@ class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
     True
     """
 
-    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
 
     def __init__(
-        self,
-        scenario: ScenarioSpec = "random",
-        *,
-        l1: float = 6.0,
-        l2: float = 6.0,
-        dt: float = 0.1,
-        v_max: float = 1.0,
-        max_obstacles: int = 8,
-        min_random_obstacles: int = 1,
-        max_random_obstacles: int = 4,
-        d_max: float = 1.0,
-        singularity_margin: float = 0.25,
-        safety_margin: float = 0.25,
-        collision_resolution: float = 0.05,
-        enforce_assumption_1: bool = True,
-        reward_weights: RewardWeights | dict[str, float] | None = None,
-        render_mode: str | None = None,
+        self, scenario: ScenarioSpec = "random", *, render_mode: str | None = None, **params: Any
     ) -> None:
-        self.settings = EnvSettings.create(
-            scenario,
-            l1=l1,
-            l2=l2,
-            dt=dt,
-            v_max=v_max,
-            max_obstacles=max_obstacles,
-            min_random_obstacles=min_random_obstacles,
-            max_random_obstacles=max_random_obstacles,
-            d_max=d_max,
-            singularity_margin=singularity_margin,
-            safety_margin=safety_margin,
-            collision_resolution=collision_resolution,
-            enforce_assumption_1=enforce_assumption_1,
-            reward_weights=reward_weights,
-            render_mode=render_mode,
-        )
-        self.model = self.settings.model
-        self.max_obstacles = self.settings.max_obstacles
-        self.d_max = self.settings.d_max
-        self.reward_weights = self.settings.reward_weights
-        self.render_mode = render_mode
-        self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / self.model.dt))}
+        self._setup_shell(EnvParams(scenario=scenario, **params), render_mode)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        low, high = self.settings.observation_bounds()
+        low, high = self.params.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        self._batch = ScenarioBatch.empty(1, self.max_obstacles)
-        self._scenario: Scenario | None = None
-        self._state: ArmState | None = None
-        self._renderer: Any = None
-        self._trail: list[tuple[float, float]] = []
-        self._last_info: dict[str, Any] = {}
+        self._info: dict[str, Any] = {}
 
     # -- Gymnasium API -----------------------------------------------------
 
@@ -224,112 +188,94 @@ class TwoLinkArmObstaclesEnv(gym.Env[np.ndarray, np.ndarray]):
         unknown = set(options) - {"scenario"}
         if unknown:
             raise ValueError(f"reset options has unknown keys {sorted(unknown)}; only 'scenario' is accepted")
-        spec = self.settings.checked(options["scenario"]) if "scenario" in options else self.settings.scenario
-        (self._scenario,) = self.settings.draw([spec], self.np_random)
-        self._batch.set_row(0, self._scenario)
-        self._state = ArmState.at_start(self.model, self._batch)
-        self._task_obs = task_observation(self.model, self._batch)
-        clearances = arm_clearances(self.model, self._state, self._batch)
-        self._distance = self._batch.start_distance.copy()
-        self._elapsed = np.zeros(1)
-        self._trail = [self._scenario.start]
-        info = self._info(clearances.smallest, 0)
-        obs = self._observe(clearances)
+        spec = options.get("scenario", self.params.scenario)
+        state = core.initial(self.params, [spec], self.np_random)
+        self._set_state(state)
+        self._info = _first_row(core.info(self.params, state))
         if self.render_mode == "human":
             self.render()
-        return obs, info
+        return core.observation(self.params, state)[0], dict(self._info)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
-        if self._state is None:
-            raise gym.error.ResetNeeded("call reset() before step()")
+        state = self._require_reset()
+        if core.terminal(self.params, state)[0] or core.truncated(self.params, state)[0]:
+            reason = core.TERMINATION_REASONS[int(state.outcome[0])] or "truncated"
+            raise gym.error.ResetNeeded(f"the episode has ended ({reason}); call reset() before step()")
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {action.shape}")
-        velocity = action_to_velocity(self.model, action[None, :])
-        transition = step_arms(self.model, self._state, self._batch, velocity, self._distance)
-        terms = reward_terms(
-            self.reward_weights, self.model, transition, self._distance, velocity / self.model.v_max
-        )
-        self._state = transition.state
-        self._distance = transition.distance
-        self._elapsed = self._elapsed + transition.elapsed
-        code = int(termination_codes(transition)[0])
-        info = self._info(transition.clearance, code)
-        reward = 0.0
-        for name, value in terms.items():
-            info[name] = float(value[0])
-            reward += info[name]
-        self._trail.append((float(self._state.x[0]), float(self._state.y[0])))
-        obs = self._observe(transition.clearances)
+        if not np.isfinite(action).all():
+            raise ValueError(f"action must be finite, got {action.tolist()}")
+        clipped = core.clip_actions(action[None, :], 1)
+        state, step = core.transition(self.params, state, clipped)
+        rewards, terms = core.reward(self.params, state, step)
+        state = core.add_return(state, rewards)
+        self._set_state(state, restarted=np.empty(0, dtype=np.intp))
+        self._info = {**_first_row(core.info(self.params, state)), **_first_row(terms)}
         if self.render_mode == "human":
             self.render()
-        return obs, reward, code != 0, False, info
-
-    def _observe(self, clearances: Clearances) -> np.ndarray:
-        obs = self._task_obs.copy()
-        write_arm_observation(self.model, obs, self._state, self._batch, clearances)
-        return obs[0]
-
-    def _info(self, clearance: np.ndarray, code: int) -> dict[str, Any]:
-        reason = TERMINATION_REASONS[code]
-        info: dict[str, Any] = {"is_success": reason == "success", "termination_reason": reason}
-        measured = state_info(self.model, self._state, self._distance, clearance, self._elapsed)
-        for name, value in measured.items():
-            info[name] = float(value[0])
-        self._last_info = info
-        return info
+        terminated = bool(core.terminal(self.params, state)[0])
+        truncated = bool(core.truncated(self.params, state)[0])
+        return (
+            core.observation(self.params, state)[0],
+            float(rewards[0]),
+            terminated,
+            truncated,
+            dict(self._info),
+        )
 
     # -- read-only state ---------------------------------------------------
 
     @property
     def joint_angles(self) -> tuple[float, float]:
         """Current ``(θ1, θ2)`` in rad (θ1 unwrapped)."""
-        self._require_reset()
-        return float(self._state.theta1[0]), float(self._state.theta2[0])
+        theta1, theta2 = self._joint_angles[0]
+        return float(theta1), float(theta2)
 
     @property
     def end_effector(self) -> tuple[float, float]:
         """Current end-effector ``(x, y)`` in m."""
-        self._require_reset()
-        return float(self._state.x[0]), float(self._state.y[0])
+        x, y = self._end_effectors[0]
+        return float(x), float(y)
 
     @property
     def scenario(self) -> Scenario:
         """The scenario of the current episode."""
-        self._require_reset()
-        return self._scenario
-
-    def _require_reset(self) -> None:
-        if self._state is None:
-            raise gym.error.ResetNeeded("call reset() first")
+        return self._scenarios[0]
 
     # -- rendering ---------------------------------------------------------
 
     def render(self) -> np.ndarray | None:
+        """An ``(H, W, 3)`` uint8 frame in ``rgb_array`` mode; draws to a window in ``human`` mode."""
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
-        self._require_reset()
-        if self._renderer is None:
-            from arm_nav_env.rendering import ArmRenderer
-
-            self._renderer = ArmRenderer(
-                self.model, self.d_max, self.render_mode, self.metadata["render_fps"]
-            )
-        return self._renderer.draw(
-            scenario=self._scenario,
-            theta1=float(self._state.theta1[0]),
-            theta2=float(self._state.theta2[0]),
-            trail=self._trail,
-            info=self._last_info,
-        )
+        return self._draw(0, self.render_mode, self._row_info(0))
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._close_renderer()
 
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        state["_renderer"] = None  # a pygame Surface does not pickle
-        return state
+
+def _first_row(values: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Row 0 of batched info as Python scalars (SB3's and Gymnasium's checkers want them)."""
+    return {
+        key: value[0].item() if isinstance(value[0], np.generic) else value[0]
+        for key, value in values.items()
+    }
+
+
+def _signature() -> inspect.Signature:
+    """``help()`` and IDEs show the parameters of :class:`EnvParams` as the constructor's keywords."""
+    parameters = [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
+    for item in inspect.signature(EnvParams).parameters.values():
+        kind = (
+            inspect.Parameter.POSITIONAL_OR_KEYWORD
+            if item.name == "scenario"
+            else inspect.Parameter.KEYWORD_ONLY
+        )
+        parameters.append(item.replace(kind=kind))
+    parameters.append(inspect.Parameter("render_mode", inspect.Parameter.KEYWORD_ONLY, default=None))
+    return inspect.Signature(parameters)
+
+
+TwoLinkArmObstaclesEnv.__init__.__signature__ = _signature()  # type: ignore[attr-defined]

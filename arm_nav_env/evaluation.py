@@ -13,14 +13,22 @@ from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
 import numpy as np
+from gymnasium.vector import AutoresetMode
 
-from arm_nav_env.geometry import norm
-from arm_nav_env.observation import ARM_FIELDS
 from arm_nav_env.scenario import Scenario
 from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
 
 OUTCOMES = ("success", "collision", "singularity", "timeout")
-_EE = (ARM_FIELDS.index("end_effector_x"), ARM_FIELDS.index("end_effector_y"))
+# The episode metrics the core accumulates, read from each episode's last info.
+EPISODE_METRICS = (
+    "time",
+    "episode_steps",
+    "episode_path_length",
+    "episode_min_clearance",
+    "episode_cost",
+    "episode_mean_action_norm",
+    "episode_return",
+)
 
 
 class Policy(Protocol):
@@ -95,56 +103,35 @@ def _run_batch(
     policy: Policy, scenarios: list[Scenario], env_kwargs: dict[str, Any], max_episode_steps: int | None
 ) -> list[EpisodeResult]:
     n = len(scenarios)
-    env = TwoLinkArmObstaclesVectorEnv(num_envs=n, max_episode_steps=max_episode_steps, **env_kwargs)
-    obs, info = env.reset(seed=0, options={"scenario": scenarios})
+    limit = {} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}
+    env = TwoLinkArmObstaclesVectorEnv(
+        num_envs=n, autoreset_mode=AutoresetMode.SAME_STEP, **{**env_kwargs, **limit}
+    )
+    obs, _ = env.reset(seed=0, options={"scenario": scenarios})
     active = np.ones(n, dtype=bool)
-    position = obs[:, _EE].astype(np.float64)
-    path = np.zeros(n)
-    min_clearance = info["clearance"].copy()
-    cost, action_norm, returns = np.zeros(n), np.zeros(n), np.zeros(n)
-    steps = np.zeros(n, dtype=np.int64)
-    outcome = np.full(n, "timeout", dtype=object)
-    elapsed = np.zeros(n)
+    ended: dict[str, np.ndarray] = {}
     while active.any():
         actions, _ = policy.predict(obs, deterministic=True)
-        actions = np.asarray(actions, dtype=np.float32).reshape(n, 2)
-        obs, rewards, terminated, truncated, info = env.step(actions)
+        obs, _, terminated, truncated, info = env.step(np.asarray(actions, dtype=np.float32).reshape(n, 2))
         done = terminated | truncated
-        final = info.get("final_info", {})
-        # Rows that ended report their final step; the others their current one.
-        end_obs = obs.copy()
-        clearance, step_cost, time = info["clearance"].copy(), info["cost"].copy(), info["time"].copy()
-        if done.any():
-            rows = np.flatnonzero(done)
-            end_obs[rows] = np.stack(list(info["final_obs"][rows]))
-            clearance[rows] = final["clearance"][rows]
-            step_cost[rows] = final["cost"][rows]
-            time[rows] = final["time"][rows]
-            # Only first episodes count: rows already finished run autoreset episodes.
-            first = np.flatnonzero(done & active)
-            outcome[first] = [reason or "timeout" for reason in final["termination_reason"][first]]
-        new_position = end_obs[:, _EE].astype(np.float64)
-        moved = norm(*(new_position - position).T)
-        path += np.where(active, moved, 0.0)
-        position = new_position
-        min_clearance = np.where(active, np.minimum(min_clearance, clearance), min_clearance)
-        cost += np.where(active, step_cost, 0.0)
-        action_norm += np.where(active, np.minimum(norm(actions[:, 0], actions[:, 1]), 1.0), 0.0)
-        returns += np.where(active, rewards, 0.0)
-        steps += active
-        elapsed = np.where(active, time, elapsed)
+        # Only first episodes count: rows already finished run autoreset episodes.
+        first = np.flatnonzero(done & active)
+        if len(first):
+            final = info["final_info"]
+            for key in ("termination_reason", *EPISODE_METRICS):
+                ended.setdefault(key, np.empty(n, dtype=final[key].dtype))[first] = final[key][first]
         active &= ~done
     env.close()
     return [
         EpisodeResult(
-            outcome=str(outcome[i]),
-            time=float(elapsed[i]),
-            steps=int(steps[i]),
-            path_length=float(path[i]),
-            min_clearance=float(min_clearance[i]),
-            cost=float(cost[i]),
-            mean_action_norm=float(action_norm[i] / max(steps[i], 1)),
-            episode_return=float(returns[i]),
+            outcome=ended["termination_reason"][i] or "timeout",
+            time=float(ended["time"][i]),
+            steps=int(ended["episode_steps"][i]),
+            path_length=float(ended["episode_path_length"][i]),
+            min_clearance=float(ended["episode_min_clearance"][i]),
+            cost=float(ended["episode_cost"][i]),
+            mean_action_norm=float(ended["episode_mean_action_norm"][i]),
+            episode_return=float(ended["episode_return"][i]),
         )
         for i in range(n)
     ]

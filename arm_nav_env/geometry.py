@@ -191,3 +191,31 @@ def annulus_exit_time(
     first = np.fmin(np.where(a > 0.0, outer, np.inf), np.where(a > 0.0, inner, np.inf))
     first = np.where((outer_c >= 0.0) | (inner_c <= 0.0), 0.0, first)
     return np.where(first <= t_max, np.maximum(first, 0.0), np.inf)
+
+
+def segment_radius_range(ax: ArrayLike, ay: ArrayLike, bx: ArrayLike, by: ArrayLike) -> tuple[Array, Array]:
+    """Smallest and largest distance ``(r_min, r_max)`` from the origin to a point of segment AB."""
+    closest_x, closest_y, _ = closest_point_on_segment(ax, ay, bx, by, 0.0, 0.0)
+    return norm(closest_x, closest_y), np.maximum(norm(ax, ay), norm(bx, by))
+
+
+def sin_theta2_at_radius(radius: ArrayLike, l1: float, l2: float) -> Array:
+    """``|sin θ2|`` of the arm with its end-effector at distance ``radius`` from the base.
+
+    From ``|P|² = l1² + l2² − 2 l1 l2 cos θ2``.
+    """
+    radius = np.asarray(radius, dtype=np.float64)
+    cos_theta2 = np.clip((l1 * l1 + l2 * l2 - radius * radius) / (2.0 * l1 * l2), -1.0, 1.0)
+    return np.sqrt(1.0 - cos_theta2 * cos_theta2)
+
+
+def smallest_sin_theta2_on_segment(
+    ax: ArrayLike, ay: ArrayLike, bx: ArrayLike, by: ArrayLike, l1: float, l2: float
+) -> Array:
+    """Smallest ``|sin θ2|`` while the end-effector runs along segment AB.
+
+    ``|cos θ2|`` is monotone in ``|P|`` on either side of ``|P|² = l1² + l2²``,
+    so over the segment's radius range the extreme lies at one of its ends.
+    """
+    r_min, r_max = segment_radius_range(ax, ay, bx, by)
+    return np.minimum(sin_theta2_at_radius(r_min, l1, l2), sin_theta2_at_radius(r_max, l1, l2))

@@ -1,4 +1,4 @@
-"""The observation vector: its layout, bounds, construction and unpacking.
+"""The observation vector's layout: one table of names, offsets, bounds and units, and unpacking.
 
 The layout is the same for the single and the vector env. Positions are in m,
 in the arm's base frame. Each of the ``max_obstacles`` slots holds
@@ -6,143 +6,117 @@ in the arm's base frame. Each of the ``max_obstacles`` slots holds
 1 for an obstacle (0 for an empty slot), link 2's clearance ``R_l`` and the
 vector ``X*_l − o_l`` from the centre to link 2's closest point. Empty slots
 are zeros with the clearance at its upper bound.
+
+:data:`ARM_LAYOUT`, :data:`TASK_LAYOUT` and :data:`SLOT_LAYOUT` are the single
+source of the layout: the bounds, :func:`unpack_observation` and the env
+docstring's table (checked by a test) all come from them.
 """
 
 from __future__ import annotations
 
+import re
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from arm_nav_env.dynamics import ArmModel, ArmState, Clearances, ScenarioBatch
-from arm_nav_env.geometry import norm, singularity_distance
-from arm_nav_env.kinematics import elbow_position
 
-# Fields that change every step, in order; then the per-episode ones.
-ARM_FIELDS = (
-    "cos_theta1",
-    "sin_theta1",
-    "cos_theta2",
-    "sin_theta2",
-    "end_effector_x",
-    "end_effector_y",
-    "to_target_x",
-    "to_target_y",
-    "distance",
-    "target_direction_x",
-    "target_direction_y",
-    "singularity_distance",
-    "elbow_x",
-    "elbow_y",
+@dataclass(frozen=True)
+class ObservationField:
+    """One entry of the observation: its name, meaning, bounds (in terms of ``L``, ``l1``, ``l2``) and unit."""
+
+    name: str
+    description: str
+    low: str
+    """Lower bound as written in the docs: a number or ``[-][k]L``, ``[-]l1``, ``[-]l2``."""
+    high: str
+    unit: str
+
+    def bounds(self, l1: float, l2: float) -> tuple[float, float]:
+        """Numeric ``(low, high)`` for links ``l1``, ``l2``."""
+        return _bound(self.low, l1, l2), _bound(self.high, l1, l2)
+
+
+def _bound(text: str, l1: float, l2: float) -> float:
+    match = re.fullmatch(r"(-?)(\d*)(L|l1|l2)?", text)
+    if match is None:
+        raise ValueError(f"bad bound {text!r}")
+    sign, number, symbol = match.groups()
+    if symbol is None:
+        return float(text)
+    scale = {"L": l1 + l2, "l1": l1, "l2": l2}[symbol] * (float(number) if number else 1.0)
+    return -scale if sign else scale
+
+
+OBSTACLE_CENTRE_BOUND = 2.0
+"""Obstacle centres lie within ``±2L`` (scenario validation keeps them there)."""
+CLEARANCE_BOUND = 4.0
+"""Clearances are clipped to ``4L``; an empty slot reports that."""
+
+ARM_LAYOUT = (
+    ObservationField("cos_theta1", "cos θ1", "-1", "1", "-"),
+    ObservationField("sin_theta1", "sin θ1", "-1", "1", "-"),
+    ObservationField("cos_theta2", "cos θ2", "-1", "1", "-"),
+    ObservationField("sin_theta2", "sin θ2", "-1", "1", "-"),
+    ObservationField("end_effector_x", "end-effector x", "-L", "L", "m"),
+    ObservationField("end_effector_y", "end-effector y", "-L", "L", "m"),
+    ObservationField("to_target_x", "target x − end-effector x", "-2L", "2L", "m"),
+    ObservationField("to_target_y", "target y − end-effector y", "-2L", "2L", "m"),
+    ObservationField("distance", "distance to the target centre", "0", "2L", "m"),
+    ObservationField("target_direction_x", "unit direction to the target, x", "-1", "1", "-"),
+    ObservationField("target_direction_y", "unit direction to the target, y", "-1", "1", "-"),
+    ObservationField("singularity_distance", "R0 = l2 sin θ2, distance to the singular line", "0", "l2", "m"),
+    ObservationField("elbow_x", "elbow x", "-l1", "l1", "m"),
+    ObservationField("elbow_y", "elbow y", "-l1", "l1", "m"),
 )
-TASK_FIELDS = ("target_x", "target_y", "start_x", "start_y", "target_radius")
-SLOT_FIELDS = ("x", "y", "radius", "present", "clearance", "away_x", "away_y")
+"""Fields that change every step, in order."""
+TASK_LAYOUT = (
+    ObservationField("target_x", "target x (p1)", "-L", "L", "m"),
+    ObservationField("target_y", "target y (p2)", "-L", "L", "m"),
+    ObservationField("start_x", "start x, x(0)", "-L", "L", "m"),
+    ObservationField("start_y", "start y, y(0)", "-L", "L", "m"),
+    ObservationField("target_radius", "target radius r_T", "0", "L", "m"),
+)
+"""Fields fixed for an episode, after the arm fields."""
+SLOT_LAYOUT = (
+    ObservationField("x", "obstacle k centre x", "-2L", "2L", "m"),
+    ObservationField("y", "obstacle k centre y", "-2L", "2L", "m"),
+    ObservationField("radius", "obstacle k radius", "0", "L", "m"),
+    ObservationField("present", "obstacle k present (1) or empty slot (0)", "0", "1", "-"),
+    ObservationField("clearance", "link-2 clearance R_k to obstacle k", "-L", "4L", "m"),
+    ObservationField("away_x", "x of X*_k − o_k, centre to link 2's nearest", "-4L", "4L", "m"),
+    ObservationField("away_y", "y of X*_k − o_k", "-4L", "4L", "m"),
+)
+"""Fields of obstacle slot k, repeated ``max_obstacles`` times."""
+
+ARM_FIELDS = tuple(field.name for field in ARM_LAYOUT)
+TASK_FIELDS = tuple(field.name for field in TASK_LAYOUT)
+SLOT_FIELDS = tuple(field.name for field in SLOT_LAYOUT)
+HEAD_SIZE = len(ARM_FIELDS) + len(TASK_FIELDS)
 
 
 def observation_size(max_obstacles: int) -> int:
     """Length of the observation vector for ``max_obstacles`` slots."""
-    return len(ARM_FIELDS) + len(TASK_FIELDS) + len(SLOT_FIELDS) * max_obstacles
+    return HEAD_SIZE + len(SLOT_FIELDS) * max_obstacles
 
 
 def observation_bounds(
-    model: ArmModel, max_obstacles: int
+    l1: float, l2: float, max_obstacles: int
 ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-    """Finite ``(low, high)`` bounds of every entry, float32.
-
-    Obstacle centres are bounded by ``2 (l1 + l2)`` (validation keeps them there),
-    clearances by ``[−(l1 + l2), 4 (l1 + l2)]``, the away vectors by ``±4 (l1 + l2)``.
-    """
-    reach = model.reach
-    arm = {
-        "cos_theta1": 1.0,
-        "sin_theta1": 1.0,
-        "cos_theta2": 1.0,
-        "sin_theta2": 1.0,
-        "end_effector_x": reach,
-        "end_effector_y": reach,
-        "to_target_x": 2 * reach,
-        "to_target_y": 2 * reach,
-        "distance": 2 * reach,
-        "target_direction_x": 1.0,
-        "target_direction_y": 1.0,
-        "singularity_distance": model.l2,
-        "elbow_x": model.l1,
-        "elbow_y": model.l1,
-    }
-    low = [-arm[name] for name in ARM_FIELDS]
-    high = [arm[name] for name in ARM_FIELDS]
-    low[ARM_FIELDS.index("distance")] = 0.0
-    low[ARM_FIELDS.index("singularity_distance")] = 0.0
-    low += [-reach, -reach, -reach, -reach, 0.0]
-    high += [reach, reach, reach, reach, reach]
-    centre, far = OBSTACLE_CENTRE_BOUND * reach, CLEARANCE_BOUND * reach
-    slot_low = [-centre, -centre, 0.0, 0.0, -reach, -far, -far]
-    slot_high = [centre, centre, reach, 1.0, far, far, far]
-    low += slot_low * max_obstacles
-    high += slot_high * max_obstacles
+    """Finite ``(low, high)`` bounds of every entry, float32, from the layout table."""
+    fields = (*ARM_LAYOUT, *TASK_LAYOUT, *SLOT_LAYOUT * max_obstacles)
+    low, high = zip(*(field.bounds(l1, l2) for field in fields), strict=True)
     return np.asarray(low, dtype=np.float32), np.asarray(high, dtype=np.float32)
 
 
-OBSTACLE_CENTRE_BOUND = 2.0
-CLEARANCE_BOUND = 4.0
-
-
-def task_observation(model: ArmModel, batch: ScenarioBatch) -> NDArray[np.float32]:
-    """The per-episode part of the observation, ``(N, obs_dim)`` with the arm fields zero."""
-    num_envs, max_obstacles = batch.obstacle_x.shape
-    obs = np.zeros((num_envs, observation_size(max_obstacles)), dtype=np.float32)
-    first = len(ARM_FIELDS)
-    obs[:, first : first + 2] = batch.target
-    obs[:, first + 2 : first + 4] = batch.start
-    obs[:, first + 4] = batch.target_radius
-    slots = obs[:, first + len(TASK_FIELDS) :].reshape(num_envs, max_obstacles, len(SLOT_FIELDS))
-    present = batch.present
-    slots[..., 0] = np.where(present, batch.obstacle_x, 0.0)
-    slots[..., 1] = np.where(present, batch.obstacle_y, 0.0)
-    slots[..., 2] = np.where(present, batch.obstacle_radius, 0.0)
-    slots[..., 3] = present
-    return obs
-
-
-def write_arm_observation(
-    model: ArmModel,
-    obs: NDArray[np.float32],
-    state: ArmState,
-    batch: ScenarioBatch,
-    clearances: Clearances,
-) -> None:
-    """Fill the per-step fields of ``obs`` (``(N, obs_dim)``, task part already set) in place."""
-    to_target_x = batch.target[:, 0] - state.x
-    to_target_y = batch.target[:, 1] - state.y
-    elbow_x, elbow_y = elbow_position(state.theta1, model.l1)
-    distance = norm(to_target_x, to_target_y)
-    inverse = 1.0 / np.maximum(distance, 1e-9)
-    arm = np.stack(
-        (
-            np.cos(state.theta1),
-            np.sin(state.theta1),
-            np.cos(state.theta2),
-            np.sin(state.theta2),
-            state.x,
-            state.y,
-            to_target_x,
-            to_target_y,
-            distance,
-            to_target_x * inverse,
-            to_target_y * inverse,
-            singularity_distance(state.theta2, model.l2),
-            elbow_x,
-            elbow_y,
-        ),
-        axis=-1,
-    )
-    obs[:, : len(ARM_FIELDS)] = arm
-    slots = obs[:, len(ARM_FIELDS) + len(TASK_FIELDS) :].reshape(len(obs), -1, len(SLOT_FIELDS))
-    present = batch.present
-    slots[..., SLOT_FIELDS.index("clearance")] = np.minimum(clearances.link2, CLEARANCE_BOUND * model.reach)
-    slots[..., SLOT_FIELDS.index("away_x")] = np.where(present, clearances.away_x, 0.0)
-    slots[..., SLOT_FIELDS.index("away_y")] = np.where(present, clearances.away_y, 0.0)
+def layout_table_rows() -> list[tuple[str, str, str, str, str]]:
+    """``(Num, Observation, Min, Max, Unit)`` rows of the env docstring's table, slot rows as ``19 + 7k``."""
+    rows = [(str(i), f.description, f.low, f.high, f.unit) for i, f in enumerate((*ARM_LAYOUT, *TASK_LAYOUT))]
+    width = len(SLOT_LAYOUT)
+    for offset, f in enumerate(SLOT_LAYOUT):
+        rows.append((f"{HEAD_SIZE + offset} + {width}k", f.description, f.low, f.high, f.unit))
+    return rows
 
 
 class ObservationFields(NamedTuple):
@@ -202,8 +176,7 @@ def unpack_observation(observation: np.ndarray, max_obstacles: int = 8) -> Obser
             f"observation must have shape ({expected},) or (N, {expected}) for max_obstacles="
             f"{max_obstacles}, got {obs.shape}"
         )
-    head = len(ARM_FIELDS) + len(TASK_FIELDS)
-    scalars = [obs[..., i] for i in range(head)]
-    slots = obs[..., head:].reshape(*obs.shape[:-1], max_obstacles, len(SLOT_FIELDS))
+    scalars = [obs[..., i] for i in range(HEAD_SIZE)]
+    slots = obs[..., HEAD_SIZE:].reshape(*obs.shape[:-1], max_obstacles, len(SLOT_FIELDS))
     per_slot = [slots[..., k] for k in range(len(SLOT_FIELDS))]
     return ObservationFields(*scalars, *per_slot)

@@ -22,12 +22,13 @@ except ImportError as error:  # pragma: no cover - only without matplotlib
     raise ImportError('matplotlib is not installed; run `pip install "arm-nav-env[plot]"`') from error
 
 
-def draw_scenario(ax: Axes, scenario: Scenario, l1: float, l2: float, d_max: float) -> None:
-    """Workspace edge, obstacles with their sensing band, target disk, start."""
+def draw_scenario(ax: Axes, scenario: Scenario, l1: float, l2: float, d_max: float | None) -> None:
+    """Workspace edge, obstacles (with a controller's sensing band ``d_max`` if given), target disk, start."""
     reach = l1 + l2
     ax.add_patch(Circle((0, 0), reach, fill=False, ls="--", lw=0.8, color="0.6"))
     for ox, oy, r in scenario.obstacles:
-        ax.add_patch(Circle((ox, oy), r + d_max, color="#f6d6ce", lw=0, zorder=1))
+        if d_max is not None:
+            ax.add_patch(Circle((ox, oy), r + d_max, color="#f6d6ce", lw=0, zorder=1))
         ax.add_patch(Circle((ox, oy), r, facecolor="#d6584a", edgecolor="#a0342a", zorder=2))
     ax.add_patch(Circle(scenario.target, scenario.target_radius, color="#38a660", zorder=3))
     ax.plot(*scenario.start, marker="o", ms=5, color="#333", zorder=5)
@@ -70,7 +71,7 @@ def trajectory_figure(
     *,
     l1: float,
     l2: float,
-    d_max: float,
+    d_max: float | None,
     title: str,
     snapshots: int = 6,
 ) -> Figure:

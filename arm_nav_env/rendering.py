@@ -14,7 +14,6 @@ from typing import Any
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
-from arm_nav_env.dynamics import ArmModel
 from arm_nav_env.kinematics import elbow_position, forward_kinematics
 from arm_nav_env.scenario import Scenario
 
@@ -46,13 +45,22 @@ TEXT = (40, 44, 52)
 class ArmRenderer:
     """Draws frames for one env. ``draw`` returns an ``(H, W, 3)`` uint8 array in rgb_array mode."""
 
-    def __init__(self, model: ArmModel, d_max: float, render_mode: str, fps: int, size: int = 600) -> None:
-        self.model = model
-        self.d_max = d_max
+    def __init__(
+        self,
+        l1: float,
+        l2: float,
+        render_mode: str,
+        fps: int,
+        size: int = 600,
+        sensing_band: float | None = None,
+    ) -> None:
+        """``sensing_band``: draw a band of this width around each obstacle (a controller's d_max), or none."""
+        self.l1, self.l2 = l1, l2
+        self.sensing_band = sensing_band
         self.render_mode = render_mode
         self.fps = fps
         self.size = size
-        self.scale = (size / 2 - 14) / model.reach  # pixels per metre
+        self.scale = (size / 2 - 14) / (l1 + l2)  # pixels per metre
         if render_mode == "human":
             # Only the display, not pygame.init(): the mixer would probe audio devices.
             # rgb_array needs no display at all, so it works headless without SDL warnings.
@@ -98,15 +106,16 @@ class ArmRenderer:
         info: dict[str, Any],
     ) -> np.ndarray | None:
         """Draw one frame of the arm at ``(θ1, θ2)`` in ``scenario``."""
-        model = self.model
+        l1, l2 = self.l1, self.l2
         surface = self.surface
         surface.fill(BACKGROUND)
-        self._disk(0.0, 0.0, model.reach, WORKSPACE, WORKSPACE_EDGE)
-        inner = abs(model.l1 - model.l2)
+        self._disk(0.0, 0.0, l1 + l2, WORKSPACE, WORKSPACE_EDGE)
+        inner = abs(l1 - l2)
         if inner > 0:
             self._disk(0.0, 0.0, inner, BACKGROUND, WORKSPACE_EDGE)
-        for ox, oy, r in scenario.obstacles:
-            self._disk(ox, oy, r + self.d_max, SENSING_BAND)
+        if self.sensing_band is not None:
+            for ox, oy, r in scenario.obstacles:
+                self._disk(ox, oy, r + self.sensing_band, SENSING_BAND)
         for ox, oy, r in scenario.obstacles:
             self._disk(ox, oy, r, OBSTACLE, OBSTACLE_EDGE)
         px, py = scenario.target
@@ -121,8 +130,8 @@ class ArmRenderer:
             points = [self.to_screen(*p) for p in trail]
             pygame.draw.lines(surface, TRAIL, False, points, 2)
             pygame.draw.aalines(surface, TRAIL, False, points)
-        elbow = tuple(float(v) for v in elbow_position(theta1, model.l1))
-        tip = tuple(float(v) for v in forward_kinematics(theta1, theta2, model.l1, model.l2))
+        elbow = tuple(float(v) for v in elbow_position(theta1, l1))
+        tip = tuple(float(v) for v in forward_kinematics(theta1, theta2, l1, l2))
         self._thick_line((0.0, 0.0), elbow, 9, LINK1)
         self._thick_line(elbow, tip, 7, LINK2)
         for point, radius in (((0.0, 0.0), 7), (elbow, 5)):

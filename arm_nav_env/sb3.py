@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from gymnasium.vector import AutoresetMode
 
 try:
     from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
@@ -32,6 +33,11 @@ class ArmNavVecEnv(VecEnv):
     """
 
     def __init__(self, venv: TwoLinkArmObstaclesVectorEnv, full_infos: bool = False) -> None:
+        if venv.autoreset_mode != AutoresetMode.SAME_STEP:
+            raise ValueError(
+                "ArmNavVecEnv needs a vector env with autoreset_mode=SAME_STEP (SB3's convention), "
+                f"got {venv.autoreset_mode.name}"
+            )
         self.venv = venv
         self.full_infos = full_infos
         self.render_mode = venv.render_mode
@@ -43,7 +49,7 @@ class ArmNavVecEnv(VecEnv):
         specs = [options.get("scenario") for options in self._options]
         options = {"scenario": specs} if any(spec is not None for spec in specs) else None
         if options is not None:
-            default = self.venv.settings.scenario
+            default = self.venv.params.scenario
             options = {"scenario": [default if spec is None else spec for spec in specs]}
         obs, info = self.venv.reset(seed=seed, options=options)
         self.reset_infos = self._split(info, np.ones(self.num_envs, dtype=bool))
@@ -119,7 +125,10 @@ def make_sb3_vec_env(
     num_envs: int, seed: int | None = None, full_infos: bool = False, **env_kwargs: Any
 ) -> ArmNavVecEnv:
     """An :class:`ArmNavVecEnv` over a new native vector env of ``num_envs`` arms."""
-    env = ArmNavVecEnv(TwoLinkArmObstaclesVectorEnv(num_envs=num_envs, **env_kwargs), full_infos=full_infos)
+    venv = TwoLinkArmObstaclesVectorEnv(
+        num_envs=num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs
+    )
+    env = ArmNavVecEnv(venv, full_infos=full_infos)
     if seed is not None:
         env.seed(seed)
     return env

@@ -156,6 +156,7 @@ def validate_scenario(
     singularity_margin: float,
     max_obstacles: int,
     enforce_assumption_1: bool = True,
+    name: str = "scenario",
 ) -> None:
     """Raise ``ValueError`` naming the field and the rule if ``scenario`` does not suit the arm.
 
@@ -164,17 +165,18 @@ def validate_scenario(
     reachable annulus ``|l1 − l2| ≤ |P| ≤ l1 + l2`` and at least
     ``singularity_margin`` away from the singular configurations (``R0``); the arm
     collision-free with the end-effector at the start and at the target.
+    Messages name the field as ``{name}.field`` (``scenario[3].start`` in a batch).
     """
     if len(scenario.obstacles) > max_obstacles:
         raise ValueError(
-            f"scenario.obstacles has {len(scenario.obstacles)} obstacles, more than "
+            f"{name}.obstacles has {len(scenario.obstacles)} obstacles, more than "
             f"max_obstacles={max_obstacles} observation slots"
         )
     if enforce_assumption_1:
         for index, (ox, oy, r) in enumerate(scenario.obstacles):
             if math.hypot(ox, oy) <= l1 + r:
                 raise ValueError(
-                    f"scenario.obstacles[{index}]=({ox}, {oy}, {r}) breaks Assumption 1: "
+                    f"{name}.obstacles[{index}]=({ox}, {oy}, {r}) breaks Assumption 1: "
                     f"|o| = {math.hypot(ox, oy):.3f} m must exceed l1 + r = {l1 + r:.3f} m "
                     "(pass enforce_assumption_1=False to allow it)"
                 )
@@ -184,18 +186,18 @@ def validate_scenario(
         radius = math.hypot(*point)
         if not reach_low <= radius <= reach_high:
             raise ValueError(
-                f"scenario.{field}={point} is unreachable: |P| = {radius:.3f} m is outside the "
+                f"{name}.{field}={point} is unreachable: |P| = {radius:.3f} m is outside the "
                 f"reachable annulus [{reach_low:.3f}, {reach_high:.3f}] m"
             )
         if not safe_low < radius < safe_high:
             raise ValueError(
-                f"scenario.{field}={point} is too near a singularity: R0 < singularity_margin="
+                f"{name}.{field}={point} is too near a singularity: R0 < singularity_margin="
                 f"{singularity_margin} m (|P| must lie in ({safe_low:.3f}, {safe_high:.3f}) m)"
             )
         clearance = arm_clearance_at(point, scenario.obstacles, l1, l2)
         if clearance <= 0.0:
             raise ValueError(
-                f"scenario.{field}={point} puts the arm in collision with an obstacle "
+                f"{name}.{field}={point} puts the arm in collision with an obstacle "
                 f"(clearance {clearance:.3f} m)"
             )
 
@@ -215,6 +217,23 @@ class RandomScenarioConfig:
     path_offset: float = 0.6
     """The first obstacle's centre lies within this fraction of its radius of the straight path."""
     target_radius: float = 0.2
+    assumption_1_spare: float = 0.05
+    """Obstacle centres satisfy ``|o| > l1 + r + assumption_1_spare``."""
+
+    @classmethod
+    def for_arm(cls, l1: float, l2: float, **changes: Any) -> RandomScenarioConfig:
+        """The default rules scaled to an arm of reach ``l1 + l2`` (Table I's 12 m is scale 1)."""
+        scale = (l1 + l2) / 12.0
+        base = cls()
+        scaled = {
+            "obstacle_radius": (base.obstacle_radius[0] * scale, base.obstacle_radius[1] * scale),
+            "min_start_target_distance": base.min_start_target_distance * scale,
+            "edge_margin": base.edge_margin * scale,
+            "arm_clearance": base.arm_clearance * scale,
+            "target_radius": base.target_radius * scale,
+            "assumption_1_spare": base.assumption_1_spare * scale,
+        }
+        return cls(**{**scaled, **changes})
 
     def __post_init__(self) -> None:
         if not 0 <= self.min_obstacles <= self.max_obstacles:
@@ -254,7 +273,7 @@ def random_scenarios(
 
     Start and target lie ``edge_margin`` inside the singularity-free annulus and
     at least ``min_start_target_distance`` apart; every obstacle satisfies
-    Assumption 1 with 0.05 m to spare and leaves the arm ``arm_clearance`` at
+    Assumption 1 with ``assumption_1_spare`` and leaves the arm ``arm_clearance`` at
     both ends; the first one's centre lies within ``path_offset`` of its radius
     of the straight start-to-target segment. The count is uniform in
     ``[min_obstacles, max_obstacles]``. Rejection sampling runs on ``candidates``
@@ -263,7 +282,11 @@ def random_scenarios(
     safe_low, safe_high = singularity_free_radii(l1, l2, singularity_margin)
     radius_low, radius_high = safe_low + config.edge_margin, safe_high - config.edge_margin
     if radius_low >= radius_high:
-        raise ValueError("edge_margin leaves no room for starts and targets in the singularity-free annulus")
+        raise ValueError(
+            f"random scenarios need room for starts and targets: singularity_margin={singularity_margin} "
+            f"with l1={l1}, l2={l2} leaves the annulus ({safe_low:.3f}, {safe_high:.3f}) m, narrower than "
+            f"twice the edge margin {config.edge_margin:.3f} m"
+        )
     r_min, r_max = config.obstacle_radius
 
     def sample_points(shape: tuple[int, ...]) -> np.ndarray:
@@ -275,8 +298,8 @@ def random_scenarios(
     def fits(
         ox: np.ndarray, oy: np.ndarray, r: np.ndarray, start: np.ndarray, target: np.ndarray
     ) -> np.ndarray:
-        """Assumption 1 with 0.05 m to spare and the arm clear at both ends; broadcasts."""
-        assumption_1 = norm(ox, oy) > l1 + r + 0.05
+        """Assumption 1 with ``assumption_1_spare`` and the arm clear at both ends; broadcasts."""
+        assumption_1 = norm(ox, oy) > l1 + r + config.assumption_1_spare
         clear_start = _arm_clearance_batch(start[..., 0], start[..., 1], ox, oy, r, l1, l2)
         clear_target = _arm_clearance_batch(target[..., 0], target[..., 1], ox, oy, r, l1, l2)
         return assumption_1 & (clear_start >= config.arm_clearance) & (clear_target >= config.arm_clearance)
@@ -310,7 +333,7 @@ def random_scenarios(
         # The others, anywhere Assumption 1 allows near the reachable disk.
         others = candidates * max(config.max_obstacles, 1)
         r = rng.uniform(r_min, r_max, size=(k, others))
-        centre_radius = rng.uniform(l1 + r + 0.05, l1 + l2 + r)
+        centre_radius = rng.uniform(l1 + r + config.assumption_1_spare, l1 + l2 + r)
         angle = rng.uniform(-np.pi, np.pi, size=(k, others))
         ox, oy = centre_radius * np.cos(angle), centre_radius * np.sin(angle)
         other_fits = fits(ox, oy, r, start[:, None, :], target[:, None, :])
@@ -328,7 +351,11 @@ def random_scenarios(
             )
         pending = pending[~ok]
     if len(pending):
-        raise RuntimeError(f"no valid random scenario in {max_rounds} rounds; loosen RandomScenarioConfig")
+        raise ValueError(
+            f"found no random scenario in {max_rounds} rounds of rejection sampling for l1={l1}, l2={l2}, "
+            f"singularity_margin={singularity_margin} and {config.min_obstacles}-{config.max_obstacles} "
+            "obstacles: lower max_random_obstacles or singularity_margin"
+        )
     return scenarios  # type: ignore[return-value]
 
 

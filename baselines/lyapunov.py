@@ -159,20 +159,20 @@ class LyapunovPolicy:
         self.variant = variant
 
     @classmethod
-    def from_env(cls, env: Any, variant: Variant = "corrected") -> LyapunovPolicy:
-        """Take the arm, speed, sensing and slot parameters from an env, wrapped or not.
+    def from_env(cls, env: Any, variant: Variant = "corrected", d_max: float = 1.0) -> LyapunovPolicy:
+        """Take the arm, speed and slot parameters from an env (single or vector, wrapped or not).
 
-        ``|v0|`` is set to the env's ``v_max``, the paper's 1 m/s by default.
+        ``|v0|`` is set to the env's ``v_max``, the paper's 1 m/s by default;
+        ``d_max`` is the controller's own sensing region (Table I: 1 m).
         """
-        base = env.unwrapped
-        model = base.model
+        params = env.unwrapped.params
         return cls(
-            l1=model.l1,
-            l2=model.l2,
-            v0=model.v_max,
-            d_max=base.d_max,
-            v_max=model.v_max,
-            max_obstacles=base.max_obstacles,
+            l1=params.l1,
+            l2=params.l2,
+            v0=params.v_max,
+            d_max=d_max,
+            v_max=params.v_max,
+            max_obstacles=params.max_obstacles,
             variant=variant,
         )
 

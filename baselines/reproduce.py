@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
 import arm_nav_env  # noqa: F401  (registers the env)
-from arm_nav_env.dynamics import ArmModel
+from arm_nav_env.core import EnvParams
 from arm_nav_env.files import prepare_output_dir, write_text
 from arm_nav_env.geometry import link_clearances, singularity_distance
 from arm_nav_env.kinematics import (
@@ -80,7 +80,7 @@ def _obstacle_arrays(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.nda
 
 def simulate_continuous(
     scenario: Scenario,
-    model: ArmModel,
+    model: EnvParams,
     *,
     d_max: float,
     v0: float,
@@ -197,16 +197,15 @@ def simulate_env(scenario: str, variant: Variant = "corrected", **env_kwargs: ob
         if terminated or truncated:
             break
     theta1, theta2 = np.array(angles).T
-    x, y = forward_kinematics(theta1, theta2, base.model.l1, base.model.l2)
     lyapunov = np.array([i["lyapunov"] for i in infos])
     step_times = np.diff([i["time"] for i in infos])
     return Run(
         scenario=scenario,
-        mode=f"env dt={base.model.dt:g} s, {variant}",
+        mode=f"env dt={base.params.dt:g} s, {variant}",
         outcome=info["termination_reason"] or "timeout",
         time=info["time"],
-        path_length=float(np.sum(np.hypot(np.diff(x), np.diff(y)))),
-        min_clearance=min(i["clearance"] for i in infos),
+        path_length=info["episode_path_length"],
+        min_clearance=info["episode_min_clearance"],
         min_r0=min(i["singularity_distance"] for i in infos),
         max_lyapunov_rate=float(np.max(np.diff(lyapunov) / np.maximum(step_times, 1e-12))),
         theta1=theta1,
@@ -221,8 +220,7 @@ def reproduce(
     """Run every paper case; write the table and figures into ``out`` if given."""
     from arm_nav_env.plotting import save_figure, trajectory_figure
 
-    env = gym.make("TwoLinkArmObstacles-v0")
-    model, d_max = env.unwrapped.model, env.unwrapped.d_max
+    model, d_max = EnvParams(), LyapunovPolicy().d_max
     if out is not None:
         out = prepare_output_dir(out, force)
     runs: list[Run] = []

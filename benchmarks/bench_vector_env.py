@@ -17,8 +17,8 @@ import gymnasium as gym
 import numpy as np
 
 import arm_nav_env  # noqa: F401
+from arm_nav_env.core import EnvParams
 from arm_nav_env.evaluation import run_episodes
-from arm_nav_env.settings import EnvSettings
 from baselines import LyapunovPolicy
 
 KWARGS = {"min_random_obstacles": 4, "max_random_obstacles": 4}
@@ -70,7 +70,7 @@ def main() -> None:
         )
 
     count = min(4096, args.max_n)
-    scenarios = EnvSettings.create(**KWARGS).draw(["random"] * count, np.random.default_rng(0))
+    scenarios = EnvParams(**KWARGS).draw(["random"] * count, np.random.default_rng(0))
     policy = LyapunovPolicy()
     start = time.perf_counter()
     results = run_episodes(policy, scenarios, batch_size=count)

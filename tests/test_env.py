@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 
 import arm_nav_env
 from arm_nav_env import Scenario, TwoLinkArmObstaclesEnv, unpack_observation
-from arm_nav_env.dynamics import REWARD_TERMS
+from arm_nav_env.core import REWARD_TERMS
 from arm_nav_env.geometry import link2_closest_point
 
 ENV_ID = "TwoLinkArmObstacles-v0"
@@ -165,7 +165,10 @@ def test_straight_action_into_the_example_1_obstacle_ends_in_collision():
         if terminated:
             break
     assert info["termination_reason"] == "collision"
-    assert -0.05 <= info["clearance"] <= 0.0  # stopped at first contact, not through the obstacle
+    # Stopped at the first contact, not inside the obstacle: link 2 touches the
+    # disk before the end-effector would, after √85 − 0.8 m at 1 m/s.
+    assert 0.0 <= info["clearance"] <= 1e-6
+    assert 7.0 < info["time"] < math.sqrt(85.0) - 0.8
     assert reward < -9.0
 
 
@@ -276,12 +279,12 @@ def test_large_actions_are_clipped_to_unit_norm():
     ("kwargs", "message"),
     [
         ({"scenario": "paper-ex9"}, "scenario must be"),
-        ({"l1": -1.0}, "l1 must be finite and > 0"),
+        ({"l1": -1.0}, "l1 must be > 0"),
         ({"dt": 0.0}, "dt must be"),
         ({"singularity_margin": 7.0}, "singularity_margin"),
         ({"max_obstacles": 0}, "max_obstacles"),
         ({"max_random_obstacles": 9}, "max_random_obstacles"),
-        ({"reward_weights": {"progress": math.nan}}, "reward weight progress"),
+        ({"reward_weights": {"progress": math.nan}}, "reward_weights.progress must be finite"),
         ({"render_mode": "ascii"}, "render_mode"),
         (
             {"scenario": Scenario(start=(8, -5), target=(5, 8), obstacles=((30.0, 0.0, 1.0),))},

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from arm_nav_env import PRESETS
+from arm_nav_env.core import EnvParams
 from arm_nav_env.evaluation import RandomPolicy, run_episodes, summarize, wilson_interval
-from arm_nav_env.settings import EnvSettings
 from baselines import LyapunovPolicy
 
 
@@ -25,7 +25,7 @@ class RecordingPolicy:
 
 
 def test_every_policy_sees_the_same_scenarios():
-    scenarios = [*PRESETS.values(), *EnvSettings.create().draw(["random"] * 9, np.random.default_rng(3))]
+    scenarios = [*PRESETS.values(), *EnvParams().draw(["random"] * 9, np.random.default_rng(3))]
     seen = []
     for inner in (LyapunovPolicy(), RandomPolicy(seed=1)):
         policy = RecordingPolicy(inner)
@@ -39,7 +39,7 @@ def test_results_follow_the_scenarios_and_counts_add_up():
     scenarios = [
         PRESETS["paper-sim1"],
         PRESETS["paper-ex1"],
-        *EnvSettings.create().draw(["random"] * 20, np.random.default_rng(0)),
+        *EnvParams().draw(["random"] * 20, np.random.default_rng(0)),
     ]
     results = run_episodes(LyapunovPolicy(), scenarios, batch_size=7)
     assert results[0].outcome == "success" and results[0].time == pytest.approx(54.85, abs=0.01)
@@ -67,7 +67,7 @@ def test_wilson_interval_known_cases():
 
 def test_a_batch_gives_each_scenario_the_result_it_gets_alone():
     # Rows that finish early keep running autoreset episodes; those must not overwrite them.
-    scenarios = [*PRESETS.values(), *EnvSettings.create().draw(["random"] * 21, np.random.default_rng(1))]
+    scenarios = [*PRESETS.values(), *EnvParams().draw(["random"] * 21, np.random.default_rng(1))]
     batched = run_episodes(LyapunovPolicy(), scenarios, batch_size=len(scenarios))
     alone = [run_episodes(LyapunovPolicy(), [scenario])[0] for scenario in scenarios]
     assert [r.outcome for r in batched] == [r.outcome for r in alone]

@@ -22,11 +22,27 @@ def observation_at(point, scenario):
     _obs, _ = env.reset(seed=0)
     theta1, theta2 = inverse_kinematics(*point, L1, L2)
     assert forward_kinematics(theta1, theta2, L1, L2) == pytest.approx(point)
-    env._state.theta1[:], env._state.theta2[:] = theta1, theta2
-    env._state.x[:], env._state.y[:] = point
-    from arm_nav_env.dynamics import arm_clearances
+    import dataclasses
 
-    return env._observe(arm_clearances(env.model, env._state, env._batch)), (float(theta1), float(theta2))
+    from arm_nav_env import core
+
+    state = env._state
+    theta1_, x, y = np.array([theta1]), np.array([point[0]]), np.array([point[1]])
+    clearances = core.pose_clearances(env.params, state.batch, theta1_, x, y)
+    target = state.batch.target[0]
+    state = dataclasses.replace(
+        state,
+        theta1=theta1_,
+        theta2=np.array([theta2]),
+        x=x,
+        y=y,
+        distance=np.array([math.dist(point, target)]),
+        link2_clearance=clearances.link2,
+        away_x=clearances.away_x,
+        away_y=clearances.away_y,
+        clearance=clearances.smallest,
+    )
+    return core.observation(env.params, state)[0], (float(theta1), float(theta2))
 
 
 def paper_u(point, target, start, s, v0=1.0):
@@ -173,7 +189,7 @@ def test_batch_prediction_equals_a_loop_of_single_predictions():
 @pytest.mark.parametrize("name", ["paper-sim1", "paper-ex1"])
 def test_paper_cases_reach_the_target_and_lyapunov_decreases(name):
     env = gym.make("TwoLinkArmObstacles-v0")
-    model, d_max = env.unwrapped.model, env.unwrapped.d_max
+    model, d_max = env.unwrapped.params, LyapunovPolicy().d_max
     continuous = simulate_continuous(arm_nav_env.PRESETS[name], model, d_max=d_max, v0=1.0)
     assert continuous.outcome == "success"
     assert continuous.min_clearance > 0 and continuous.min_r0 > model.singularity_margin

@@ -33,7 +33,7 @@ def test_adapter_has_sb3_semantics():
     assert env.env_method("render") == [None, None, None]
     assert env.env_is_wrapped(gym.Wrapper) == [False] * 3
     with pytest.raises(ValueError, match="all indices"):
-        env.set_attr("d_max", 2.0, indices=[0])
+        env.set_attr("render_mode", None, indices=[0])
 
 
 def test_adapter_seed_and_full_infos():
@@ -46,7 +46,10 @@ def test_adapter_seed_and_full_infos():
 
 
 def test_terminal_observation_of_a_success():
-    env = ArmNavVecEnv(arm_nav_env.TwoLinkArmObstaclesVectorEnv(num_envs=1, scenario="paper-sim1"))
+    vector = arm_nav_env.TwoLinkArmObstaclesVectorEnv(
+        num_envs=1, scenario="paper-sim1", autoreset_mode="same_step"
+    )
+    env = ArmNavVecEnv(vector)
     obs = env.reset()
     for _ in range(500):
         f = arm_nav_env.unpack_observation(obs)

@@ -8,7 +8,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 from arm_nav_env import PRESETS, Scenario, TwoLinkArmObstaclesVectorEnv, unpack_observation
-from arm_nav_env.dynamics import REWARD_TERMS
+from arm_nav_env.core import REWARD_TERMS
 from arm_nav_env.scenario import random_scenarios
 
 ENV_ID = "TwoLinkArmObstacles-v0"
@@ -42,7 +42,8 @@ def still(obs):
 def test_make_vec_returns_the_native_vector_env():
     env = gym.make_vec(ENV_ID, num_envs=3, vectorization_mode="vector_entry_point", scenario="paper-ex1")
     assert isinstance(env.unwrapped, TwoLinkArmObstaclesVectorEnv)
-    assert env.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    assert env.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP  # Gymnasium's default
+    assert env.unwrapped.autoreset_mode == AutoresetMode.NEXT_STEP
     assert env.unwrapped.max_episode_steps == 1000
     assert env.single_observation_space.shape == (75,)
     assert env.observation_space.shape == (3, 75) and env.action_space.shape == (3, 2)
@@ -52,7 +53,8 @@ def test_make_vec_returns_the_native_vector_env():
     assert list(info["termination_reason"]) == [None] * 3
 
 
-def test_vector_env_equals_n_single_envs_step_for_step():
+@pytest.mark.parametrize("mode", [AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP])
+def test_vector_env_equals_n_single_envs_step_for_step(mode):
     rng = np.random.default_rng(7)
     randoms = random_scenarios(rng, 4, l1=6.0, l2=6.0, singularity_margin=0.25)
     cases = [
@@ -63,7 +65,9 @@ def test_vector_env_equals_n_single_envs_step_for_step():
         *[(scenario, toward_target, None) for scenario in randoms],
     ]
     scenarios = [case[0] for case in cases]
-    vector = TwoLinkArmObstaclesVectorEnv(num_envs=len(cases), max_episode_steps=MAX_STEPS)
+    vector = TwoLinkArmObstaclesVectorEnv(
+        num_envs=len(cases), max_episode_steps=MAX_STEPS, autoreset_mode=mode
+    )
     vec_obs, _ = vector.reset(seed=0, options={"scenario": scenarios})
     singles = [gym.make(ENV_ID, scenario=s, max_episode_steps=MAX_STEPS) for s in scenarios]
     single_obs = [env.reset(seed=0)[0] for env in singles]
@@ -80,10 +84,13 @@ def test_vector_env_equals_n_single_envs_step_for_step():
             assert vec_term[i] == terminated and vec_trunc[i] == truncated
             assert vec_rewards[i] == pytest.approx(reward, abs=1e-12)
             if terminated or truncated:
-                np.testing.assert_array_equal(vec_info["final_obs"][i], obs)
-                assert vec_info["final_info"]["termination_reason"][i] == info["termination_reason"]
-                for name in REWARD_TERMS:
-                    assert vec_info["final_info"][name][i] == pytest.approx(info[name], abs=1e-12)
+                if mode == AutoresetMode.SAME_STEP:
+                    final_obs, final_info = vec_info["final_obs"][i], vec_info["final_info"]
+                else:  # the ending step returns the last observation itself
+                    final_obs, final_info = vec_obs[i], vec_info
+                np.testing.assert_array_equal(final_obs, obs)
+                for name in (*REWARD_TERMS, "termination_reason", "clearance", "time", "episode_path_length"):
+                    assert final_info[name][i] == pytest.approx(info[name], abs=1e-12)
                 endings[i] = info["termination_reason"] if terminated else "truncated"
                 running[i] = False
             else:
@@ -98,7 +105,7 @@ def test_vector_env_equals_n_single_envs_step_for_step():
 
 
 def test_same_step_autoreset_starts_a_new_episode():
-    vector = TwoLinkArmObstaclesVectorEnv(num_envs=2, scenario="paper-sim1")
+    vector = TwoLinkArmObstaclesVectorEnv(num_envs=2, scenario="paper-sim1", autoreset_mode="same_step")
     obs, _ = vector.reset(seed=0)
     start_obs = obs.copy()
     for _ in range(500):
@@ -128,7 +135,7 @@ def test_reset_options_and_errors():
         )
     with pytest.raises(ValueError, match=r"actions must have shape \(2, 2\)"):
         vector.step(np.zeros((3, 2)))
-    with pytest.raises(ValueError, match="action must be finite"):
+    with pytest.raises(ValueError, match=r"actions must be finite: actions\[1\] = \[nan, 0.0\]"):
         vector.step(np.array([[0.0, 0.0], [math.nan, 0.0]]))
     with pytest.raises(ValueError, match="num_envs"):
         TwoLinkArmObstaclesVectorEnv(num_envs=0)

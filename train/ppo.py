@@ -153,10 +153,10 @@ def linear_schedule(initial: float) -> Callable[[float], float]:
 
 def eval_scenarios(count: int, env_kwargs: dict[str, Any]) -> list:
     """The fixed evaluation set: ``count`` random scenarios drawn with :data:`EVAL_SEED`."""
-    from arm_nav_env.settings import EnvSettings
+    from arm_nav_env.core import EnvParams
 
-    settings = EnvSettings.create(**{k: v for k, v in env_kwargs.items() if k != "render_mode"})
-    return settings.draw(["random"] * count, np.random.default_rng(EVAL_SEED))
+    params = EnvParams(**{k: v for k, v in env_kwargs.items() if k not in ("render_mode", "autoreset_mode")})
+    return params.draw(["random"] * count, np.random.default_rng(EVAL_SEED))
 
 
 def train(args: Args) -> Path:

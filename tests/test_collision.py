@@ -1,0 +1,194 @@
+"""Exact continuous collision detection against an independent dense check.
+
+The oracle here shares no code with the package: its own inverse kinematics
+(the elbow as the intersection of two circles), its own segment-to-disk
+distance, and dense sampling of both links along the step, refined until no
+point of either link moves more than a quarter of the smallest obstacle radius
+between two samples. Its first sampled penetration is then bisected to 1e-13 s.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from arm_nav_env import Scenario, TwoLinkArmObstaclesEnv
+
+L1 = L2 = 6.0
+TRIALS = 2000
+
+
+def elbow_of(px, py):
+    """Elbow of the branch 0 < θ2 < π: the intersection of |E| = l1 and |E − P| = l2 left of OP."""
+    r = np.hypot(px, py)
+    along = (r * r + L1 * L1 - L2 * L2) / (2.0 * r)
+    across = np.sqrt(np.maximum(L1 * L1 - along * along, 0.0))
+    return (along * px - across * py) / r, (along * py + across * px) / r
+
+
+def segment_gap(ax, ay, bx, by, cx, cy, radius):
+    """Distance from the disk (c, radius) to segment AB (negative inside)."""
+    dx, dy = bx - ax, by - ay
+    s = np.clip(((cx - ax) * dx + (cy - ay) * dy) / (dx * dx + dy * dy), 0.0, 1.0)
+    return np.hypot(ax + s * dx - cx, ay + s * dy - cy) - radius
+
+
+def arm_gap(px, py, obstacles):
+    """Smallest clearance of both links over all obstacles, for end-effector points (any shape)."""
+    ex, ey = elbow_of(px, py)
+    gaps = []
+    for ox, oy, r in obstacles:
+        gaps.append(segment_gap(np.zeros_like(ex), np.zeros_like(ey), ex, ey, ox, oy, r))
+        gaps.append(segment_gap(px, py, ex, ey, ox, oy, r))
+    return np.min(gaps, axis=0)
+
+
+def dense_first_contact(start, velocity, t_end, obstacles):
+    """``(first penetration time or None, samples)`` over ``[0, t_end]``, resolved as described above."""
+    resolution = min(r for _, _, r in obstacles) / 4.0
+    count = 64
+    while True:
+        t = np.linspace(0.0, t_end, count)
+        px, py = start[0] + velocity[0] * t, start[1] + velocity[1] * t
+        ex, ey = elbow_of(px, py)
+        moved = max(np.hypot(np.diff(px), np.diff(py)).max(), np.hypot(np.diff(ex), np.diff(ey)).max())
+        if moved <= resolution:
+            break
+        count = int(count * min(moved / resolution * 1.2, 64)) + 1
+    gap = arm_gap(px, py, obstacles)
+    inside = np.flatnonzero(gap < 0.0)
+    if len(inside) == 0:
+        return None, gap.min()
+    k = inside[0]
+    if k == 0:
+        return 0.0, gap.min()
+    low, high = t[k - 1], t[k]
+    while high - low > 1e-13:
+        mid = 0.5 * (low + high)
+        inside_mid = arm_gap(start[0] + velocity[0] * mid, start[1] + velocity[1] * mid, obstacles) < 0.0
+        low, high = (low, mid) if inside_mid else (mid, high)
+    return high, gap.min()
+
+
+def random_trial(rng):
+    """An env with 1-4 obstacles near the swept arm, a step length of 0.01-20 m, and its action."""
+    while True:
+        step_length = math.exp(rng.uniform(math.log(0.01), math.log(20.0)))
+        dt = float(rng.choice([0.05, 0.1, 0.5, 1.0, 2.0]))
+        v_max = step_length / dt
+        radius = rng.uniform(1.5, 11.0)
+        angle = rng.uniform(-math.pi, math.pi)
+        start = np.array([radius * math.cos(angle), radius * math.sin(angle)])
+        heading = rng.uniform(-math.pi, math.pi)
+        direction = np.array([math.cos(heading), math.sin(heading)])
+        obstacles = []
+        for _ in range(rng.integers(1, 5)):
+            r = math.exp(rng.uniform(math.log(0.001), math.log(1.0)))
+            # A point of one link at a random time of the step, moved off by up to 2 r
+            # and, for most obstacles, by a further random distance, so that about
+            # half of the steps touch.
+            tau = rng.uniform(0.0, 1.0) * step_length
+            p = start + direction * tau
+            if not 1.0 < np.hypot(*p) < 11.9:
+                p = start
+            ex, ey = elbow_of(p[0], p[1])
+            s = rng.uniform()
+            on_link = (
+                (s * ex, s * ey) if rng.uniform() < 0.3 else (p[0] + s * (ex - p[0]), p[1] + s * (ey - p[1]))
+            )
+            offset = rng.uniform(0.0, 2.0) * r + (rng.exponential(0.5) if rng.uniform() < 0.8 else 0.0)
+            phi = rng.uniform(-math.pi, math.pi)
+            obstacles.append((on_link[0] + offset * math.cos(phi), on_link[1] + offset * math.sin(phi), r))
+        target_angle = rng.uniform(-math.pi, math.pi)
+        target = (9.0 * math.cos(target_angle), 9.0 * math.sin(target_angle))
+        try:
+            env = TwoLinkArmObstaclesEnv(
+                scenario=Scenario(
+                    start=tuple(start), target=target, target_radius=0.2, obstacles=tuple(obstacles)
+                ),
+                v_max=v_max,
+                dt=dt,
+                enforce_assumption_1=False,
+            )
+        except ValueError:
+            continue  # start or target in collision, or an obstacle outside the bounds: draw again
+        return env, start, direction * v_max, obstacles
+
+
+def test_no_missed_and_no_spurious_collisions_over_random_single_steps():
+    rng = np.random.default_rng(2026)
+    counts = {"collision": 0, "clear": 0, "other_end": 0, "shallow_first": 0}
+    for _ in range(TRIALS):
+        env, start, velocity, obstacles = random_trial(rng)
+        env.reset(seed=0)
+        _, _, _terminated, _, info = env.step(velocity / np.linalg.norm(velocity))
+        t_env = info["time"]
+        speed = float(np.linalg.norm(velocity))
+        t_oracle, _ = dense_first_contact(start, velocity, t_env if t_env > 0 else 1e-12, obstacles)
+        reason = info["termination_reason"]
+        if reason == "collision":
+            counts["collision"] += 1
+            # Not spurious: the oracle's own clearance at the reported pose is zero.
+            at_contact = start + velocity * t_env
+            assert abs(float(arm_gap(at_contact[0], at_contact[1], obstacles))) <= 1e-6
+            assert info["clearance"] >= -1e-6
+            if t_oracle is not None:
+                # The first contact: no penetration before it, and the oracle's bisection agrees.
+                assert abs(t_env - t_oracle) * speed <= 1e-6 or t_env < t_oracle
+                counts["shallow_first"] += t_env < t_oracle - 1e-6 / speed
+        else:
+            # Not missed: no penetration anywhere in the part of the step the arm moved.
+            assert t_oracle is None, (start, velocity, obstacles, t_env)
+            counts["clear" if reason is None else "other_end"] += 1
+    # Both kinds occur often, so the test measures something in each direction.
+    assert counts["collision"] > TRIALS // 5 and counts["clear"] > TRIALS // 5, counts
+
+
+@pytest.mark.parametrize("radius", [0.01, 0.001])
+def test_the_tunnelling_cases_of_the_issue_are_caught(radius):
+    # The end-effector crosses a disk of this radius 0.025 m ahead within the first step.
+    env = TwoLinkArmObstaclesEnv(
+        scenario=Scenario(start=(9, 0), target=(-9, 0), obstacles=((9.025, 0, radius),))
+    )
+    env.reset(seed=0)
+    _, _, terminated, _, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
+    assert terminated and info["termination_reason"] == "collision"
+    assert info["time"] == pytest.approx(0.025 - radius, abs=1e-6)
+
+
+def test_a_long_step_past_a_small_obstacle_is_caught():
+    # 10 m in one step; a 0.05 m obstacle on the end-effector's path 6 m ahead.
+    env = TwoLinkArmObstaclesEnv(
+        scenario=Scenario(start=(-3.0, 9.0), target=(9.0, 2.0), obstacles=((3.0, 9.0, 0.05),)),
+        v_max=10.0,
+        dt=1.0,
+    )
+    env.reset(seed=0)
+    _, _, _terminated, _, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
+    assert info["termination_reason"] == "collision"
+    assert info["time"] * 10.0 <= 6.0 - 0.05 + 1e-6
+    assert 0.0 <= info["clearance"] <= 1e-6
+
+
+def test_link_1_is_checked():
+    # An obstacle beside link 1 only (allowed once Assumption 1 is lifted); the
+    # arm swings link 1 into it while link 2 stays far away.
+    start = (0.0, 8.0)
+    ex, ey = elbow_of(np.array(start[0]), np.array(start[1]))
+    # Just clockwise of the elbow's path, 3 m from the base: link 1 sweeps it as θ1 falls.
+    angle = math.atan2(float(ey), float(ex)) - 0.2
+    obstacle = (3.0 * math.cos(angle), 3.0 * math.sin(angle), 0.1)
+    env = TwoLinkArmObstaclesEnv(
+        scenario=Scenario(start=start, target=(8.0, 0.0), obstacles=(obstacle,)), enforce_assumption_1=False
+    )
+    env.reset(seed=0)
+    for _ in range(100):
+        _, _, terminated, _, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
+        if terminated:
+            break
+    assert info["termination_reason"] == "collision"
+    x, y = env.end_effector
+    ex, ey = elbow_of(np.array(x), np.array(y))
+    link1 = float(segment_gap(0.0, 0.0, ex, ey, *obstacle))
+    link2 = float(segment_gap(x, y, ex, ey, *obstacle))
+    assert abs(link1) <= 1e-6 and link2 > 1.0

@@ -1,0 +1,324 @@
+"""The functional core through both shells: reward terms, episode ends, autoreset, fresh info, bad input."""
+
+import math
+import re
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import arm_nav_env
+from arm_nav_env import (
+    PRESETS,
+    Scenario,
+    TwoLinkArmObstaclesEnv,
+    TwoLinkArmObstaclesVectorEnv,
+    unpack_observation,
+)
+from arm_nav_env.observation import layout_table_rows
+
+WEIGHTS = {
+    "progress": 2.0,
+    "success": 3.0,
+    "collision": 5.0,
+    "singularity": 7.0,
+    "time": 0.011,
+    "control": 0.013,
+    "proximity": 0.017,
+}
+
+
+def one_step(scenario, action, **kwargs):
+    env = TwoLinkArmObstaclesEnv(scenario=scenario, reward_weights=WEIGHTS, **kwargs)
+    env.reset(seed=0)
+    return env.step(np.asarray(action, dtype=np.float64))
+
+
+def test_reward_terms_of_a_plain_step_by_hand():
+    _, reward, terminated, _, info = one_step("paper-sim1", [0.6, 0.8])
+    before, after = math.dist((6, 7), (8, -6)), math.dist((6.06, 7.08), (8, -6))
+    expected = {
+        "reward_progress": 2.0 * (before - after),
+        "reward_success": 0.0,
+        "reward_collision": 0.0,
+        "reward_singularity": 0.0,
+        "reward_time": -0.011,
+        "reward_control": -0.013,
+        "reward_proximity": 0.0,
+    }
+    assert not terminated
+    for name, value in expected.items():
+        assert info[name] == pytest.approx(value, abs=1e-12), name
+    assert reward == pytest.approx(sum(expected.values()), abs=1e-12)
+
+
+def test_success_pays_its_weight_on_entry():
+    # 0.25 m from a 0.2 m target: the disk is entered after 0.05 s.
+    _, reward, terminated, _, info = one_step(Scenario(start=(6, 7), target=(6, 7.25)), [0.0, 1.0])
+    assert terminated and info["termination_reason"] == "success" and info["is_success"] is True
+    assert info["time"] == pytest.approx(0.05, abs=1e-9)
+    assert info["reward_success"] == 3.0
+    assert info["reward_progress"] == pytest.approx(2.0 * 0.05, abs=1e-9)
+    assert reward == pytest.approx(3.0 + 0.1 - 0.011 - 0.013, abs=1e-9)
+
+
+def test_collision_costs_its_weight_and_the_full_proximity_penalty():
+    scenario = Scenario(start=(9, 0), target=(-9, 0), obstacles=((9.025, 0, 0.01),))
+    _, reward, terminated, _, info = one_step(scenario, [1.0, 0.0])
+    assert terminated and info["termination_reason"] == "collision"
+    assert info["time"] == pytest.approx(0.015, abs=1e-6)
+    assert info["reward_collision"] == -5.0 and info["reward_success"] == 0.0
+    assert info["reward_proximity"] == pytest.approx(-0.017, abs=1e-9)  # clearance 0: fully inside the margin
+    assert info["reward_progress"] == pytest.approx(-2.0 * 0.015, abs=1e-6)
+    assert reward == pytest.approx(-5.0 - 0.017 - 0.03 - 0.011 - 0.013, abs=1e-6)
+
+
+def test_singularity_costs_its_weight():
+    # Radially outwards from |P| = 11.5 m the margin R0 = 0.25 m lies at |P| = 11.997 m.
+    _, reward, terminated, _, info = one_step(Scenario(start=(11.5, 0), target=(8, 0)), [1.0, 0.0], dt=1.0)
+    r_high = math.sqrt(72 + 72 * math.sqrt(1 - (0.25 / 6) ** 2))
+    assert terminated and info["termination_reason"] == "singularity"
+    assert info["time"] == pytest.approx(r_high - 11.5, abs=1e-9)
+    assert info["singularity_distance"] == pytest.approx(0.25, abs=1e-9)
+    assert info["reward_singularity"] == -7.0
+    assert reward == pytest.approx(-7.0 - 2.0 * (r_high - 11.5) - 0.011 - 0.013, abs=1e-9)
+
+
+def greedy(obs):
+    f = unpack_observation(obs)
+    direction = np.stack([f.to_target_x, f.to_target_y], axis=-1)
+    return direction / np.linalg.norm(direction, axis=-1, keepdims=True)
+
+
+SIM1_STEPS = math.ceil((math.dist((6, 7), (8, -6)) - 0.2) / 0.1)  # 130: the greedy run's success step
+
+
+def test_terminated_and_truncated_on_the_same_step():
+    single = TwoLinkArmObstaclesEnv(scenario="paper-sim1", max_episode_steps=SIM1_STEPS)
+    obs, _ = single.reset(seed=0)
+    for step in range(1, SIM1_STEPS + 1):
+        obs, reward, terminated, truncated, info = single.step(greedy(obs))
+        assert (terminated, truncated) == ((True, True) if step == SIM1_STEPS else (False, False))
+    assert info["termination_reason"] == "success" and reward > 9.0
+    with pytest.raises(gym.error.ResetNeeded, match="ended"):
+        single.step(np.zeros(2))
+
+    pytest.importorskip("stable_baselines3")
+    from arm_nav_env.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(2, scenario="paper-sim1", max_episode_steps=SIM1_STEPS)
+    obs = venv.reset()
+    for _ in range(SIM1_STEPS):
+        obs, rewards, dones, infos = venv.step(greedy(obs))
+    assert dones.all() and np.all(rewards > 9.0)
+    for info in infos:
+        # Terminated wins: SB3 must not bootstrap from the final observation.
+        assert info["TimeLimit.truncated"] is False and info["is_success"] is True
+
+
+def test_stepping_an_ended_episode_needs_a_reset():
+    env = TwoLinkArmObstaclesEnv(
+        scenario=Scenario(start=(9, 0), target=(-9, 0), obstacles=((9.025, 0, 0.01),))
+    )
+    env.reset(seed=0)
+    assert env.step(np.array([1.0, 0.0]))[2]
+    with pytest.raises(gym.error.ResetNeeded, match=r"ended \(collision\)"):
+        env.step(np.array([1.0, 0.0]))
+    env = TwoLinkArmObstaclesEnv(scenario="paper-sim1", max_episode_steps=3)
+    env.reset(seed=0)
+    assert [env.step(np.zeros(2))[3] for _ in range(3)] == [False, False, True]
+    with pytest.raises(gym.error.ResetNeeded, match=r"ended \(truncated\)"):
+        env.step(np.zeros(2))
+    env.reset()
+    env.step(np.zeros(2))  # a reset makes it usable again
+
+
+def test_next_step_autoreset_spends_one_step_on_the_reset():
+    vector = TwoLinkArmObstaclesVectorEnv(num_envs=2, scenario="paper-sim1", autoreset_mode="next_step")
+    obs, _ = vector.reset(seed=0)
+    start = obs.copy()
+    for _ in range(SIM1_STEPS):
+        obs, rewards, terminated, truncated, info = vector.step(greedy(obs))
+    assert terminated.all() and list(info["termination_reason"]) == ["success", "success"]
+    assert "final_obs" not in info
+    obs, rewards, terminated, truncated, info = vector.step(np.ones((2, 2)))  # actions ignored
+    np.testing.assert_array_equal(obs, start)
+    assert rewards.tolist() == [0.0, 0.0] and not terminated.any() and not truncated.any()
+    assert info["time"].tolist() == [0.0, 0.0] and info["episode_steps"].tolist() == [0, 0]
+
+
+def test_gymnasium_vector_normalize_observation_runs_in_next_step_mode():
+    from gymnasium.wrappers.vector import NormalizeObservation
+
+    env = NormalizeObservation(
+        gym.make_vec("TwoLinkArmObstacles-v0", num_envs=4, vectorization_mode="vector_entry_point")
+    )
+    obs, _ = env.reset(seed=0)
+    for _ in range(30):
+        obs, *_ = env.step(np.random.default_rng(0).uniform(-1, 1, (4, 2)))
+    assert obs.shape == (4, 75) and np.isfinite(obs).all()
+    with pytest.raises(ValueError, match="NEXT_STEP"):
+        NormalizeObservation(TwoLinkArmObstaclesVectorEnv(num_envs=2, autoreset_mode=AutoresetMode.SAME_STEP))
+
+
+def test_info_arrays_are_fresh_and_masks_are_separate():
+    tampered, clean = (TwoLinkArmObstaclesVectorEnv(num_envs=2, scenario="paper-ex1") for _ in range(2))
+    for env in (tampered, clean):
+        env.reset(seed=0)
+    action = np.array([[0.3, 0.4], [0.0, 1.0]])
+    _, _, _, _, info = tampered.step(action)
+    clean.step(action)
+    assert info["_distance"] is not info["_clearance"]
+    for _key, value in info.items():
+        if isinstance(value, np.ndarray) and value.dtype != object:
+            value[...] = 0
+    second_tampered, second_clean = tampered.step(action), clean.step(action)
+    np.testing.assert_array_equal(second_tampered[0], second_clean[0])
+    np.testing.assert_array_equal(second_tampered[1], second_clean[1])
+
+
+def test_stale_obstacle_slots_do_not_survive_a_reset_with_fewer_obstacles():
+    vector = TwoLinkArmObstaclesVectorEnv(num_envs=2)
+    vector.reset(seed=0, options={"scenario": "paper-ex2"})
+    obs, info = vector.reset(seed=0, options={"scenario": "paper-ex1"})
+    fresh_obs, fresh_info = TwoLinkArmObstaclesVectorEnv(num_envs=2).reset(
+        seed=0, options={"scenario": "paper-ex1"}
+    )
+    np.testing.assert_array_equal(obs, fresh_obs)
+    np.testing.assert_array_equal(info["clearance"], fresh_info["clearance"])
+    fields = unpack_observation(obs)
+    assert fields.obstacle_present[:, 1:].sum() == 0 and fields.obstacle_x[:, 1:].sum() == 0
+
+
+def test_a_refused_vector_reset_changes_nothing():
+    vector, twin = TwoLinkArmObstaclesVectorEnv(num_envs=2), TwoLinkArmObstaclesVectorEnv(num_envs=2)
+    for env in (vector, twin):
+        env.reset(seed=3, options={"scenario": ["paper-ex1", "paper-sim1"]})
+    bad = Scenario(start=(8, -5), target=(5, 8), obstacles=((8.0, -5.0, 0.3),))  # the arm starts inside it
+    with pytest.raises(ValueError, match=r"scenario\[1\]\.start"):
+        vector.reset(options={"scenario": ["paper-ex2", bad]})
+    assert vector.scenarios == [PRESETS["paper-ex1"], PRESETS["paper-sim1"]]
+    action = np.array([[0.3, 0.4], [0.0, 1.0]])
+    a, b = vector.step(action), twin.step(action)
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
+    assert list(a[4]["termination_reason"]) == [None, None]
+
+
+def test_a_nan_in_a_large_batch_names_the_row_briefly():
+    vector = TwoLinkArmObstaclesVectorEnv(num_envs=4096)
+    vector.reset(seed=0)
+    actions = np.zeros((4096, 2))
+    actions[1234, 1] = math.nan
+    with pytest.raises(ValueError, match=re.escape("actions[1234] = [0.0, nan]")) as error:
+        vector.step(actions)
+    assert len(str(error.value)) < 200
+
+
+@pytest.mark.parametrize("huge", [[1e200, 1e200], [3e38, 3e38]])
+def test_huge_finite_actions_are_clipped_to_unit_norm(huge):
+    a, b = TwoLinkArmObstaclesEnv(scenario="paper-sim1"), TwoLinkArmObstaclesEnv(scenario="paper-sim1")
+    a.reset(seed=0)
+    b.reset(seed=0)
+    a.step(np.array(huge))
+    b.step(np.array([math.sqrt(0.5), math.sqrt(0.5)]))
+    assert a.end_effector == pytest.approx(b.end_effector, abs=1e-12)
+    assert a.end_effector == pytest.approx((6 + 0.1 * math.sqrt(0.5), 7 + 0.1 * math.sqrt(0.5)))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"v_max": 1e300}, r"v_max \* dt"),
+        ({"v_max": 1e155}, r"v_max \* dt"),
+        ({"v_max": 300.0}, r"v_max \* dt = 30 m"),
+        ({"enforce_assumption_1": "False"}, "enforce_assumption_1 must be True or False"),
+        ({"l1": True}, "l1 must be a real number"),
+        ({"dt": None}, "dt must be a real number"),
+        ({"v_max": "1"}, "v_max must be a real number"),
+        ({"min_random_obstacles": 1.7}, "min_random_obstacles must be an int"),
+        ({"max_obstacles": 2.0}, "max_obstacles must be an int"),
+        ({"reward_weights": 0}, "reward_weights must be a RewardWeights"),
+        ({"reward_weights": {"prgress": 1.0}}, r"unknown keys \['prgress'\]"),
+        ({"reward_weights": {"success": "10"}}, "reward_weights.success must be a real number"),
+        ({"singularity_margin": 0.0}, "singularity_margin must be > 0"),
+        ({"max_episode_steps": 0}, "max_episode_steps must be >= 1"),
+        ({"min_random_obstacles": 3, "max_random_obstacles": 2}, "min_random_obstacles=3 exceeds"),
+    ],
+)
+def test_bad_parameters_name_the_field(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        TwoLinkArmObstaclesEnv(**kwargs)
+    with pytest.raises(ValueError, match=message):
+        TwoLinkArmObstaclesVectorEnv(num_envs=2, **kwargs)
+
+
+def test_autoreset_mode_is_checked():
+    with pytest.raises(ValueError, match="autoreset_mode must be one of"):
+        TwoLinkArmObstaclesVectorEnv(num_envs=2, autoreset_mode="eventually")
+    with pytest.raises(ValueError, match="DISABLED"):
+        TwoLinkArmObstaclesVectorEnv(num_envs=2, autoreset_mode=AutoresetMode.DISABLED)
+
+
+def test_tiny_arms_get_random_scenarios_scaled_to_them():
+    env = TwoLinkArmObstaclesEnv(l1=1.0, l2=1.0)
+    for seed in range(10):
+        _obs, info = env.reset(seed=seed)
+        assert 0 < info["distance"] <= 4.0 and env.scenario.target_radius == pytest.approx(0.2 / 6)
+        assert all(r <= 1.0 / 6 + 1e-12 for _, _, r in env.scenario.obstacles)
+    vector = TwoLinkArmObstaclesVectorEnv(num_envs=64, l1=1.0, l2=1.0)
+    vector.reset(seed=0)
+    vector.step(np.zeros((64, 2)))
+
+
+@pytest.mark.parametrize(
+    "make", [lambda: TwoLinkArmObstaclesEnv(), lambda: TwoLinkArmObstaclesVectorEnv(num_envs=2)]
+)
+def test_both_shells_need_a_reset_first(make):
+    env = make()
+    for use in (
+        lambda: env.joint_angles,
+        lambda: env.end_effector,
+        lambda: env.step(np.zeros(env.action_space.shape)),
+    ):
+        with pytest.raises(gym.error.ResetNeeded):
+            use()
+
+
+def test_no_trail_is_kept_without_rendering():
+    env = TwoLinkArmObstaclesEnv(scenario="paper-ex2")
+    env.reset(seed=0)
+    for _ in range(200):
+        env.step(np.zeros(2))
+    assert env._trails == []
+
+
+def test_the_docstring_table_is_the_observation_layout():
+    rows = []
+    section = TwoLinkArmObstaclesEnv.__doc__.split("## Observation Space")[1].split("## Rewards")[0]
+    for line in section.splitlines():
+        cells = [cell.strip() for cell in line.strip().strip("|").split("|")]
+        if len(cells) == 5 and re.fullmatch(r"\d+( \+ 7k)?", cells[0]):
+            rows.append(tuple(cells))
+    assert rows == layout_table_rows()
+    low, high = (
+        TwoLinkArmObstaclesEnv().observation_space.low,
+        TwoLinkArmObstaclesEnv().observation_space.high,
+    )
+    assert (low[4], high[4], low[8], high[8], high[11]) == (-12, 12, 0, 24, 6)  # -L, L, 0, 2L, l2
+    assert (low[19 + 4], high[19 + 4], high[-1]) == (-12, 48, 48)  # slot clearance -L..4L, away y 4L
+
+
+def test_episode_metrics_accumulate_in_info():
+    env = TwoLinkArmObstaclesEnv(scenario="paper-sim1")
+    env.reset(seed=0)
+    total = 0.0
+    for _ in range(10):
+        _, reward, _, _, info = env.step(np.array([0.6, 0.8]))
+        total += reward
+    assert info["episode_steps"] == 10 and info["episode_path_length"] == pytest.approx(1.0)
+    assert info["episode_return"] == pytest.approx(total) and info[
+        "episode_mean_action_norm"
+    ] == pytest.approx(1.0)
+    assert arm_nav_env.MAX_EPISODE_STEPS == 1000
