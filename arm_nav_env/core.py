@@ -16,7 +16,6 @@ State arrays have shape ``(N,)``; obstacle arrays ``(N, M)`` with
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
@@ -30,7 +29,6 @@ from arm_nav_env.collision import CONTACT_TOLERANCE, first_contact_time
 from arm_nav_env.geometry import (
     annulus_exit_time,
     disk_entry_time,
-    link_clearances,
     norm,
     segment_circle_gap,
     singularity_distance,
@@ -221,10 +219,6 @@ class EnvParams:
             )
         put(self, "scenario", self.resolve(self.scenario))
 
-    def replace(self, **changes: Any) -> EnvParams:
-        """A copy with ``changes``, validated again."""
-        return dataclasses.replace(self, **changes)
-
     @property
     def reach(self) -> float:
         """Outer radius ``l1 + l2`` of the reachable annulus, m."""
@@ -312,6 +306,8 @@ class ScenarioBatch:
     obstacle_radius: Array  # (N, M)
     present: NDArray[np.bool_]  # (N, M)
     start_distance: Array  # (N,) ‖target − start‖, the paper's ‖p − P(0)‖
+    task_observation: NDArray[np.float32]
+    """(N, observation_size) the per-episode part of the observation; the per-step entries are zero."""
 
     @classmethod
     def of(cls, scenarios: Sequence[Scenario], max_obstacles: int) -> ScenarioBatch:
@@ -331,15 +327,27 @@ class ScenarioBatch:
                 present[row, :count] = True
         start = np.array([s.start for s in scenarios], dtype=np.float64).reshape(n, 2)
         target = np.array([s.target for s in scenarios], dtype=np.float64).reshape(n, 2)
+        target_radius = np.array([s.target_radius for s in scenarios], dtype=np.float64)
+        task = np.zeros((n, observation_size(max_obstacles)), dtype=np.float32)
+        arm_size = HEAD_SIZE - 5  # the task fields close the head: target, start, target radius
+        task[:, arm_size : arm_size + 2] = target
+        task[:, arm_size + 2 : arm_size + 4] = start
+        task[:, arm_size + 4] = target_radius
+        slots = task[:, HEAD_SIZE:].reshape(n, max_obstacles, len(SLOT_FIELDS))
+        slots[..., 0] = np.where(present, obstacle_x, 0.0)
+        slots[..., 1] = np.where(present, obstacle_y, 0.0)
+        slots[..., 2] = np.where(present, obstacle_radius, 0.0)
+        slots[..., 3] = present
         return cls(
             start=start,
             target=target,
-            target_radius=np.array([s.target_radius for s in scenarios], dtype=np.float64),
+            target_radius=target_radius,
             obstacle_x=obstacle_x,
             obstacle_y=obstacle_y,
             obstacle_radius=obstacle_radius,
             present=present,
             start_distance=norm(target[:, 0] - start[:, 0], target[:, 1] - start[:, 1]),
+            task_observation=task,
         )
 
 
@@ -436,24 +444,17 @@ class PoseClearances:
 
 
 def pose_clearances(
-    params: EnvParams, batch: ScenarioBatch, theta1: Array, x: Array, y: Array
+    params: EnvParams, ox: Array, oy: Array, r: Array, theta1: Array, x: Array, y: Array
 ) -> PoseClearances:
-    """Both links' clearances to every obstacle slot; link 1 too, since a user may lift Assumption 1."""
+    """Both links' clearances to the ``(N, M)`` obstacle slots ``(ox, oy, r)``.
+
+    Link 1 is checked too, since a user may lift Assumption 1.
+    """
     elbow_x, elbow_y = elbow_position(theta1, params.l1)
-    # Both links in one broadcast: axis 1 is (link 1, link 2), each from its far end to the elbow.
-    zeros = np.zeros_like(x)
-    far_x = np.stack((zeros, x), axis=1)[:, :, None]
-    far_y = np.stack((zeros, y), axis=1)[:, :, None]
-    clearance, dx, dy = segment_circle_gap(
-        far_x,
-        far_y,
-        elbow_x[:, None, None],
-        elbow_y[:, None, None],
-        batch.obstacle_x[:, None, :],
-        batch.obstacle_y[:, None, :],
-        batch.obstacle_radius[:, None, :],
-    )
-    return PoseClearances(clearance[:, 1], dx[:, 1], dy[:, 1], clearance.min(axis=(1, 2)))
+    elbow_x, elbow_y = elbow_x[:, None], elbow_y[:, None]
+    link1, _, _ = segment_circle_gap(0.0, 0.0, elbow_x, elbow_y, ox, oy, r, params.l1)
+    link2, dx, dy = segment_circle_gap(x[:, None], y[:, None], elbow_x, elbow_y, ox, oy, r, params.l2)
+    return PoseClearances(link2, dx, dy, np.minimum(link1.min(axis=1), link2.min(axis=1)))
 
 
 def initial(params: EnvParams, specs: Sequence[Any], rng: np.random.Generator) -> State:
@@ -471,7 +472,9 @@ def initial(params: EnvParams, specs: Sequence[Any], rng: np.random.Generator) -
     batch = ScenarioBatch.of(scenarios, params.max_obstacles)
     x, y = batch.start[:, 0].copy(), batch.start[:, 1].copy()
     theta1, theta2 = inverse_kinematics(x, y, params.l1, params.l2)
-    clearances = pose_clearances(params, batch, theta1, x, y)
+    clearances = pose_clearances(
+        params, batch.obstacle_x, batch.obstacle_y, batch.obstacle_radius, theta1, x, y
+    )
     n = len(scenarios)
     return State(
         scenarios=tuple(scenarios),
@@ -523,16 +526,18 @@ def clip_actions(actions: Any, num_envs: int, name: str = "actions") -> Array:
 
 @dataclass(frozen=True)
 class Transition:
-    """What one step did, per env."""
+    """What one step did, per env, and what it earned."""
 
     action: Array
     """(N, 2) normalised actions after clipping."""
-    previous_distance: Array
     step_time: Array
     """Seconds moved before the step ended (less than ``dt`` at an event)."""
     reached: NDArray[np.bool_]
     collided: NDArray[np.bool_]
     singular: NDArray[np.bool_]
+    reward: Array
+    """The sum of ``terms`` (:func:`reward`)."""
+    terms: dict[str, Array]
 
 
 def _where_possible(mask: NDArray[np.bool_], solve: Any, *args: Any) -> Array:
@@ -549,15 +554,16 @@ def transition(params: EnvParams, state: State, action: Array) -> tuple[State, T
     step stops early at the first of: entering the target disk, reaching the
     singularity margin (both solved exactly on the segment), or the first
     contact of either link with an obstacle (exact continuous collision
-    detection, :mod:`arm_nav_env.collision`). The episode metrics advance too,
-    except the return, which :func:`reward` adds.
+    detection, :mod:`arm_nav_env.collision`). The reward (:func:`reward`)
+    and the episode metrics advance with it.
     """
     batch = state.batch
     velocity = action * params.v_max
     u1, u2 = velocity[:, 0], velocity[:, 1]
     dt = params.dt
     r_low, r_high = params.safe_radii
-    reach = norm(u1, u2) * dt  # length of the end-effector's segment
+    speed = norm(u1, u2)
+    reach = speed * dt  # length of the end-effector's segment
     # The exact event times are solved only where the segment can get there.
     near_goal = state.distance - reach <= batch.target_radius
     t_goal = _where_possible(
@@ -580,17 +586,38 @@ def transition(params: EnvParams, state: State, action: Array) -> tuple[State, T
     t_end = np.minimum(np.minimum(t_goal, t_singular), dt)
 
     def clearance_at(rows: NDArray[np.intp], theta1: Array, x: Array, y: Array) -> Array:
-        elbow_x, elbow_y = elbow_position(theta1, params.l1)
         ox, oy, r = batch.obstacle_x[rows], batch.obstacle_y[rows], batch.obstacle_radius[rows]
-        link1, link2 = link_clearances(elbow_x[:, None], elbow_y[:, None], x[:, None], y[:, None], ox, oy, r)
-        return np.minimum(link1.min(axis=1), link2.min(axis=1))
+        return pose_clearances(params, ox, oy, r, theta1, x, y).smallest
 
+    def pose_at(t: Array, rows: Any = slice(None)) -> tuple[list[Array], PoseClearances]:
+        pose = exact_flow(state.theta1[rows], state.x[rows], state.y[rows], u1[rows], u2[rows], t, *lengths)
+        ox, oy, r = batch.obstacle_x[rows], batch.obstacle_y[rows], batch.obstacle_radius[rows]
+        return list(pose), pose_clearances(params, ox, oy, r, pose[0], pose[2], pose[3])
+
+    lengths = (params.l1, params.l2)
+    (theta1, theta2, x, y), clearances = pose_at(t_end)
     t_contact = first_contact_time(
-        state.theta1, state.x, state.y, u1, u2, t_end, state.clearance, clearance_at, params.l1, params.l2
+        state.theta1,
+        state.x,
+        state.y,
+        u1,
+        u2,
+        t_end,
+        state.clearance,
+        clearances.smallest,
+        clearance_at,
+        params.l1,
+        params.l2,
+        sin_floor=params.singularity_margin / params.l2,
     )
     t_stop = np.minimum(t_contact, t_end)
-    theta1, theta2, x, y = exact_flow(state.theta1, state.x, state.y, u1, u2, t_stop, params.l1, params.l2)
-    clearances = pose_clearances(params, batch, theta1, x, y)
+    stopped = np.flatnonzero(np.isfinite(t_contact))
+    if len(stopped):  # these arms stop short, at their contact: measure the pose there
+        pose, at_contact = pose_at(t_stop[stopped], stopped)
+        for values, contact_values in zip((theta1, theta2, x, y), pose, strict=True):
+            values[stopped] = contact_values
+        for name in ("link2", "away_x", "away_y", "smallest"):
+            getattr(clearances, name)[stopped] = getattr(at_contact, name)
     collided = clearances.smallest <= CONTACT_TOLERANCE
     reached = (t_goal <= t_stop) & ~collided
     singular = (t_singular <= t_stop) & ~collided & ~reached
@@ -600,8 +627,12 @@ def transition(params: EnvParams, state: State, action: Array) -> tuple[State, T
     outcome[reached] = SUCCESS
     distance = norm(batch.target[:, 0] - x, batch.target[:, 1] - y)
     cost = (clearances.smallest < params.safety_margin).astype(np.float64)
-    next_state = dataclasses.replace(
-        state,
+    rewards, terms = reward(
+        params, action, state.distance, distance, clearances.smallest, reached, collided, singular
+    )
+    next_state = State(
+        scenarios=state.scenarios,
+        batch=batch,
         theta1=theta1,
         theta2=theta2,
         x=x,
@@ -617,33 +648,42 @@ def transition(params: EnvParams, state: State, action: Array) -> tuple[State, T
         path_length=state.path_length + reach * (t_stop / dt),
         min_clearance=np.minimum(state.min_clearance, clearances.smallest),
         cost=state.cost + cost,
-        action_norm=state.action_norm + np.hypot(action[:, 0], action[:, 1]),
+        action_norm=state.action_norm + speed / params.v_max,
+        episode_return=state.episode_return + rewards,
     )
-    return next_state, Transition(action, state.distance, t_stop, reached, collided, singular)
+    step = Transition(action, t_stop, reached, collided, singular, rewards, terms)
+    return next_state, step
 
 
-def reward(params: EnvParams, state: State, step: Transition) -> tuple[Array, dict[str, Array]]:
-    """``(reward, terms)`` of a step that led to ``state``: the weighted terms, each ``(N,)``, and their sum."""
+def reward(
+    params: EnvParams,
+    action: Array,
+    previous_distance: Array,
+    distance: Array,
+    clearance: Array,
+    reached: NDArray[np.bool_],
+    collided: NDArray[np.bool_],
+    singular: NDArray[np.bool_],
+) -> tuple[Array, dict[str, Array]]:
+    """``(reward, terms)`` of a step from its outcome: the weighted terms, each ``(N,)``, and their sum.
+
+    ``clearance`` and ``distance`` are measured at the step's end, ``action`` is clipped.
+    """
     weights = params.reward_weights
-    proximity = np.maximum(0.0, 1.0 - state.clearance / max(params.safety_margin, 1e-12))
+    proximity = np.maximum(0.0, 1.0 - clearance / max(params.safety_margin, 1e-12))
     terms = {
-        "reward_progress": weights.progress * (step.previous_distance - state.distance),
-        "reward_success": weights.success * step.reached,
-        "reward_collision": -weights.collision * step.collided,
-        "reward_singularity": -weights.singularity * step.singular,
-        "reward_time": np.full(state.num_envs, -weights.time),
-        "reward_control": -weights.control * np.einsum("ij,ij->i", step.action, step.action),
+        "reward_progress": weights.progress * (previous_distance - distance),
+        "reward_success": weights.success * reached,
+        "reward_collision": -weights.collision * collided,
+        "reward_singularity": -weights.singularity * singular,
+        "reward_time": np.full(len(distance), -weights.time),
+        "reward_control": -weights.control * (action[:, 0] * action[:, 0] + action[:, 1] * action[:, 1]),
         "reward_proximity": -weights.proximity * np.minimum(proximity, 1.0),
     }
-    total = np.zeros(state.num_envs)
-    for value in terms.values():
-        total = total + value
+    total = terms["reward_progress"].copy()
+    for name in REWARD_TERMS[1:]:
+        total += terms[name]
     return total, terms
-
-
-def add_return(state: State, rewards: Array) -> State:
-    """The state with the step's rewards added to the episode return."""
-    return dataclasses.replace(state, episode_return=state.episode_return + rewards)
 
 
 def terminal(params: EnvParams, state: State) -> NDArray[np.bool_]:
@@ -658,29 +698,36 @@ def truncated(params: EnvParams, state: State) -> NDArray[np.bool_]:
     return state.steps >= params.max_episode_steps
 
 
-def info(params: EnvParams, state: State) -> dict[str, np.ndarray]:
-    """The per-env measurements reported in ``info``, each a fresh ``(N,)`` array.
+_REASONS = np.array(TERMINATION_REASONS, dtype=object)
+
+
+def info(params: EnvParams, state: State, fresh: bool = True) -> dict[str, np.ndarray]:
+    """The per-env measurements reported in ``info``, each an ``(N,)`` array.
 
     The ``episode_*`` entries are the episode's metrics so far (the one
-    accumulator every episode runner reads).
+    accumulator every episode runner reads). With ``fresh`` every array is a
+    new one that the caller may keep or change; without it some are the
+    state's own (for a caller that only reads them at once).
     """
-    reasons = np.array(TERMINATION_REASONS, dtype=object)
-    steps = np.maximum(state.steps, 1)
+
+    def own(array: np.ndarray) -> np.ndarray:
+        return array.copy() if fresh else array
+
     return {
         "is_success": state.outcome == SUCCESS,
-        "termination_reason": reasons[state.outcome],
-        "distance": state.distance.copy(),
-        "clearance": state.clearance.copy(),
+        "termination_reason": _REASONS[state.outcome],
+        "distance": own(state.distance),
+        "clearance": own(state.clearance),
         "singularity_distance": singularity_distance(state.theta2, params.l2),
         "lyapunov": 0.5 * state.distance * state.distance,
         "cost": (state.clearance < params.safety_margin).astype(np.float64),
-        "time": state.elapsed.copy(),
-        "episode_steps": state.steps.copy(),
-        "episode_path_length": state.path_length.copy(),
-        "episode_min_clearance": state.min_clearance.copy(),
-        "episode_cost": state.cost.copy(),
-        "episode_mean_action_norm": np.where(state.steps > 0, state.action_norm / steps, 0.0),
-        "episode_return": state.episode_return.copy(),
+        "time": own(state.elapsed),
+        "episode_steps": own(state.steps),
+        "episode_path_length": own(state.path_length),
+        "episode_min_clearance": own(state.min_clearance),
+        "episode_cost": own(state.cost),
+        "episode_mean_action_norm": state.action_norm / np.maximum(state.steps, 1),
+        "episode_return": own(state.episode_return),
     }
 
 
@@ -688,7 +735,7 @@ def observation(params: EnvParams, state: State) -> NDArray[np.float32]:
     """The observations ``(N, observation_size)`` float32 of ``state`` (layout in :mod:`arm_nav_env.observation`)."""
     batch = state.batch
     n, m = batch.obstacle_x.shape
-    obs = np.empty((n, observation_size(m)), dtype=np.float32)
+    obs = batch.task_observation.copy()
     to_target_x = batch.target[:, 0] - state.x
     to_target_y = batch.target[:, 1] - state.y
     elbow_x, elbow_y = elbow_position(state.theta1, params.l1)
@@ -708,21 +755,11 @@ def observation(params: EnvParams, state: State) -> NDArray[np.float32]:
         singularity_distance(state.theta2, params.l2),
         elbow_x,
         elbow_y,
-        batch.target[:, 0],
-        batch.target[:, 1],
-        batch.start[:, 0],
-        batch.start[:, 1],
-        batch.target_radius,
     )
-    for column, values in enumerate(arm):
-        obs[:, column] = values
+    obs[:, : len(arm)] = np.array(arm).T
     slots = obs[:, HEAD_SIZE:].reshape(n, m, len(SLOT_FIELDS))
-    present = batch.present
-    slots[..., 0] = np.where(present, batch.obstacle_x, 0.0)
-    slots[..., 1] = np.where(present, batch.obstacle_y, 0.0)
-    slots[..., 2] = np.where(present, batch.obstacle_radius, 0.0)
-    slots[..., 3] = present
     slots[..., 4] = np.minimum(state.link2_clearance, CLEARANCE_BOUND * params.reach)
+    present = batch.present
     slots[..., 5] = np.where(present, state.away_x, 0.0)
     slots[..., 6] = np.where(present, state.away_y, 0.0)
     return obs

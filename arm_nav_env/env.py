@@ -177,6 +177,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         low, high = self.params.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._info: dict[str, Any] = {}
+        self._ended = False
 
     # -- Gymnasium API -----------------------------------------------------
 
@@ -191,31 +192,30 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         spec = options.get("scenario", self.params.scenario)
         state = core.initial(self.params, [spec], self.np_random)
         self._set_state(state)
-        self._info = _first_row(core.info(self.params, state))
+        self._ended = False
+        self._info = _first_row(core.info(self.params, state, fresh=False))
         if self.render_mode == "human":
             self.render()
         return core.observation(self.params, state)[0], dict(self._info)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         state = self._require_reset()
-        if core.terminal(self.params, state)[0] or core.truncated(self.params, state)[0]:
+        if self._ended:
             reason = core.TERMINATION_REASONS[int(state.outcome[0])] or "truncated"
             raise gym.error.ResetNeeded(f"the episode has ended ({reason}); call reset() before step()")
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {action.shape}")
-        if not np.isfinite(action).all():
-            raise ValueError(f"action must be finite, got {action.tolist()}")
-        clipped = core.clip_actions(action[None, :], 1)
+        clipped = core.clip_actions(action[None, :], 1, name="action")
         state, step = core.transition(self.params, state, clipped)
-        rewards, terms = core.reward(self.params, state, step)
-        state = core.add_return(state, rewards)
+        rewards = step.reward
         self._set_state(state, restarted=np.empty(0, dtype=np.intp))
-        self._info = {**_first_row(core.info(self.params, state)), **_first_row(terms)}
+        self._info = _first_row({**core.info(self.params, state, fresh=False), **step.terms})
         if self.render_mode == "human":
             self.render()
         terminated = bool(core.terminal(self.params, state)[0])
         truncated = bool(core.truncated(self.params, state)[0])
+        self._ended = terminated or truncated
         return (
             core.observation(self.params, state)[0],
             float(rewards[0]),
@@ -258,10 +258,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
 
 def _first_row(values: dict[str, np.ndarray]) -> dict[str, Any]:
     """Row 0 of batched info as Python scalars (SB3's and Gymnasium's checkers want them)."""
-    return {
-        key: value[0].item() if isinstance(value[0], np.generic) else value[0]
-        for key, value in values.items()
-    }
+    return {key: value.item() for key, value in values.items()}
 
 
 def _signature() -> inspect.Signature:

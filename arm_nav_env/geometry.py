@@ -10,8 +10,6 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from arm_nav_env.kinematics import elbow_position, forward_kinematics
-
 Array = NDArray[np.float64]
 
 
@@ -46,15 +44,22 @@ def singularity_free_radii(l1: float, l2: float, margin: float) -> tuple[float, 
 
 
 def closest_point_on_segment(
-    ax: ArrayLike, ay: ArrayLike, bx: ArrayLike, by: ArrayLike, px: ArrayLike, py: ArrayLike
+    ax: ArrayLike,
+    ay: ArrayLike,
+    bx: ArrayLike,
+    by: ArrayLike,
+    px: ArrayLike,
+    py: ArrayLike,
+    length: float | None = None,
 ) -> tuple[Array, Array, Array]:
     """Point ``A + λ (B − A)`` of segment AB closest to P, with ``λ`` clamped to [0, 1].
 
+    ``length``, if given, is ``|B − A|`` (a link's length), which saves computing it.
     Returns ``(x, y, λ)``.
     """
     dx, dy = np.subtract(bx, ax), np.subtract(by, ay)
-    length_squared = dx * dx + dy * dy
-    lam = (np.subtract(px, ax) * dx + np.subtract(py, ay) * dy) / np.maximum(length_squared, 1e-300)
+    length_squared = length * length if length is not None else np.maximum(dx * dx + dy * dy, 1e-300)
+    lam = (np.subtract(px, ax) * dx + np.subtract(py, ay) * dy) / length_squared
     lam = np.minimum(np.maximum(lam, 0.0), 1.0)  # np.clip is several times slower on small arrays
     return ax + lam * dx, ay + lam * dy, lam
 
@@ -67,14 +72,15 @@ def segment_circle_gap(
     cx: ArrayLike,
     cy: ArrayLike,
     radius: ArrayLike,
+    length: float | None = None,
 ) -> tuple[Array, Array, Array]:
     """Clearance ``|X* − c| − r`` of segment AB to the disk (c, r), and ``X* − c``.
 
     ``X*`` is the point of AB closest to c; ``X* − c`` points from the centre
-    to it, the direction in which the segment gains clearance. Returns
-    ``(clearance, dx, dy)``.
+    to it, the direction in which the segment gains clearance. ``length`` is
+    ``|B − A|`` if known. Returns ``(clearance, dx, dy)``.
     """
-    closest_x, closest_y, _ = closest_point_on_segment(ax, ay, bx, by, cx, cy)
+    closest_x, closest_y, _ = closest_point_on_segment(ax, ay, bx, by, cx, cy, length)
     dx, dy = closest_x - cx, closest_y - cy
     return norm(dx, dy) - radius, dx, dy
 
@@ -93,26 +99,6 @@ def segment_circle_clearance(
     Negative when the segment enters the disk; zero when it touches.
     """
     return segment_circle_gap(ax, ay, bx, by, cx, cy, radius)[0]
-
-
-def link2_closest_point(
-    theta1: ArrayLike,
-    theta2: ArrayLike,
-    l1: float,
-    l2: float,
-    ox: ArrayLike,
-    oy: ArrayLike,
-) -> tuple[Array, Array, Array]:
-    """The paper's ``(x*_l, y*_l)`` and ``λ_l``: the point of link 2 nearest the centre ``o``.
-
-    ``X* = elbow + (λ − 1) l2 (cos(θ1+θ2), sin(θ1+θ2))`` with λ clamped to [0, 1]:
-    λ = 0 is the end-effector and λ = 1 the elbow, as in the paper. State arrays
-    broadcast against the obstacle arrays, so add a trailing axis for several
-    obstacles. Returns ``(x*, y*, λ)``.
-    """
-    x, y = forward_kinematics(theta1, theta2, l1, l2)
-    elbow_x, elbow_y = elbow_position(theta1, l1)
-    return closest_point_on_segment(x, y, elbow_x, elbow_y, ox, oy)
 
 
 def link_clearances(
@@ -205,8 +191,8 @@ def sin_theta2_at_radius(radius: ArrayLike, l1: float, l2: float) -> Array:
     From ``|P|² = l1² + l2² − 2 l1 l2 cos θ2``.
     """
     radius = np.asarray(radius, dtype=np.float64)
-    cos_theta2 = np.clip((l1 * l1 + l2 * l2 - radius * radius) / (2.0 * l1 * l2), -1.0, 1.0)
-    return np.sqrt(1.0 - cos_theta2 * cos_theta2)
+    cos_theta2 = (l1 * l1 + l2 * l2 - radius * radius) / (2.0 * l1 * l2)
+    return np.sqrt(np.maximum(1.0 - cos_theta2 * cos_theta2, 0.0))
 
 
 def smallest_sin_theta2_on_segment(

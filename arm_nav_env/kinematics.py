@@ -66,39 +66,12 @@ def inverse_kinematics(
     return theta1, theta2
 
 
-def jacobian(theta1: ArrayLike, theta2: ArrayLike, l1: float, l2: float) -> Array:
-    """The Jacobian ``∂(x, y)/∂(θ1, θ2)``, shape ``(..., 2, 2)``."""
-    phi = np.add(theta1, theta2)
-    s1, c1 = np.sin(theta1), np.cos(theta1)
-    s12, c12 = np.sin(phi), np.cos(phi)
-    row_x = np.stack([-l1 * s1 + l2 * s12, l2 * s12], axis=-1)
-    row_y = np.stack([l1 * c1 - l2 * c12, -l2 * c12], axis=-1)
-    return np.stack([row_x, row_y], axis=-2)
-
-
-def joint_rates(
-    theta1: ArrayLike, theta2: ArrayLike, u1: ArrayLike, u2: ArrayLike, l1: float, l2: float
-) -> tuple[Array, Array]:
-    """Joint rates ``θ̇ = J(θ)⁻¹ u`` for the end-effector velocity ``u = (u1, u2)``.
-
-    ``det J = −l1 l2 sin θ2``, so the rates are unbounded at the singular
-    configurations ``sin θ2 = 0``.
-    """
-    phi = np.add(theta1, theta2)
-    s1, c1 = np.sin(theta1), np.cos(theta1)
-    s12, c12 = np.sin(phi), np.cos(phi)
-    det = -l1 * l2 * np.sin(theta2)
-    theta1_dot = (-l2 * c12 * u1 - l2 * s12 * u2) / det
-    theta2_dot = (-(l1 * c1 - l2 * c12) * u1 + (-l1 * s1 + l2 * s12) * u2) / det
-    return theta1_dot, theta2_dot
-
-
 def joint_rates_as_printed(
     theta1: ArrayLike, theta2: ArrayLike, u1: ArrayLike, u2: ArrayLike, l1: float, l2: float
 ) -> tuple[Array, Array]:
     """System (1) exactly as printed in the paper, with ϑ = atan2(y, x) and d = |P|.
 
-    Kept separate from :func:`joint_rates` so that tests can show the two agree.
+    The tests show that it equals ``θ̇ = J(θ)⁻¹ u``.
     """
     phi = np.add(theta1, theta2)
     x, y = forward_kinematics(theta1, theta2, l1, l2)

@@ -126,30 +126,21 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
 
     def _advance(self, state: State, clipped: np.ndarray) -> tuple[State, np.ndarray, dict[str, np.ndarray]]:
         next_state, step = core.transition(self.params, state, clipped)
-        rewards, terms = core.reward(self.params, next_state, step)
-        return core.add_return(next_state, rewards), rewards, terms
+        return next_state, step.reward, step.terms
 
     def _fresh(self, count: int) -> State:
         return core.initial(self.params, [self.params.scenario] * count, self.np_random)
 
     def _step_next_step(self, state: State, clipped: np.ndarray) -> tuple[Any, ...]:
-        n = self.num_envs
         restarting = np.flatnonzero(self._needs_reset)
-        if len(restarting) == 0:
-            state, rewards, terms = self._advance(state, clipped)
-        else:
-            running = np.flatnonzero(~self._needs_reset)
-            rewards = np.zeros(n)
-            terms = {name: np.zeros(n) for name in core.REWARD_TERMS}
-            if len(running):
-                advanced, running_rewards, running_terms = self._advance(
-                    core.take(state, running), clipped[running]
-                )
-                state = core.put(state, running, advanced)
-                rewards[running] = running_rewards
-                for name, value in running_terms.items():
-                    terms[name][running] = value
+        # Every row steps (the ended ones from where they ended; cheaper than
+        # splitting the batch), then the ended ones restart and earn nothing.
+        state, rewards, terms = self._advance(state, clipped)
+        if len(restarting):
             state = core.put(state, restarting, self._fresh(len(restarting)))
+            rewards[restarting] = 0.0
+            for value in terms.values():
+                value[restarting] = 0.0
         terminated = core.terminal(self.params, state)
         truncated = core.truncated(self.params, state)
         self._set_state(state, restarted=restarting)

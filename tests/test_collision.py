@@ -8,6 +8,7 @@ between two samples. Its first sampled penetration is then bisected to 1e-13 s.
 """
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ import pytest
 from arm_nav_env import Scenario, TwoLinkArmObstaclesEnv
 
 L1 = L2 = 6.0
-TRIALS = 2000
+TRIALS = int(os.environ.get("ARM_NAV_CCD_TRIALS", "2000"))  # fewer for mutation runs
 
 
 def elbow_of(px, py):

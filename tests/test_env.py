@@ -10,11 +10,11 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from test_geometry import link2_closest_point
 
 import arm_nav_env
 from arm_nav_env import Scenario, TwoLinkArmObstaclesEnv, unpack_observation
 from arm_nav_env.core import REWARD_TERMS
-from arm_nav_env.geometry import link2_closest_point
 
 ENV_ID = "TwoLinkArmObstacles-v0"
 

@@ -1,15 +1,17 @@
 """Geometry: segment-circle clearance, the paper's closest point on link 2, R0, crossing times."""
 
+from __future__ import annotations
+
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from numpy.typing import ArrayLike, NDArray
 
 from arm_nav_env.geometry import (
     annulus_exit_time,
     closest_point_on_segment,
     disk_entry_time,
-    link2_closest_point,
     link_clearances,
     segment_circle_clearance,
     singularity_distance,
@@ -17,6 +19,7 @@ from arm_nav_env.geometry import (
 )
 from arm_nav_env.kinematics import elbow_position, forward_kinematics
 
+Array = NDArray[np.float64]
 L1 = L2 = 6.0
 
 
@@ -34,6 +37,26 @@ L1 = L2 = 6.0
 def test_segment_circle_clearance_known_cases(centre, radius, expected):
     clearance = segment_circle_clearance(0.0, 0.0, 2.0, 0.0, centre[0], centre[1], radius)
     assert clearance == pytest.approx(expected, abs=1e-12)
+
+
+def link2_closest_point(
+    theta1: ArrayLike,
+    theta2: ArrayLike,
+    l1: float,
+    l2: float,
+    ox: ArrayLike,
+    oy: ArrayLike,
+) -> tuple[Array, Array, Array]:
+    """The paper's ``(x*_l, y*_l)`` and ``λ_l``: the point of link 2 nearest the centre ``o``.
+
+    ``X* = elbow + (λ − 1) l2 (cos(θ1+θ2), sin(θ1+θ2))`` with λ clamped to [0, 1]:
+    λ = 0 is the end-effector and λ = 1 the elbow, as in the paper. State arrays
+    broadcast against the obstacle arrays, so add a trailing axis for several
+    obstacles. Returns ``(x*, y*, λ)``.
+    """
+    x, y = forward_kinematics(theta1, theta2, l1, l2)
+    elbow_x, elbow_y = elbow_position(theta1, l1)
+    return closest_point_on_segment(x, y, elbow_x, elbow_y, ox, oy)
 
 
 def test_closest_point_parameter_is_clamped_at_both_ends():

@@ -1,9 +1,12 @@
 """Kinematics of system (1): known cases, identities, and the exact flow against integration."""
 
+from __future__ import annotations
+
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
 from arm_nav_env.kinematics import (
@@ -11,11 +14,10 @@ from arm_nav_env.kinematics import (
     exact_flow,
     forward_kinematics,
     inverse_kinematics,
-    jacobian,
-    joint_rates,
     joint_rates_as_printed,
 )
 
+Array = NDArray[np.float64]
 L1 = L2 = 6.0
 angle1 = st.floats(-np.pi, np.pi)
 angle2 = st.floats(0.05, np.pi - 0.05)  # the branch 0 < θ2 < π, off the singular ends
@@ -34,6 +36,34 @@ angle2 = st.floats(0.05, np.pi - 0.05)  # the branch 0 < θ2 < π, off the singu
 def test_forward_kinematics_known_cases(theta1, theta2, expected):
     x, y = forward_kinematics(theta1, theta2, L1, L2)
     assert (x, y) == pytest.approx(expected, abs=1e-12)
+
+
+# The reference for system (1): θ̇ = J(θ)⁻¹ u, with J written out by hand.
+def jacobian(theta1: ArrayLike, theta2: ArrayLike, l1: float, l2: float) -> Array:
+    """The Jacobian ``∂(x, y)/∂(θ1, θ2)``, shape ``(..., 2, 2)``."""
+    phi = np.add(theta1, theta2)
+    s1, c1 = np.sin(theta1), np.cos(theta1)
+    s12, c12 = np.sin(phi), np.cos(phi)
+    row_x = np.stack([-l1 * s1 + l2 * s12, l2 * s12], axis=-1)
+    row_y = np.stack([l1 * c1 - l2 * c12, -l2 * c12], axis=-1)
+    return np.stack([row_x, row_y], axis=-2)
+
+
+def joint_rates(
+    theta1: ArrayLike, theta2: ArrayLike, u1: ArrayLike, u2: ArrayLike, l1: float, l2: float
+) -> tuple[Array, Array]:
+    """Joint rates ``θ̇ = J(θ)⁻¹ u`` for the end-effector velocity ``u = (u1, u2)``.
+
+    ``det J = −l1 l2 sin θ2``, so the rates are unbounded at the singular
+    configurations ``sin θ2 = 0``.
+    """
+    phi = np.add(theta1, theta2)
+    s1, c1 = np.sin(theta1), np.cos(theta1)
+    s12, c12 = np.sin(phi), np.cos(phi)
+    det = -l1 * l2 * np.sin(theta2)
+    theta1_dot = (-l2 * c12 * u1 - l2 * s12 * u2) / det
+    theta2_dot = (-(l1 * c1 - l2 * c12) * u1 + (-l1 * s1 + l2 * s12) * u2) / det
+    return theta1_dot, theta2_dot
 
 
 def test_elbow_and_link_lengths():

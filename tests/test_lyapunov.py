@@ -28,7 +28,10 @@ def observation_at(point, scenario):
 
     state = env._state
     theta1_, x, y = np.array([theta1]), np.array([point[0]]), np.array([point[1]])
-    clearances = core.pose_clearances(env.params, state.batch, theta1_, x, y)
+    batch = state.batch
+    clearances = core.pose_clearances(
+        env.params, batch.obstacle_x, batch.obstacle_y, batch.obstacle_radius, theta1_, x, y
+    )
     target = state.batch.target[0]
     state = dataclasses.replace(
         state,
