@@ -8,7 +8,9 @@ clearance at time ``t`` is ``c``, nothing can touch before ``t + c / V``, so
 the arm advances there and measures again. The sequence never jumps past a
 contact, for any obstacle radius and any step length, and converges to the
 first one; the step stops when the clearance falls to
-:data:`CONTACT_TOLERANCE`.
+:data:`CONTACT_TOLERANCE`. To need fewer rounds, each round also measures
+guesses towards the predicted contact, and the arm moves on only as far as
+the measured clearances certify (see :func:`first_contact_time`).
 
 The speed bound: a point of link 2 is a convex combination of the elbow and the
 end-effector, so it moves no faster than the faster of the two, and a point of

@@ -402,16 +402,6 @@ _STATE_ARRAYS = _array_fields(State)
 _BATCH_ARRAYS = tuple(item.name for item in fields(ScenarioBatch))
 
 
-def take(state: State, rows: NDArray[np.intp]) -> State:
-    """The sub-batch of ``rows`` (copies)."""
-    batch = ScenarioBatch(**{name: getattr(state.batch, name)[rows] for name in _BATCH_ARRAYS})
-    return State(
-        scenarios=tuple(state.scenarios[row] for row in rows),
-        batch=batch,
-        **{name: getattr(state, name)[rows] for name in _STATE_ARRAYS},
-    )
-
-
 def put(state: State, rows: NDArray[np.intp], part: State) -> State:
     """A new state: ``state`` with ``rows`` replaced by the rows of ``part``."""
 
