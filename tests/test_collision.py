@@ -51,6 +51,8 @@ def dense_first_contact(start, velocity, t_end, obstacles):
     while True:
         t = np.linspace(0.0, t_end, count)
         px, py = start[0] + velocity[0] * t, start[1] + velocity[1] * t
+        inside = np.hypot(px, py) < L1 + L2  # the arm reaches no farther
+        t, px, py = t[inside], px[inside], py[inside]
         ex, ey = elbow_of(px, py)
         moved = max(np.hypot(np.diff(px), np.diff(py)).max(), np.hypot(np.diff(ex), np.diff(ey)).max())
         if moved <= resolution:
@@ -118,14 +120,13 @@ def random_trial(rng):
 
 def test_no_missed_and_no_spurious_collisions_over_random_single_steps():
     rng = np.random.default_rng(2026)
-    counts = {"collision": 0, "clear": 0, "other_end": 0, "shallow_first": 0}
+    counts = {"collision": 0, "timed": 0, "clear": 0, "other_end": 0}
     for _ in range(TRIALS):
         env, start, velocity, obstacles = random_trial(rng)
         env.reset(seed=0)
-        _, _, _terminated, _, info = env.step(velocity / np.linalg.norm(velocity))
-        t_env = info["time"]
+        _, _, _, _, info = env.step(velocity / np.linalg.norm(velocity))
+        t_env, dt = info["time"], env.params.dt
         speed = float(np.linalg.norm(velocity))
-        t_oracle, _ = dense_first_contact(start, velocity, t_env if t_env > 0 else 1e-12, obstacles)
         reason = info["termination_reason"]
         if reason == "collision":
             counts["collision"] += 1
@@ -133,16 +134,23 @@ def test_no_missed_and_no_spurious_collisions_over_random_single_steps():
             at_contact = start + velocity * t_env
             assert abs(float(arm_gap(at_contact[0], at_contact[1], obstacles))) <= 1e-6
             assert info["clearance"] >= -1e-6
+            # The first contact: the oracle, run a little past it, finds no earlier
+            # penetration, and where the arm goes on into the obstacle its bisection
+            # puts the contact within 1e-6 m of motion of the env's.
+            t_oracle, _ = dense_first_contact(start, velocity, min(dt, t_env + 0.01 * dt), obstacles)
             if t_oracle is not None:
-                # The first contact: no penetration before it, and the oracle's bisection agrees.
-                assert abs(t_env - t_oracle) * speed <= 1e-6 or t_env < t_oracle
-                counts["shallow_first"] += t_env < t_oracle - 1e-6 / speed
+                assert t_oracle >= t_env - 1e-6 / speed, (start, velocity, obstacles, t_env, t_oracle)
+                if t_oracle <= t_env + 1e-3 * dt:
+                    assert abs(t_env - t_oracle) * speed <= 1e-6
+                    counts["timed"] += 1
         else:
             # Not missed: no penetration anywhere in the part of the step the arm moved.
+            t_oracle, _ = dense_first_contact(start, velocity, t_env if t_env > 0 else 1e-12, obstacles)
             assert t_oracle is None, (start, velocity, obstacles, t_env)
             counts["clear" if reason is None else "other_end"] += 1
     # Both kinds occur often, so the test measures something in each direction.
     assert counts["collision"] > TRIALS // 5 and counts["clear"] > TRIALS // 5, counts
+    assert counts["timed"] > counts["collision"] // 2, counts
 
 
 @pytest.mark.parametrize("radius", [0.01, 0.001])
