@@ -162,3 +162,14 @@ def test_human_mode_draws_to_a_window_and_returns_none():
     assert env.render() is None
     assert pygame.display.get_surface() is not None
     env.close()
+
+
+def test_vector_human_mode_shows_env_0_in_a_window_and_returns_none():
+    from arm_nav_env import TwoLinkArmObstaclesVectorEnv
+
+    vector = TwoLinkArmObstaclesVectorEnv(num_envs=3, scenario="paper-ex1", render_mode="human")
+    vector.reset(seed=0)
+    vector.step(np.zeros((3, 2)))
+    assert vector.render() is None
+    assert pygame.display.get_surface() is not None
+    vector.close()
