@@ -55,6 +55,24 @@ def link_speed_bound(
     return norm(u1, u2) / np.maximum(sin_low, 1e-12)
 
 
+def step_speed_bound(
+    x: Array, y: Array, u1: Array, u2: Array, t_end: Array, l1: float, l2: float, sin_floor: float
+) -> Array:
+    """A cheap bound on the speed of any point of either link over ``[0, t_end]``, ≥ :func:`link_speed_bound`.
+
+    The end-effector's radius moves at most ``|u| t_end`` either way, ``|sin θ2|``
+    is least at an end of a radius interval, and never below ``sin_floor``
+    inside the singularity-free annulus the step stays in.
+    """
+    speed = norm(u1, u2)
+    radius, reach = norm(x, y), speed * t_end
+    sin_low = np.minimum(
+        sin_theta2_at_radius(np.maximum(radius - reach, 0.0), l1, l2),
+        sin_theta2_at_radius(radius + reach, l1, l2),
+    )
+    return speed / np.maximum(sin_low, sin_floor)
+
+
 def first_contact_time(
     theta1: Array,
     x: Array,
@@ -93,11 +111,7 @@ def first_contact_time(
     # Only arms that could reach an obstacle within the step need advancing:
     # first by a cheap bound (the radius moves at most |u| t_end either way, and
     # |sin θ2| is least at an end of a radius interval), then by the step's own.
-    radius, reach = norm(x, y), end_speed * t_end
-    sin_low = np.minimum(
-        sin_theta2_at_radius(radius - reach, l1, l2), sin_theta2_at_radius(radius + reach, l1, l2)
-    )
-    cheap_speed = end_speed / np.maximum(sin_low, sin_floor)
+    cheap_speed = step_speed_bound(x, y, u1, u2, t_end, l1, l2, sin_floor)
     active = (clearance > tolerance) & (clearance <= cheap_speed * t_end)
     if not active.any():
         return contact

@@ -516,15 +516,8 @@ def clip_actions(actions: Any, num_envs: int, name: str = "actions") -> Array:
 
 @dataclass(frozen=True)
 class Transition:
-    """What one step did, per env, and what it earned."""
+    """What one step earned, per env (what it did is in the new state)."""
 
-    action: Array
-    """(N, 2) normalised actions after clipping."""
-    step_time: Array
-    """Seconds moved before the step ended (less than ``dt`` at an event)."""
-    reached: NDArray[np.bool_]
-    collided: NDArray[np.bool_]
-    singular: NDArray[np.bool_]
     reward: Array
     """The sum of ``terms`` (:func:`reward`)."""
     terms: dict[str, Array]
@@ -641,8 +634,7 @@ def transition(params: EnvParams, state: State, action: Array) -> tuple[State, T
         action_norm=state.action_norm + speed / params.v_max,
         episode_return=state.episode_return + rewards,
     )
-    step = Transition(action, t_stop, reached, collided, singular, rewards, terms)
-    return next_state, step
+    return next_state, Transition(rewards, terms)
 
 
 def reward(

@@ -12,6 +12,8 @@ import os
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from arm_nav_env import Scenario, TwoLinkArmObstaclesEnv
 
@@ -201,3 +203,36 @@ def test_link_1_is_checked():
     link1 = float(segment_gap(0.0, 0.0, ex, ey, *obstacle))
     link2 = float(segment_gap(x, y, ex, ey, *obstacle))
     assert abs(link1) <= 1e-6 and link2 > 1.0
+
+
+R_LOW = math.sqrt(72 - 72 * math.sqrt(1 - (0.25 / 6) ** 2))
+R_HIGH = math.sqrt(72 + 72 * math.sqrt(1 - (0.25 / 6) ** 2))
+
+
+@settings(max_examples=300)
+@given(
+    radius=st.floats(R_LOW + 0.01, R_HIGH - 0.01),
+    angle=st.floats(-math.pi, math.pi),
+    heading=st.floats(-math.pi, math.pi),
+    speed=st.floats(0.01, 10.0),
+    duration=st.floats(0.001, 2.0),
+)
+def test_the_speed_bounds_hold_for_every_point_of_both_links(radius, angle, heading, speed, duration):
+    from arm_nav_env.collision import link_speed_bound, step_speed_bound
+
+    x, y = radius * math.cos(angle), radius * math.sin(angle)
+    u1, u2 = speed * math.cos(heading), speed * math.sin(heading)
+    t = np.linspace(0.0, duration, 20001)
+    px, py = x + u1 * t, y + u2 * t
+    inside = (np.hypot(px, py) > R_LOW) & (np.hypot(px, py) < R_HIGH)
+    end = np.argmin(inside) if not inside.all() else len(t)  # the step stops at the singularity margin
+    assume(end > 10)
+    t, px, py = t[:end], px[:end], py[:end]
+    ex, ey = elbow_of(px, py)
+    # No point of either link is faster than the faster of the elbow and the end-effector.
+    true_speed = max(speed, float((np.hypot(np.diff(ex), np.diff(ey)) / np.diff(t)).max()))
+    one = np.ones(1)
+    precise = link_speed_bound(x * one, y * one, u1 * one, u2 * one, 0 * one, t[-1] * one, L1, L2)[0]
+    cheap = step_speed_bound(x * one, y * one, u1 * one, u2 * one, t[-1] * one, L1, L2, 0.25 / L2)[0]
+    assert true_speed <= precise * (1 + 1e-6) + 1e-9
+    assert precise <= cheap * (1 + 1e-9)

@@ -322,3 +322,73 @@ def test_episode_metrics_accumulate_in_info():
         "episode_mean_action_norm"
     ] == pytest.approx(1.0)
     assert arm_nav_env.MAX_EPISODE_STEPS == 1000
+
+
+def test_singularity_at_the_inner_edge_when_folding():
+    # Straight at the base from |P| = 1 m: R0 = 0.25 m at |P| = 0.25 m (l1 = l2).
+    _, _, terminated, _, info = one_step(Scenario(start=(1.0, 0.0), target=(8, 0)), [-1.0, 0.0], dt=1.0)
+    r_low = math.sqrt(72 - 72 * math.sqrt(1 - (0.25 / 6) ** 2))  # |P|² = 2·36 (1 − cos θ2)
+    assert terminated and info["termination_reason"] == "singularity"
+    assert info["time"] == pytest.approx(1.0 - r_low, abs=1e-9)
+    assert info["singularity_distance"] == pytest.approx(0.25, abs=1e-9)
+
+
+def test_proximity_and_control_scale_as_written():
+    # Half speed past an obstacle: the step ends inside the 0.25 m margin, not touching.
+    scenario = Scenario(start=(8.0, -3.0), target=(8.0, 3.0), obstacles=((8.5, -2.0, 0.3),))
+    env = TwoLinkArmObstaclesEnv(scenario=scenario, reward_weights=WEIGHTS, safety_margin=0.5)
+    env.reset(seed=0)
+    for _ in range(20):
+        _, _, terminated, _, info = env.step(np.array([0.0, 0.5]))
+        if 0.0 < info["clearance"] < 0.5:
+            break
+    assert not terminated and 0.0 < info["clearance"] < 0.5
+    assert info["reward_proximity"] == pytest.approx(-0.017 * (1.0 - info["clearance"] / 0.5), abs=1e-12)
+    assert info["reward_control"] == pytest.approx(-0.013 * 0.25, abs=1e-12)
+
+
+def test_episode_metrics_of_a_short_last_step_and_a_faster_arm():
+    # v_max = 2 and half actions: 1 m/s, 0.1 m a step; the disk's edge is 0.25 m away,
+    # entered 0.05 s into the third step.
+    env = TwoLinkArmObstaclesEnv(scenario=Scenario(start=(6, 7), target=(6, 7.45)), v_max=2.0)
+    env.reset(seed=0)
+    steps = [env.step(np.array([0.0, 0.5])) for _ in range(3)]
+    info = steps[-1][4]
+    assert [step[2] for step in steps] == [False, False, True] and info["termination_reason"] == "success"
+    assert info["time"] == pytest.approx(0.25, abs=1e-9)
+    assert info["episode_path_length"] == pytest.approx(0.25, abs=1e-9)
+    assert info["episode_mean_action_norm"] == pytest.approx(0.5)
+    assert info["episode_steps"] == 3
+
+
+def test_episode_cost_counts_the_steps_inside_the_margin():
+    scenario = Scenario(start=(8.0, -3.0), target=(8.0, 3.0), obstacles=((8.0, 0.0, 0.3),))
+    env = TwoLinkArmObstaclesEnv(scenario=scenario)
+    env.reset(seed=0)
+    inside = 0
+    for _ in range(40):
+        _, _, terminated, _, info = env.step(np.array([0.0, 1.0]))
+        inside += info["cost"]
+        assert info["episode_cost"] == inside
+        if terminated:
+            break
+    assert inside >= 2
+
+
+def test_no_step_limit_never_truncates():
+    env = TwoLinkArmObstaclesEnv(scenario="paper-ex2", max_episode_steps=None)
+    env.reset(seed=0)
+    assert not any(env.step(np.zeros(2))[3] for _ in range(1500))
+    vector = TwoLinkArmObstaclesVectorEnv(num_envs=2, scenario="paper-ex2", max_episode_steps=None)
+    vector.reset(seed=0)
+    assert not any(vector.step(np.zeros((2, 2)))[3].any() for _ in range(1100))
+
+
+def test_an_arm_already_touching_stops_at_once():
+    from arm_nav_env.collision import first_contact_time
+
+    zero, one = np.zeros(1), np.ones(1)
+    t = first_contact_time(
+        np.array([1.0]), 8 * one, zero, one, zero, 0.1 * one, zero, -one, lambda *_: zero, 6.0, 6.0, 0.04
+    )
+    assert t.tolist() == [0.0]
