@@ -609,9 +609,16 @@ def transition(params: EnvParams, state: State, action: Array) -> tuple[State, T
     outcome[collided] = COLLISION
     outcome[reached] = SUCCESS
     distance = norm(batch.target[:, 0] - x, batch.target[:, 1] - y)
-    cost = (clearances.smallest < params.safety_margin).astype(np.float64)
+    action_norm = speed / params.v_max
     rewards, terms = reward(
-        params, action, state.distance, distance, clearances.smallest, reached, collided, singular
+        params,
+        action_norm * action_norm,
+        state.distance,
+        distance,
+        clearances.smallest,
+        reached,
+        collided,
+        singular,
     )
     next_state = State(
         scenarios=state.scenarios,
@@ -628,10 +635,10 @@ def transition(params: EnvParams, state: State, action: Array) -> tuple[State, T
         outcome=outcome,
         elapsed=state.elapsed + t_stop,
         steps=state.steps + 1,
-        path_length=state.path_length + reach * (t_stop / dt),
+        path_length=state.path_length + speed * t_stop,
         min_clearance=np.minimum(state.min_clearance, clearances.smallest),
-        cost=state.cost + cost,
-        action_norm=state.action_norm + speed / params.v_max,
+        cost=state.cost + (clearances.smallest < params.safety_margin),
+        action_norm=state.action_norm + action_norm,
         episode_return=state.episode_return + rewards,
     )
     return next_state, Transition(rewards, terms)
@@ -639,7 +646,7 @@ def transition(params: EnvParams, state: State, action: Array) -> tuple[State, T
 
 def reward(
     params: EnvParams,
-    action: Array,
+    action_norm_squared: Array,
     previous_distance: Array,
     distance: Array,
     clearance: Array,
@@ -649,9 +656,11 @@ def reward(
 ) -> tuple[Array, dict[str, Array]]:
     """``(reward, terms)`` of a step from its outcome: the weighted terms, each ``(N,)``, and their sum.
 
-    ``clearance`` and ``distance`` are measured at the step's end, ``action`` is clipped.
+    ``clearance`` and ``distance`` are measured at the step's end;
+    ``action_norm_squared`` is ``|a|²`` of the clipped normalised action.
     """
     weights = params.reward_weights
+    # The clearance never falls below zero (the step stops at the first contact), so this is at most 1.
     proximity = np.maximum(0.0, 1.0 - clearance / max(params.safety_margin, 1e-12))
     terms = {
         "reward_progress": weights.progress * (previous_distance - distance),
@@ -659,7 +668,7 @@ def reward(
         "reward_collision": -weights.collision * collided,
         "reward_singularity": -weights.singularity * singular,
         "reward_time": np.full(len(distance), -weights.time),
-        "reward_control": -weights.control * (action[:, 0] * action[:, 0] + action[:, 1] * action[:, 1]),
+        "reward_control": -weights.control * action_norm_squared,
         "reward_proximity": -weights.proximity * np.minimum(proximity, 1.0),
     }
     total = terms["reward_progress"].copy()
