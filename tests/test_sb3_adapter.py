@@ -102,15 +102,15 @@ def probe(model):
     return float(cosine.mean()), float(((start_distance - final_distance) / start_distance).mean())
 
 
-def train_briefly(kind, progress=1.0):
+def train_briefly(kind, progress=1.0, seed=0):
     kwargs = {**LEARNING_TASK, "reward_weights": {**LEARNING_WEIGHTS, "progress": progress}}
     if kind == "native":
-        venv = VecMonitor(make_sb3_vec_env(8, seed=0, max_episode_steps=200, **kwargs))
+        venv = VecMonitor(make_sb3_vec_env(8, seed=seed, max_episode_steps=200, **kwargs))
     else:
         venv = make_vec_env(
-            "TwoLinkArmObstacles-v0", n_envs=8, seed=0, env_kwargs={**kwargs, "max_episode_steps": 200}
+            "TwoLinkArmObstacles-v0", n_envs=8, seed=seed, env_kwargs={**kwargs, "max_episode_steps": 200}
         )
-    model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, learning_rate=1e-3, seed=0, device="cpu")
+    model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, learning_rate=1e-3, seed=seed, device="cpu")
     before = probe(model)
     model.learn(16_384)
     return before, probe(model)
