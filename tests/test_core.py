@@ -392,3 +392,18 @@ def test_an_arm_already_touching_stops_at_once():
         np.array([1.0]), 8 * one, zero, one, zero, 0.1 * one, zero, -one, lambda *_: zero, 6.0, 6.0, 0.04
     )
     assert t.tolist() == [0.0]
+
+
+def test_many_bad_rows_are_summarised_and_a_single_env_names_its_scenario():
+    vector = TwoLinkArmObstaclesVectorEnv(num_envs=16)
+    vector.reset(seed=0)
+    actions = np.zeros((16, 2))
+    actions[[1, 3, 5, 7, 9, 11, 13], 0] = math.inf
+    with pytest.raises(ValueError) as error:
+        vector.step(actions)
+    message = str(error.value)
+    assert message.count("actions[") == 5 and message.endswith("actions[9] = [inf, 0.0] and 2 more rows")
+    env = TwoLinkArmObstaclesEnv()
+    bad = Scenario(start=(8, -5), target=(5, 8), obstacles=((8.0, -5.0, 0.3),))
+    with pytest.raises(ValueError, match=r"^scenario\.start=\(8\.0, -5\.0\) puts the arm in collision"):
+        env.reset(seed=0, options={"scenario": bad})
