@@ -407,3 +407,24 @@ def test_many_bad_rows_are_summarised_and_a_single_env_names_its_scenario():
     bad = Scenario(start=(8, -5), target=(5, 8), obstacles=((8.0, -5.0, 0.3),))
     with pytest.raises(ValueError, match=r"^scenario\.start=\(8\.0, -5\.0\) puts the arm in collision"):
         env.reset(seed=0, options={"scenario": bad})
+
+
+def test_observation_direction_and_empty_slots_and_the_first_steps_metrics():
+    # 0.25 m below the target: the unit direction is exactly up, whatever the distance.
+    env = TwoLinkArmObstaclesEnv(
+        scenario=Scenario(start=(6, 7), target=(6, 7.25), obstacles=((9.0, 5.0, 0.5),))
+    )
+    obs, info = env.reset(seed=0)
+    fields = unpack_observation(obs)
+    assert (fields.target_direction_x, fields.target_direction_y) == pytest.approx((0.0, 1.0), abs=1e-6)
+    assert (
+        fields.obstacle_away_x[1:].tolist() == [0.0] * 7 and fields.obstacle_away_y[1:].tolist() == [0.0] * 7
+    )
+    clearances = [info["clearance"]]
+    _, _, _, _, info = env.step(np.array([0.3, 0.0]))
+    assert info["episode_steps"] == 1 and info["episode_mean_action_norm"] == pytest.approx(0.3)
+    clearances.append(info["clearance"])
+    for _ in range(5):
+        _, _, _, _, info = env.step(np.array([0.3, -0.4]))
+        clearances.append(info["clearance"])
+    assert info["episode_min_clearance"] == pytest.approx(min(clearances), abs=1e-12)
