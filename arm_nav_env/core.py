@@ -29,8 +29,8 @@ from arm_nav_env.collision import CONTACT_TOLERANCE, first_contact_time
 from arm_nav_env.geometry import (
     annulus_exit_time,
     disk_entry_time,
+    link_gaps,
     norm,
-    segment_circle_gap,
     singularity_distance,
     singularity_free_radii,
 )
@@ -441,9 +441,9 @@ def pose_clearances(
     Link 1 is checked too, since a user may lift Assumption 1.
     """
     elbow_x, elbow_y = elbow_position(theta1, params.l1)
-    elbow_x, elbow_y = elbow_x[:, None], elbow_y[:, None]
-    link1, _, _ = segment_circle_gap(0.0, 0.0, elbow_x, elbow_y, ox, oy, r, params.l1)
-    link2, dx, dy = segment_circle_gap(x[:, None], y[:, None], elbow_x, elbow_y, ox, oy, r, params.l2)
+    link1, link2, dx, dy = link_gaps(
+        elbow_x[:, None], elbow_y[:, None], x[:, None], y[:, None], ox, oy, r, params.l1, params.l2
+    )
     return PoseClearances(link2, dx, dy, np.minimum(link1.min(axis=1), link2.min(axis=1)))
 
 

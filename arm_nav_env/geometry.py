@@ -85,20 +85,28 @@ def segment_circle_gap(
     return norm(dx, dy) - radius, dx, dy
 
 
-def segment_circle_clearance(
-    ax: ArrayLike,
-    ay: ArrayLike,
-    bx: ArrayLike,
-    by: ArrayLike,
-    cx: ArrayLike,
-    cy: ArrayLike,
+def link_gaps(
+    elbow_x: ArrayLike,
+    elbow_y: ArrayLike,
+    x: ArrayLike,
+    y: ArrayLike,
+    ox: ArrayLike,
+    oy: ArrayLike,
     radius: ArrayLike,
-) -> Array:
-    """Clearance ``|X* − c| − r`` between segment AB and the disk of centre c, radius r.
+    l1: float | None = None,
+    l2: float | None = None,
+) -> tuple[Array, Array, Array, Array]:
+    """``(link 1 clearance, link 2 clearance, x and y of X* − o)`` to each obstacle, shape of the broadcast.
 
-    Negative when the segment enters the disk; zero when it touches.
+    Link 1 runs from the origin to the elbow, link 2 from the end-effector
+    ``(x, y)`` to the elbow. Link 2's clearance is the paper's ``R_l``
+    (erratum E7: a clearance, not a distance to the centre); ``X* − o`` runs
+    from each centre to link 2's closest point. ``l1``, ``l2``, if given, are
+    the link lengths, which saves computing them.
     """
-    return segment_circle_gap(ax, ay, bx, by, cx, cy, radius)[0]
+    link1 = segment_circle_gap(0.0, 0.0, elbow_x, elbow_y, ox, oy, radius, l1)[0]
+    link2, away_x, away_y = segment_circle_gap(x, y, elbow_x, elbow_y, ox, oy, radius, l2)
+    return link1, link2, away_x, away_y
 
 
 def link_clearances(
@@ -110,15 +118,8 @@ def link_clearances(
     oy: ArrayLike,
     radius: ArrayLike,
 ) -> tuple[Array, Array]:
-    """Clearances ``(link 1, link 2)`` of the arm to each obstacle, shape of the broadcast.
-
-    Link 1 runs from the origin to the elbow, link 2 from the end-effector
-    ``(x, y)`` to the elbow. Link 2's clearance is the paper's ``R_l``
-    (erratum E7: a clearance, not a distance to the centre).
-    """
-    link1 = segment_circle_clearance(0.0, 0.0, elbow_x, elbow_y, ox, oy, radius)
-    link2 = segment_circle_clearance(x, y, elbow_x, elbow_y, ox, oy, radius)
-    return link1, link2
+    """Clearances ``(link 1, link 2)`` of :func:`link_gaps`."""
+    return link_gaps(elbow_x, elbow_y, x, y, ox, oy, radius)[:2]
 
 
 def disk_entry_time(

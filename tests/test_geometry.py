@@ -13,7 +13,7 @@ from arm_nav_env.geometry import (
     closest_point_on_segment,
     disk_entry_time,
     link_clearances,
-    segment_circle_clearance,
+    segment_circle_gap,
     singularity_distance,
     singularity_free_radii,
 )
@@ -35,7 +35,7 @@ L1 = L2 = 6.0
     ],
 )
 def test_segment_circle_clearance_known_cases(centre, radius, expected):
-    clearance = segment_circle_clearance(0.0, 0.0, 2.0, 0.0, centre[0], centre[1], radius)
+    clearance, _, _ = segment_circle_gap(0.0, 0.0, 2.0, 0.0, centre[0], centre[1], radius)
     assert clearance == pytest.approx(expected, abs=1e-12)
 
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from arm_nav_env.geometry import segment_circle_clearance, singularity_free_radii
+from arm_nav_env.geometry import segment_circle_gap, singularity_free_radii
 from arm_nav_env.scenario import (
     PRESETS,
     RandomScenarioConfig,
@@ -50,7 +50,7 @@ def test_random_scenarios_keep_their_promises():
             assert math.hypot(ox, oy) > 6.0 + r  # Assumption 1
         # The first obstacle blocks the straight start-to-target path.
         ox, oy, r = scenario.obstacles[0]
-        assert segment_circle_clearance(*scenario.start, *scenario.target, ox, oy, r) < 0.0
+        assert segment_circle_gap(*scenario.start, *scenario.target, ox, oy, r)[0] < 0.0
     assert counts == {1, 2, 3, 4}
 
 
