@@ -22,19 +22,22 @@ from dataclasses import dataclass, field, fields
 from functools import cached_property
 from typing import Any
 
+import numba
 import numpy as np
-from numpy.typing import NDArray
+from numba import njit, prange
+from numpy.typing import ArrayLike, NDArray
 
-from arm_nav_env.collision import CONTACT_TOLERANCE, first_contact_time
+from arm_nav_env.collision import CONTACT_TOLERANCE, first_contact_time_scalar
 from arm_nav_env.geometry import (
-    annulus_exit_time,
-    disk_entry_time,
-    link_gaps,
+    annulus_exit_time_scalar,
+    disk_entry_time_scalar,
+    link_gaps_scalar,
     norm,
-    singularity_distance,
+    norm_scalar,
+    singularity_distance_scalar,
     singularity_free_radii,
 )
-from arm_nav_env.kinematics import elbow_position, exact_flow, inverse_kinematics
+from arm_nav_env.kinematics import elbow_position_scalar, exact_flow_scalar, inverse_kinematics
 from arm_nav_env.observation import (
     CLEARANCE_BOUND,
     HEAD_SIZE,
@@ -50,12 +53,6 @@ ScenarioSpec = str | Scenario
 
 MAX_EPISODE_STEPS = 1000
 """Default episode limit: 100 s at ``dt = 0.1`` s, room for the paper's exponential approach (E8)."""
-
-# An empty obstacle slot is a disk of radius −inf far away: its clearance is
-# +inf, so no masking is needed on the hot path.
-_EMPTY_SLOT_CENTRE = 1.0e6
-_EMPTY_SLOT_RADIUS = -np.inf
-
 
 # -- validation of user input ----------------------------------------------------
 
@@ -230,6 +227,19 @@ class EnvParams:
         return singularity_free_radii(self.l1, self.l2, self.singularity_margin)
 
     @cached_property
+    def constants(self) -> Array:
+        """The numbers the compiled step kernels read, in one float64 array (see ``core.L1`` ...)."""
+        r_low, r_high = self.safe_radii
+        w = self.reward_weights
+        return np.array(
+            [
+                self.l1, self.l2, self.dt, self.v_max, r_low, r_high,
+                self.singularity_margin / self.l2, self.safety_margin, CLEARANCE_BOUND * self.reach,
+                w.progress, w.success, w.collision, w.singularity, w.time, w.control, w.proximity,
+            ]
+        )  # fmt: skip
+
+    @cached_property
     def random_config(self) -> RandomScenarioConfig:
         """Rules of random scenarios, scaled to the arm (Table I's 12 m reach is scale 1)."""
         return RandomScenarioConfig.for_arm(
@@ -293,62 +303,98 @@ class EnvParams:
 
 # -- state -------------------------------------------------------------------------
 
+# Columns of ScenarioBatch.task.
+START_X, START_Y, TARGET_X, TARGET_Y, TARGET_RADIUS, START_DISTANCE = range(6)
+# Columns of State.arm: the pose, what is measured there, and the episode's metrics.
+ARM_COLUMNS = (
+    "theta1",
+    "theta2",
+    "x",
+    "y",
+    "distance",
+    "clearance",
+    "elapsed",
+    "path_length",
+    "min_clearance",
+    "cost",
+    "action_norm",
+    "episode_return",
+)
+(
+    THETA1,
+    THETA2,
+    X,
+    Y,
+    DISTANCE,
+    CLEARANCE,
+    ELAPSED,
+    PATH_LENGTH,
+    MIN_CLEARANCE,
+    COST,
+    ACTION_NORM,
+    EPISODE_RETURN,
+) = range(len(ARM_COLUMNS))
+# Columns of State.slots, per obstacle slot.
+LINK2_CLEARANCE, AWAY_X, AWAY_Y = range(3)
+
 
 @dataclass(frozen=True)
 class ScenarioBatch:
-    """N scenarios as arrays, one row per env; ``obstacle_*`` have ``max_obstacles`` columns."""
+    """N scenarios as arrays, one row per env."""
 
-    start: Array  # (N, 2)
-    target: Array  # (N, 2)
-    target_radius: Array  # (N,)
-    obstacle_x: Array  # (N, M)
-    obstacle_y: Array  # (N, M)
-    obstacle_radius: Array  # (N, M)
-    present: NDArray[np.bool_]  # (N, M)
-    start_distance: Array  # (N,) ‖target − start‖, the paper's ‖p − P(0)‖
+    task: Array
+    """(N, 6) start x, y; target x, y; target radius; start distance ‖target − start‖ (the paper's ‖p − P(0)‖)."""
+    obstacles: Array
+    """(N, M, 3) ``(x, y, radius)`` of each slot; a scenario's obstacles fill its first slots, the rest are zero."""
+    counts: NDArray[np.int64]
+    """(N,) obstacles of each scenario."""
     task_observation: NDArray[np.float32]
     """(N, observation_size) the per-episode part of the observation; the per-step entries are zero."""
 
     @classmethod
     def of(cls, scenarios: Sequence[Scenario], max_obstacles: int) -> ScenarioBatch:
-        """Stack scenarios into arrays; slots past a scenario's obstacles are empty."""
+        """Stack scenarios into arrays."""
         n = len(scenarios)
-        shape = (n, max_obstacles)
-        obstacle_x = np.full(shape, _EMPTY_SLOT_CENTRE)
-        obstacle_y = np.full(shape, _EMPTY_SLOT_CENTRE)
-        obstacle_radius = np.full(shape, _EMPTY_SLOT_RADIUS)
-        present = np.zeros(shape, dtype=bool)
+        obstacles = np.zeros((n, max_obstacles, 3))
+        counts = np.zeros(n, dtype=np.int64)
+        task = np.zeros((n, 6))
         for row, scenario in enumerate(scenarios):
-            count = len(scenario.obstacles)
-            if count:
-                obstacle_x[row, :count], obstacle_y[row, :count], obstacle_radius[row, :count] = zip(
-                    *scenario.obstacles, strict=True
-                )
-                present[row, :count] = True
-        start = np.array([s.start for s in scenarios], dtype=np.float64).reshape(n, 2)
-        target = np.array([s.target for s in scenarios], dtype=np.float64).reshape(n, 2)
-        target_radius = np.array([s.target_radius for s in scenarios], dtype=np.float64)
-        task = np.zeros((n, observation_size(max_obstacles)), dtype=np.float32)
-        arm_size = HEAD_SIZE - 5  # the task fields close the head: target, start, target radius
-        task[:, arm_size : arm_size + 2] = target
-        task[:, arm_size + 2 : arm_size + 4] = start
-        task[:, arm_size + 4] = target_radius
-        slots = task[:, HEAD_SIZE:].reshape(n, max_obstacles, len(SLOT_FIELDS))
-        slots[..., 0] = np.where(present, obstacle_x, 0.0)
-        slots[..., 1] = np.where(present, obstacle_y, 0.0)
-        slots[..., 2] = np.where(present, obstacle_radius, 0.0)
-        slots[..., 3] = present
-        return cls(
-            start=start,
-            target=target,
-            target_radius=target_radius,
-            obstacle_x=obstacle_x,
-            obstacle_y=obstacle_y,
-            obstacle_radius=obstacle_radius,
-            present=present,
-            start_distance=norm(target[:, 0] - start[:, 0], target[:, 1] - start[:, 1]),
-            task_observation=task,
+            counts[row] = len(scenario.obstacles)
+            if counts[row]:
+                obstacles[row, : counts[row]] = scenario.obstacles
+            task[row, :5] = (*scenario.start, *scenario.target, scenario.target_radius)
+        task[:, START_DISTANCE] = norm(
+            task[:, TARGET_X] - task[:, START_X], task[:, TARGET_Y] - task[:, START_Y]
         )
+        observation = np.zeros((n, observation_size(max_obstacles)), dtype=np.float32)
+        arm_size = HEAD_SIZE - 5  # the task fields close the head: target, start, target radius
+        observation[:, arm_size : arm_size + 2] = task[:, TARGET_X : TARGET_Y + 1]
+        observation[:, arm_size + 2 : arm_size + 4] = task[:, START_X : START_Y + 1]
+        observation[:, arm_size + 4] = task[:, TARGET_RADIUS]
+        slots = observation[:, HEAD_SIZE:].reshape(n, max_obstacles, len(SLOT_FIELDS))
+        slots[..., :3] = obstacles
+        slots[..., 3] = np.arange(max_obstacles) < counts[:, None]
+        return cls(task=task, obstacles=obstacles, counts=counts, task_observation=observation)
+
+    @property
+    def start(self) -> Array:
+        """(N, 2) start positions."""
+        return self.task[:, START_X : START_Y + 1]
+
+    @property
+    def target(self) -> Array:
+        """(N, 2) target centres."""
+        return self.task[:, TARGET_X : TARGET_Y + 1]
+
+    @property
+    def target_radius(self) -> Array:
+        """(N,) target radii."""
+        return self.task[:, TARGET_RADIUS]
+
+    @property
+    def present(self) -> NDArray[np.bool_]:
+        """(N, M) whether each slot holds an obstacle."""
+        return np.arange(self.obstacles.shape[1]) < self.counts[:, None]
 
 
 @dataclass(frozen=True)
@@ -356,50 +402,38 @@ class State:
     """N arms, their scenarios, what is measured at their poses, and their episodes' metrics.
 
     A value: functions of the core return new states and never write into one.
+    Per-arm numbers are the columns of ``arm`` (:data:`ARM_COLUMNS`), readable
+    by name (``state.x``, ``state.clearance``, ...).
     """
 
     scenarios: tuple[Scenario, ...]
     batch: ScenarioBatch
-    theta1: Array
-    theta2: Array
-    x: Array
-    y: Array
-    distance: Array
-    """Distance from the end-effector to the target centre."""
-    link2_clearance: Array
-    """(N, M) link 2's clearance ``R_l`` to each slot (+inf for empty slots)."""
-    away_x: Array
-    """(N, M) x of ``X*_l − o_l``, from each centre to link 2's closest point."""
-    away_y: Array
-    clearance: Array
-    """Smallest clearance over both links and all obstacles."""
+    arm: Array
+    """(N, 12) θ1, θ2, x, y; distance to the target centre; smallest clearance over both links and all
+    obstacles; seconds since the episode started; the episode's path length, smallest clearance, summed
+    ``info["cost"]``, summed action norm and return."""
+    slots: Array
+    """(N, M, 3) per slot: link 2's clearance ``R_l`` (+inf for empty slots) and ``X*_l − o_l``, from the
+    centre to link 2's closest point (zero for empty slots)."""
     outcome: NDArray[np.int8]
     """0 while running, else the index of the reason in :data:`TERMINATION_REASONS`."""
-    elapsed: Array
-    """Seconds since the episode started."""
     steps: NDArray[np.int64]
-    path_length: Array
-    """Metres travelled by the end-effector this episode."""
-    min_clearance: Array
-    """Smallest clearance seen this episode."""
-    cost: Array
-    """Summed ``info["cost"]`` of the episode's steps."""
-    action_norm: Array
-    """Summed norm of the (clipped) actions."""
-    episode_return: Array
 
     @property
     def num_envs(self) -> int:
         """N."""
-        return len(self.theta1)
+        return len(self.arm)
+
+    def __getattr__(self, name: str) -> Array:
+        # Named read-only views of the arm columns; only called for names that are not fields.
+        if name in _ARM_INDEX:
+            view = self.arm[:, _ARM_INDEX[name]]
+            view.flags.writeable = False
+            return view
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
 
-def _array_fields(cls: type) -> tuple[str, ...]:
-    return tuple(item.name for item in fields(cls) if item.name not in ("scenarios", "batch"))
-
-
-_STATE_ARRAYS = _array_fields(State)
-_BATCH_ARRAYS = tuple(item.name for item in fields(ScenarioBatch))
+_ARM_INDEX = {name: index for index, name in enumerate(ARM_COLUMNS)}
 
 
 def put(state: State, rows: NDArray[np.intp], part: State) -> State:
@@ -413,38 +447,332 @@ def put(state: State, rows: NDArray[np.intp], part: State) -> State:
     scenarios = list(state.scenarios)
     for row, scenario in zip(rows, part.scenarios, strict=True):
         scenarios[row] = scenario
+    old, new = state.batch, part.batch
     batch = ScenarioBatch(
-        **{name: merged(getattr(state.batch, name), getattr(part.batch, name)) for name in _BATCH_ARRAYS}
+        task=merged(old.task, new.task),
+        obstacles=merged(old.obstacles, new.obstacles),
+        counts=merged(old.counts, new.counts),
+        task_observation=merged(old.task_observation, new.task_observation),
     )
     return State(
         scenarios=tuple(scenarios),
         batch=batch,
-        **{name: merged(getattr(state, name), getattr(part, name)) for name in _STATE_ARRAYS},
+        arm=merged(state.arm, part.arm),
+        slots=merged(state.slots, part.slots),
+        outcome=merged(state.outcome, part.outcome),
+        steps=merged(state.steps, part.steps),
     )
 
 
-@dataclass(frozen=True)
-class PoseClearances:
-    """Clearances of N arms at their poses to their M obstacle slots."""
+# -- compiled kernels ------------------------------------------------------------------
+# One scalar function per row, called by a serial loop (a batch of one never
+# starts threads) or a parallel one (numba's threading layer) over the rows.
 
-    link2: Array
-    away_x: Array
-    away_y: Array
-    smallest: Array
+# Entries of EnvParams.constants.
+L1, L2, DT, V_MAX, R_LOW, R_HIGH, SIN_FLOOR, SAFETY_MARGIN, CLEARANCE_CAP = range(9)
+WEIGHTS = 9  # the reward weights follow, in the order of REWARD_TERMS
+PARALLEL_MIN_ROWS = 256
+"""Batches smaller than this run on the calling thread."""
 
 
-def pose_clearances(
-    params: EnvParams, ox: Array, oy: Array, r: Array, theta1: Array, x: Array, y: Array
-) -> PoseClearances:
-    """Both links' clearances to the ``(N, M)`` obstacle slots ``(ox, oy, r)``.
+@njit(cache=True)
+def _measure_pose_row(
+    theta1: float, x: float, y: float, obstacles: Array, count: int, l1: float, l2: float, slots: Array
+) -> float:
+    """Fill ``slots`` (M, 3) with link 2's clearance and ``X* − o`` per slot; the smallest clearance of both links."""
+    elbow_x, elbow_y = elbow_position_scalar(theta1, l1)
+    smallest = math.inf
+    for k in range(slots.shape[0]):
+        if k < count:
+            link1, link2, away_x, away_y = link_gaps_scalar(
+                elbow_x, elbow_y, x, y, obstacles[k, 0], obstacles[k, 1], obstacles[k, 2], l1, l2
+            )
+            slots[k, LINK2_CLEARANCE], slots[k, AWAY_X], slots[k, AWAY_Y] = link2, away_x, away_y
+            smallest = min(smallest, link1, link2)
+        else:
+            slots[k, LINK2_CLEARANCE], slots[k, AWAY_X], slots[k, AWAY_Y] = math.inf, 0.0, 0.0
+    return smallest
 
-    Link 1 is checked too, since a user may lift Assumption 1.
-    """
-    elbow_x, elbow_y = elbow_position(theta1, params.l1)
-    link1, link2, dx, dy = link_gaps(
-        elbow_x[:, None], elbow_y[:, None], x[:, None], y[:, None], ox, oy, r, params.l1, params.l2
+
+@njit(cache=True)
+def _reward_row(
+    constants: Array,
+    action_norm_squared: float,
+    previous_distance: float,
+    distance: float,
+    clearance: float,
+    reached: bool,
+    collided: bool,
+    singular: bool,
+    terms: Array,
+) -> float:
+    """Fill ``terms`` with the weighted reward terms (order of :data:`REWARD_TERMS`); their sum."""
+    w = constants[WEIGHTS:]
+    # The clearance never falls below zero (the step stops at the first contact), so this is at most 1.
+    proximity = max(0.0, 1.0 - clearance / max(constants[SAFETY_MARGIN], 1e-12))
+    terms[0] = w[0] * (previous_distance - distance)
+    terms[1] = w[1] * reached
+    terms[2] = -w[2] * collided
+    terms[3] = -w[3] * singular
+    terms[4] = -w[4]
+    terms[5] = -w[5] * action_norm_squared
+    terms[6] = -w[6] * min(proximity, 1.0)
+    total = terms[0]
+    for j in range(1, 7):
+        total += terms[j]
+    return total
+
+
+@njit(cache=True)
+def _transition_row(
+    i: int,
+    constants: Array,
+    task: Array,
+    obstacles: Array,
+    counts: NDArray[np.int64],
+    arm: Array,
+    steps: NDArray[np.int64],
+    actions: Array,
+    new_arm: Array,
+    new_slots: Array,
+    new_outcome: NDArray[np.int8],
+    new_steps: NDArray[np.int64],
+    rewards: Array,
+    terms: Array,
+) -> None:
+    """Row ``i`` of :func:`transition`."""
+    l1, l2, dt, v_max = constants[L1], constants[L2], constants[DT], constants[V_MAX]
+    u1, u2 = actions[i, 0] * v_max, actions[i, 1] * v_max
+    theta1, x, y = arm[i, THETA1], arm[i, X], arm[i, Y]
+    speed = norm_scalar(u1, u2)
+    reach = speed * dt  # length of the end-effector's segment
+    # The exact event times are solved only where the segment can get there.
+    t_goal = math.inf
+    if arm[i, DISTANCE] - reach <= task[i, TARGET_RADIUS]:
+        t_goal = disk_entry_time_scalar(
+            x, y, u1, u2, task[i, TARGET_X], task[i, TARGET_Y], task[i, TARGET_RADIUS], dt
+        )
+    radius = norm_scalar(x, y)
+    t_singular = math.inf
+    if radius - reach <= constants[R_LOW] or radius + reach >= constants[R_HIGH]:
+        t_singular = annulus_exit_time_scalar(x, y, u1, u2, constants[R_LOW], constants[R_HIGH], dt)
+    t_end = min(t_goal, t_singular, dt)
+    count = counts[i]
+    t_contact = first_contact_time_scalar(
+        theta1, x, y, u1, u2, t_end, arm[i, CLEARANCE], obstacles[i], count, l1, l2, constants[SIN_FLOOR]
     )
-    return PoseClearances(link2, dx, dy, np.minimum(link1.min(axis=1), link2.min(axis=1)))
+    t_stop = min(t_contact, t_end)
+    theta1, theta2, x, y = exact_flow_scalar(theta1, x, y, u1, u2, t_stop, l1, l2)
+    clearance = _measure_pose_row(theta1, x, y, obstacles[i], count, l1, l2, new_slots[i])
+    collided = t_contact < math.inf or clearance <= CONTACT_TOLERANCE
+    reached = not collided and t_goal <= t_stop
+    singular = not collided and not reached and t_singular <= t_stop
+    new_outcome[i] = SUCCESS if reached else COLLISION if collided else SINGULARITY if singular else 0
+    distance = norm_scalar(task[i, TARGET_X] - x, task[i, TARGET_Y] - y)
+    action_norm = speed / v_max
+    reward = _reward_row(
+        constants,
+        action_norm * action_norm,
+        arm[i, DISTANCE],
+        distance,
+        clearance,
+        reached,
+        collided,
+        singular,
+        terms[i],
+    )
+    rewards[i] = reward
+    new_steps[i] = steps[i] + 1
+    out = new_arm[i]
+    out[THETA1], out[THETA2], out[X], out[Y] = theta1, theta2, x, y
+    out[DISTANCE], out[CLEARANCE] = distance, clearance
+    out[ELAPSED] = arm[i, ELAPSED] + t_stop
+    out[PATH_LENGTH] = arm[i, PATH_LENGTH] + speed * t_stop
+    out[MIN_CLEARANCE] = min(arm[i, MIN_CLEARANCE], clearance)
+    out[COST] = arm[i, COST] + (clearance < constants[SAFETY_MARGIN])
+    out[ACTION_NORM] = arm[i, ACTION_NORM] + action_norm
+    out[EPISODE_RETURN] = arm[i, EPISODE_RETURN] + reward
+
+
+@njit(cache=True)
+def _transition_serial(
+    constants,
+    task,
+    obstacles,
+    counts,
+    arm,
+    steps,
+    actions,
+    new_arm,
+    new_slots,
+    new_outcome,
+    new_steps,
+    rewards,
+    terms,
+):  # type: ignore[no-untyped-def]
+    for i in range(len(arm)):
+        _transition_row(
+            i,
+            constants,
+            task,
+            obstacles,
+            counts,
+            arm,
+            steps,
+            actions,
+            new_arm,
+            new_slots,
+            new_outcome,
+            new_steps,
+            rewards,
+            terms,
+        )
+
+
+@njit(cache=True, parallel=True)
+def _transition_parallel(
+    constants,
+    task,
+    obstacles,
+    counts,
+    arm,
+    steps,
+    actions,
+    new_arm,
+    new_slots,
+    new_outcome,
+    new_steps,
+    rewards,
+    terms,
+):  # type: ignore[no-untyped-def]
+    for i in prange(len(arm)):
+        _transition_row(
+            i,
+            constants,
+            task,
+            obstacles,
+            counts,
+            arm,
+            steps,
+            actions,
+            new_arm,
+            new_slots,
+            new_outcome,
+            new_steps,
+            rewards,
+            terms,
+        )
+
+
+@njit(cache=True)
+def _pose_rows(
+    constants: Array, obstacles: Array, counts: NDArray[np.int64], arm: Array, slots: Array
+) -> None:
+    """Measure ``CLEARANCE`` and ``slots`` at the pose in each row of ``arm``."""
+    for i in range(len(arm)):
+        arm[i, CLEARANCE] = _measure_pose_row(
+            arm[i, THETA1],
+            arm[i, X],
+            arm[i, Y],
+            obstacles[i],
+            counts[i],
+            constants[L1],
+            constants[L2],
+            slots[i],
+        )
+
+
+@njit(cache=True)
+def _observation_row(
+    i: int, constants: Array, arm: Array, slots: Array, counts: NDArray[np.int64], obs: Array
+) -> None:
+    l1, l2 = constants[L1], constants[L2]
+    theta1, theta2, x, y, distance = arm[i, THETA1], arm[i, THETA2], arm[i, X], arm[i, Y], arm[i, DISTANCE]
+    row = obs[i]
+    to_target_x = row[14] - x  # the task part (target x, y at 14, 15) is filled in already
+    to_target_y = row[15] - y
+    elbow_x, elbow_y = elbow_position_scalar(theta1, l1)
+    inverse = 1.0 / max(distance, 1e-9)
+    row[0], row[1] = math.cos(theta1), math.sin(theta1)
+    row[2], row[3] = math.cos(theta2), math.sin(theta2)
+    row[4], row[5], row[6], row[7] = x, y, to_target_x, to_target_y
+    row[8], row[9], row[10] = distance, to_target_x * inverse, to_target_y * inverse
+    row[11] = singularity_distance_scalar(theta2, l2)
+    row[12], row[13] = elbow_x, elbow_y
+    width = len(SLOT_FIELDS)
+    for k in range(slots.shape[1]):
+        base = HEAD_SIZE + width * k
+        row[base + 4] = min(slots[i, k, LINK2_CLEARANCE], constants[CLEARANCE_CAP])
+        if k < counts[i]:
+            row[base + 5], row[base + 6] = slots[i, k, AWAY_X], slots[i, k, AWAY_Y]
+
+
+@njit(cache=True)
+def _observation_serial(constants, arm, slots, counts, obs):  # type: ignore[no-untyped-def]
+    for i in range(len(arm)):
+        _observation_row(i, constants, arm, slots, counts, obs)
+
+
+@njit(cache=True, parallel=True)
+def _observation_parallel(constants, arm, slots, counts, obs):  # type: ignore[no-untyped-def]
+    for i in prange(len(arm)):
+        _observation_row(i, constants, arm, slots, counts, obs)
+
+
+INFO_MEASUREMENTS = (
+    "distance",
+    "clearance",
+    "singularity_distance",
+    "lyapunov",
+    "cost",
+    "time",
+    "episode_path_length",
+    "episode_min_clearance",
+    "episode_cost",
+    "episode_mean_action_norm",
+    "episode_return",
+)
+"""The float entries of ``info``, in the order of :func:`_info_measurements`' rows."""
+
+
+@njit(cache=True)
+def _info_measurements(constants: Array, arm: Array, steps: NDArray[np.int64]) -> Array:
+    """(len(INFO_MEASUREMENTS), N) float entries of ``info``."""
+    n = len(arm)
+    out = np.empty((len(INFO_MEASUREMENTS), n))
+    for i in range(n):
+        distance, clearance = arm[i, DISTANCE], arm[i, CLEARANCE]
+        out[0, i], out[1, i] = distance, clearance
+        out[2, i] = singularity_distance_scalar(arm[i, THETA2], constants[L2])
+        out[3, i] = 0.5 * distance * distance
+        out[4, i] = 1.0 if clearance < constants[SAFETY_MARGIN] else 0.0
+        out[5, i] = arm[i, ELAPSED]
+        out[6, i], out[7, i], out[8, i] = arm[i, PATH_LENGTH], arm[i, MIN_CLEARANCE], arm[i, COST]
+        out[9, i] = arm[i, ACTION_NORM] / max(steps[i], 1)
+        out[10, i] = arm[i, EPISODE_RETURN]
+    return out
+
+
+@njit(cache=True)
+def _reward_rows(
+    constants, action_norm_squared, previous_distance, distance, clearance, reached, collided, singular
+):  # type: ignore[no-untyped-def]
+    n = len(distance)
+    terms = np.empty((n, 7))
+    total = np.empty(n)
+    for i in range(n):
+        total[i] = _reward_row(
+            constants, action_norm_squared[i], previous_distance[i], distance[i], clearance[i],
+            reached[i], collided[i], singular[i], terms[i],
+        )  # fmt: skip
+    return total, terms
+
+
+def _use_threads(rows: int) -> bool:
+    return rows >= PARALLEL_MIN_ROWS and numba.get_num_threads() > 1
+
+
+# -- the functional core ----------------------------------------------------------------
 
 
 def initial(params: EnvParams, specs: Sequence[Any], rng: np.random.Generator) -> State:
@@ -460,36 +788,41 @@ def initial(params: EnvParams, specs: Sequence[Any], rng: np.random.Generator) -
         resolved.append(params.resolve(spec, where))
     scenarios = params.draw(resolved, rng)
     batch = ScenarioBatch.of(scenarios, params.max_obstacles)
-    x, y = batch.start[:, 0].copy(), batch.start[:, 1].copy()
-    theta1, theta2 = inverse_kinematics(x, y, params.l1, params.l2)
-    clearances = pose_clearances(
-        params, batch.obstacle_x, batch.obstacle_y, batch.obstacle_radius, theta1, x, y
-    )
     n = len(scenarios)
+    arm = np.zeros((n, len(ARM_COLUMNS)))
+    arm[:, X], arm[:, Y] = batch.task[:, START_X], batch.task[:, START_Y]
+    arm[:, THETA1], arm[:, THETA2] = inverse_kinematics(arm[:, X], arm[:, Y], params.l1, params.l2)
+    arm[:, DISTANCE] = batch.task[:, START_DISTANCE]
+    slots = np.empty((n, params.max_obstacles, 3))
+    _pose_rows(params.constants, batch.obstacles, batch.counts, arm, slots)
+    arm[:, MIN_CLEARANCE] = arm[:, CLEARANCE]
     return State(
         scenarios=tuple(scenarios),
         batch=batch,
-        theta1=theta1,
-        theta2=theta2,
-        x=x,
-        y=y,
-        distance=batch.start_distance.copy(),
-        link2_clearance=clearances.link2,
-        away_x=clearances.away_x,
-        away_y=clearances.away_y,
-        clearance=clearances.smallest,
+        arm=arm,
+        slots=slots,
         outcome=np.zeros(n, dtype=np.int8),
-        elapsed=np.zeros(n),
         steps=np.zeros(n, dtype=np.int64),
-        path_length=np.zeros(n),
-        min_clearance=clearances.smallest.copy(),
-        cost=np.zeros(n),
-        action_norm=np.zeros(n),
-        episode_return=np.zeros(n),
     )
 
 
-# -- the step ------------------------------------------------------------------------
+def moved_to(params: EnvParams, state: State, x: ArrayLike, y: ArrayLike) -> State:
+    """``state`` with the end-effectors placed at ``(x, y)`` (each ``(N,)``), measured there; metrics kept.
+
+    The joint angles are the inverse kinematics on the arm's branch, θ1
+    unwrapped from its current value; the caller keeps the points reachable.
+    """
+    arm = state.arm.copy()
+    arm[:, X], arm[:, Y] = np.broadcast_to(x, len(arm)), np.broadcast_to(y, len(arm))
+    arm[:, THETA1], arm[:, THETA2] = inverse_kinematics(
+        arm[:, X], arm[:, Y], params.l1, params.l2, state.arm[:, THETA1]
+    )
+    target = state.batch.task
+    arm[:, DISTANCE] = norm(target[:, TARGET_X] - arm[:, X], target[:, TARGET_Y] - arm[:, Y])
+    slots = np.empty_like(state.slots)
+    _pose_rows(params.constants, state.batch.obstacles, state.batch.counts, arm, slots)
+    return State(state.scenarios, state.batch, arm, slots, state.outcome.copy(), state.steps.copy())
+
 
 # Codes of outcomes; index into TERMINATION_REASONS.
 TERMINATION_REASONS: tuple[str | None, ...] = (None, "success", "collision", "singularity")
@@ -504,14 +837,26 @@ def clip_actions(actions: Any, num_envs: int, name: str = "actions") -> Array:
     array = np.asarray(actions, dtype=np.float64)
     if array.shape != (num_envs, 2):
         raise ValueError(f"{name} must have shape ({num_envs}, 2), got {array.shape}")
-    finite = np.isfinite(array).all(axis=1)
-    if not finite.all():
-        bad = np.flatnonzero(~finite)
+    clipped = np.empty_like(array)
+    if not _clip_rows(array, clipped):
+        bad = np.flatnonzero(~np.isfinite(array).all(axis=1))
         shown = ", ".join(f"{name}[{row}] = {array[row].tolist()}" for row in bad[:5])
         more = f" and {len(bad) - 5} more rows" if len(bad) > 5 else ""
         raise ValueError(f"{name} must be finite: {shown}{more}")
-    size = np.hypot(array[:, 0], array[:, 1])  # hypot does not overflow for huge finite actions
-    return array / np.maximum(size, 1.0)[:, None]
+    return clipped
+
+
+@njit(cache=True)
+def _clip_rows(actions: Array, out: Array) -> bool:
+    """Rows scaled to norm at most 1 into ``out``; False if any entry is not finite."""
+    for i in range(len(actions)):
+        a1, a2 = actions[i, 0], actions[i, 1]
+        if not (math.isfinite(a1) and math.isfinite(a2)):
+            return False
+        size = math.hypot(a1, a2)  # hypot does not overflow for huge finite actions
+        scale = 1.0 / size if size > 1.0 else 1.0
+        out[i, 0], out[i, 1] = a1 * scale, a2 * scale
+    return True
 
 
 @dataclass(frozen=True)
@@ -519,15 +864,14 @@ class Transition:
     """What one step earned, per env (what it did is in the new state)."""
 
     reward: Array
-    """The sum of ``terms`` (:func:`reward`)."""
-    terms: dict[str, Array]
+    """(N,) the sum of the terms (:func:`reward`)."""
+    term_values: Array
+    """(N, 7) the weighted reward terms, columns in the order of :data:`REWARD_TERMS`."""
 
-
-def _where_possible(mask: NDArray[np.bool_], solve: Any, *args: Any) -> Array:
-    """``solve(*args)`` where ``mask`` holds and ``inf`` elsewhere, skipping the work if nowhere."""
-    if not mask.any():
-        return np.full(mask.shape, np.inf)
-    return np.where(mask, solve(*args), np.inf)
+    @property
+    def terms(self) -> dict[str, Array]:
+        """The reward terms by name, each a fresh ``(N,)`` array."""
+        return {name: self.term_values[:, j].copy() for j, name in enumerate(REWARD_TERMS)}
 
 
 def transition(params: EnvParams, state: State, action: Array) -> tuple[State, Transition]:
@@ -538,143 +882,47 @@ def transition(params: EnvParams, state: State, action: Array) -> tuple[State, T
     singularity margin (both solved exactly on the segment), or the first
     contact of either link with an obstacle (exact continuous collision
     detection, :mod:`arm_nav_env.collision`). The reward (:func:`reward`)
-    and the episode metrics advance with it.
+    and the episode metrics advance with it. One compiled kernel does all of
+    it, row by row; batches of :data:`PARALLEL_MIN_ROWS` or more use numba's
+    threads (``numba.set_num_threads`` or ``NUMBA_NUM_THREADS`` sets how many).
     """
+    n = state.num_envs
     batch = state.batch
-    velocity = action * params.v_max
-    u1, u2 = velocity[:, 0], velocity[:, 1]
-    dt = params.dt
-    r_low, r_high = params.safe_radii
-    speed = norm(u1, u2)
-    reach = speed * dt  # length of the end-effector's segment
-    # The exact event times are solved only where the segment can get there.
-    near_goal = state.distance - reach <= batch.target_radius
-    t_goal = _where_possible(
-        near_goal,
-        disk_entry_time,
-        state.x,
-        state.y,
-        u1,
-        u2,
-        batch.target[:, 0],
-        batch.target[:, 1],
-        batch.target_radius,
-        dt,
-    )
-    radius = norm(state.x, state.y)
-    near_singular = (radius - reach <= r_low) | (radius + reach >= r_high)
-    t_singular = _where_possible(
-        near_singular, annulus_exit_time, state.x, state.y, u1, u2, r_low, r_high, dt
-    )
-    t_end = np.minimum(np.minimum(t_goal, t_singular), dt)
-
-    def clearance_at(rows: NDArray[np.intp], theta1: Array, x: Array, y: Array) -> Array:
-        ox, oy, r = batch.obstacle_x[rows], batch.obstacle_y[rows], batch.obstacle_radius[rows]
-        return pose_clearances(params, ox, oy, r, theta1, x, y).smallest
-
-    def pose_at(t: Array, rows: Any = slice(None)) -> tuple[list[Array], PoseClearances]:
-        pose = exact_flow(state.theta1[rows], state.x[rows], state.y[rows], u1[rows], u2[rows], t, *lengths)
-        ox, oy, r = batch.obstacle_x[rows], batch.obstacle_y[rows], batch.obstacle_radius[rows]
-        return list(pose), pose_clearances(params, ox, oy, r, pose[0], pose[2], pose[3])
-
-    lengths = (params.l1, params.l2)
-    (theta1, theta2, x, y), clearances = pose_at(t_end)
-    t_contact = first_contact_time(
-        state.theta1,
-        state.x,
-        state.y,
-        u1,
-        u2,
-        t_end,
-        state.clearance,
-        clearances.smallest,
-        clearance_at,
-        params.l1,
-        params.l2,
-        sin_floor=params.singularity_margin / params.l2,
-    )
-    t_stop = np.minimum(t_contact, t_end)
-    stopped = np.flatnonzero(np.isfinite(t_contact))
-    if len(stopped):  # these arms stop short, at their contact: measure the pose there
-        pose, at_contact = pose_at(t_stop[stopped], stopped)
-        for values, contact_values in zip((theta1, theta2, x, y), pose, strict=True):
-            values[stopped] = contact_values
-        for name in ("link2", "away_x", "away_y", "smallest"):
-            getattr(clearances, name)[stopped] = getattr(at_contact, name)
-    collided = clearances.smallest <= CONTACT_TOLERANCE
-    reached = (t_goal <= t_stop) & ~collided
-    singular = (t_singular <= t_stop) & ~collided & ~reached
-    outcome = np.zeros(state.num_envs, dtype=np.int8)
-    outcome[singular] = SINGULARITY
-    outcome[collided] = COLLISION
-    outcome[reached] = SUCCESS
-    distance = norm(batch.target[:, 0] - x, batch.target[:, 1] - y)
-    action_norm = speed / params.v_max
-    rewards, terms = reward(
-        params,
-        action_norm * action_norm,
-        state.distance,
-        distance,
-        clearances.smallest,
-        reached,
-        collided,
-        singular,
-    )
-    next_state = State(
-        scenarios=state.scenarios,
-        batch=batch,
-        theta1=theta1,
-        theta2=theta2,
-        x=x,
-        y=y,
-        distance=distance,
-        link2_clearance=clearances.link2,
-        away_x=clearances.away_x,
-        away_y=clearances.away_y,
-        clearance=clearances.smallest,
-        outcome=outcome,
-        elapsed=state.elapsed + t_stop,
-        steps=state.steps + 1,
-        path_length=state.path_length + speed * t_stop,
-        min_clearance=np.minimum(state.min_clearance, clearances.smallest),
-        cost=state.cost + (clearances.smallest < params.safety_margin),
-        action_norm=state.action_norm + action_norm,
-        episode_return=state.episode_return + rewards,
-    )
-    return next_state, Transition(rewards, terms)
+    arm, slots = np.empty_like(state.arm), np.empty_like(state.slots)
+    outcome, steps = np.empty_like(state.outcome), np.empty_like(state.steps)
+    rewards, terms = np.empty(n), np.empty((n, len(REWARD_TERMS)))
+    kernel = _transition_parallel if _use_threads(n) else _transition_serial
+    kernel(
+        params.constants, batch.task, batch.obstacles, batch.counts, state.arm, state.steps,
+        np.ascontiguousarray(action, dtype=np.float64), arm, slots, outcome, steps, rewards, terms,
+    )  # fmt: skip
+    return State(state.scenarios, batch, arm, slots, outcome, steps), Transition(rewards, terms)
 
 
 def reward(
     params: EnvParams,
-    action_norm_squared: Array,
-    previous_distance: Array,
-    distance: Array,
-    clearance: Array,
-    reached: NDArray[np.bool_],
-    collided: NDArray[np.bool_],
-    singular: NDArray[np.bool_],
+    action_norm_squared: ArrayLike,
+    previous_distance: ArrayLike,
+    distance: ArrayLike,
+    clearance: ArrayLike,
+    reached: ArrayLike,
+    collided: ArrayLike,
+    singular: ArrayLike,
 ) -> tuple[Array, dict[str, Array]]:
-    """``(reward, terms)`` of a step from its outcome: the weighted terms, each ``(N,)``, and their sum.
+    """``(reward, terms)`` of N steps from their outcomes: the weighted terms by name, each ``(N,)``, and their sum.
 
     ``clearance`` and ``distance`` are measured at the step's end;
     ``action_norm_squared`` is ``|a|²`` of the clipped normalised action.
+    This is the function :func:`transition` computes the reward with.
     """
-    weights = params.reward_weights
-    # The clearance never falls below zero (the step stops at the first contact), so this is at most 1.
-    proximity = np.maximum(0.0, 1.0 - clearance / max(params.safety_margin, 1e-12))
-    terms = {
-        "reward_progress": weights.progress * (previous_distance - distance),
-        "reward_success": weights.success * reached,
-        "reward_collision": -weights.collision * collided,
-        "reward_singularity": -weights.singularity * singular,
-        "reward_time": np.full(len(distance), -weights.time),
-        "reward_control": -weights.control * action_norm_squared,
-        "reward_proximity": -weights.proximity * np.minimum(proximity, 1.0),
-    }
-    total = terms["reward_progress"].copy()
-    for name in REWARD_TERMS[1:]:
-        total += terms[name]
-    return total, terms
+    values = [
+        np.atleast_1d(np.asarray(v, dtype=np.float64))
+        for v in (action_norm_squared, previous_distance, distance, clearance)
+    ]
+    flags = [np.atleast_1d(np.asarray(v, dtype=np.bool_)) for v in (reached, collided, singular)]
+    values = list(np.broadcast_arrays(*values, *flags))
+    total, terms = _reward_rows(params.constants, *(np.ascontiguousarray(v) for v in values))
+    return total, Transition(total, terms).terms
 
 
 def terminal(params: EnvParams, state: State) -> NDArray[np.bool_]:
@@ -692,65 +940,38 @@ def truncated(params: EnvParams, state: State) -> NDArray[np.bool_]:
 _REASONS = np.array(TERMINATION_REASONS, dtype=object)
 
 
-def info(params: EnvParams, state: State, fresh: bool = True) -> dict[str, np.ndarray]:
-    """The per-env measurements reported in ``info``, each an ``(N,)`` array.
+def info(params: EnvParams, state: State) -> dict[str, np.ndarray]:
+    """The per-env measurements reported in ``info``, each a fresh ``(N,)`` array the caller may keep or change.
 
     The ``episode_*`` entries are the episode's metrics so far (the one
-    accumulator every episode runner reads). With ``fresh`` every array is a
-    new one that the caller may keep or change; without it some are the
-    state's own (for a caller that only reads them at once).
+    accumulator every episode runner reads).
     """
-
-    def own(array: np.ndarray) -> np.ndarray:
-        return array.copy() if fresh else array
-
-    return {
+    measured = _info_measurements(params.constants, state.arm, state.steps)
+    values: dict[str, np.ndarray] = {
         "is_success": state.outcome == SUCCESS,
         "termination_reason": _REASONS[state.outcome],
-        "distance": own(state.distance),
-        "clearance": own(state.clearance),
-        "singularity_distance": singularity_distance(state.theta2, params.l2),
-        "lyapunov": 0.5 * state.distance * state.distance,
-        "cost": (state.clearance < params.safety_margin).astype(np.float64),
-        "time": own(state.elapsed),
-        "episode_steps": own(state.steps),
-        "episode_path_length": own(state.path_length),
-        "episode_min_clearance": own(state.min_clearance),
-        "episode_cost": own(state.cost),
-        "episode_mean_action_norm": state.action_norm / np.maximum(state.steps, 1),
-        "episode_return": own(state.episode_return),
+        "episode_steps": state.steps.copy(),
     }
+    values.update(zip(INFO_MEASUREMENTS, measured, strict=True))
+    return values
+
+
+def info_row(params: EnvParams, state: State, row: int = 0) -> dict[str, Any]:
+    """Row ``row`` of :func:`info` as Python scalars (what a single env returns)."""
+    measured = _info_measurements(params.constants, state.arm[row : row + 1], state.steps[row : row + 1])
+    outcome = int(state.outcome[row])
+    values: dict[str, Any] = {
+        "is_success": outcome == SUCCESS,
+        "termination_reason": TERMINATION_REASONS[outcome],
+        "episode_steps": int(state.steps[row]),
+    }
+    values.update(zip(INFO_MEASUREMENTS, measured[:, 0].tolist(), strict=True))
+    return values
 
 
 def observation(params: EnvParams, state: State) -> NDArray[np.float32]:
     """The observations ``(N, observation_size)`` float32 of ``state`` (layout in :mod:`arm_nav_env.observation`)."""
-    batch = state.batch
-    n, m = batch.obstacle_x.shape
-    obs = batch.task_observation.copy()
-    to_target_x = batch.target[:, 0] - state.x
-    to_target_y = batch.target[:, 1] - state.y
-    elbow_x, elbow_y = elbow_position(state.theta1, params.l1)
-    inverse = 1.0 / np.maximum(state.distance, 1e-9)
-    arm = (
-        np.cos(state.theta1),
-        np.sin(state.theta1),
-        np.cos(state.theta2),
-        np.sin(state.theta2),
-        state.x,
-        state.y,
-        to_target_x,
-        to_target_y,
-        state.distance,
-        to_target_x * inverse,
-        to_target_y * inverse,
-        singularity_distance(state.theta2, params.l2),
-        elbow_x,
-        elbow_y,
-    )
-    obs[:, : len(arm)] = np.array(arm).T
-    slots = obs[:, HEAD_SIZE:].reshape(n, m, len(SLOT_FIELDS))
-    slots[..., 4] = np.minimum(state.link2_clearance, CLEARANCE_BOUND * params.reach)
-    present = batch.present
-    slots[..., 5] = np.where(present, state.away_x, 0.0)
-    slots[..., 6] = np.where(present, state.away_y, 0.0)
+    obs = state.batch.task_observation.copy()
+    kernel = _observation_parallel if _use_threads(state.num_envs) else _observation_serial
+    kernel(params.constants, state.arm, state.slots, state.batch.counts, obs)
     return obs

@@ -193,7 +193,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         state = core.initial(self.params, [spec], self.np_random)
         self._set_state(state)
         self._ended = False
-        self._info = _first_row(core.info(self.params, state, fresh=False))
+        self._info = core.info_row(self.params, state)
         if self.render_mode == "human":
             self.render()
         return core.observation(self.params, state)[0], dict(self._info)
@@ -206,22 +206,25 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {action.shape}")
-        clipped = core.clip_actions(action[None, :], 1, name="action")
+        clipped = core.clip_actions(action.reshape(1, 2), 1, name="action")
         state, step = core.transition(self.params, state, clipped)
-        rewards = step.reward
-        self._set_state(state, restarted=np.empty(0, dtype=np.intp))
-        self._info = _first_row({**core.info(self.params, state, fresh=False), **step.terms})
+        self._set_state(state, restarted=_NONE)
+        info = core.info_row(self.params, state)
+        info.update(zip(core.REWARD_TERMS, step.term_values[0].tolist(), strict=True))
+        self._info = info
         if self.render_mode == "human":
             self.render()
-        terminated = bool(core.terminal(self.params, state)[0])
-        truncated = bool(core.truncated(self.params, state)[0])
+        outcome = int(state.outcome[0])
+        terminated = outcome != 0
+        limit = self.params.max_episode_steps
+        truncated = limit is not None and int(state.steps[0]) >= limit
         self._ended = terminated or truncated
         return (
             core.observation(self.params, state)[0],
-            float(rewards[0]),
+            float(step.reward[0]),
             terminated,
             truncated,
-            dict(self._info),
+            dict(info),
         )
 
     # -- read-only state ---------------------------------------------------
@@ -256,9 +259,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         self._close_renderer()
 
 
-def _first_row(values: dict[str, np.ndarray]) -> dict[str, Any]:
-    """Row 0 of batched info as Python scalars (SB3's and Gymnasium's checkers want them)."""
-    return {key: value.item() for key, value in values.items()}
+_NONE = np.empty(0, dtype=np.intp)
 
 
 def _signature() -> inspect.Signature:

@@ -1,208 +1,269 @@
 """Planar geometry of the arm and its obstacles: clearances, R0, crossing times.
 
-Pure numpy, no gym or pygame; every function broadcasts over batches. Obstacle
-arrays have the obstacle index last, so a state of shape ``S`` meets obstacles
-of shape ``S + (M,)``. Lengths are in metres, times in seconds.
+No gym or pygame. As in :mod:`arm_nav_env.kinematics`, each piece of math is a
+compiled scalar function (``*_scalar``) that the step kernels call, and the
+public function without the suffix is the same function as a numpy
+generalised ufunc that broadcasts (obstacle arrays with the obstacle index
+last meet states of one dimension fewer). Lengths in metres, times in seconds.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numba import guvectorize, njit, vectorize
+from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 
-
-def norm(x: ArrayLike, y: ArrayLike) -> Array:
-    """``√(x² + y²)``; several times faster than ``np.hypot`` on large arrays, exact enough at arm scales."""
-    x = np.asarray(x)
-    y = np.asarray(y)
-    return np.sqrt(x * x + y * y)
+_SCALAR = {"cache": True}
+_UFUNC = {"cache": True}
 
 
-def singularity_distance(theta2: ArrayLike, l2: float) -> Array:
+@njit(**_SCALAR)
+def norm_scalar(x: float, y: float) -> float:
+    """``√(x² + y²)``."""
+    return math.sqrt(x * x + y * y)
+
+
+@njit(**_SCALAR)
+def singularity_distance_scalar(theta2: float, l2: float) -> float:
     """``R0 = l2 |sin θ2|``: distance from the end-effector to the line of link 1.
 
     The arm is singular (fully stretched or folded back) where ``R0 = 0``.
     """
-    return l2 * np.abs(np.sin(theta2))
+    return l2 * abs(math.sin(theta2))
 
 
-def singularity_free_radii(l1: float, l2: float, margin: float) -> tuple[float, float]:
+@njit(**_SCALAR)
+def singularity_free_radii_scalar(l1: float, l2: float, margin: float) -> tuple[float, float]:
     """Radii ``(d_low, d_high)`` of the annulus of end-effector positions with ``R0 ≥ margin``.
 
     From ``|P|² = l1² + l2² − 2 l1 l2 cos θ2``, ``R0 ≥ margin`` holds exactly when
     ``|cos θ2| ≤ √(1 − (margin/l2)²)``. With ``margin = 0`` this is the reachable
-    annulus ``|l1 − l2| ≤ |P| ≤ l1 + l2`` (erratum E6).
+    annulus ``|l1 − l2| ≤ |P| ≤ l1 + l2`` (erratum E6). Needs ``0 ≤ margin < l2``.
     """
-    if not 0.0 <= margin < l2:
-        raise ValueError(f"singularity_margin must satisfy 0 <= margin < l2 = {l2}, got {margin}")
-    cos_limit = np.sqrt(1.0 - (margin / l2) ** 2)
+    cos_limit = math.sqrt(1.0 - (margin / l2) ** 2)
     base = l1 * l1 + l2 * l2
     spread = 2.0 * l1 * l2 * cos_limit
-    return float(np.sqrt(max(base - spread, 0.0))), float(np.sqrt(base + spread))
+    return math.sqrt(max(base - spread, 0.0)), math.sqrt(base + spread)
 
 
-def closest_point_on_segment(
-    ax: ArrayLike,
-    ay: ArrayLike,
-    bx: ArrayLike,
-    by: ArrayLike,
-    px: ArrayLike,
-    py: ArrayLike,
-    length: float | None = None,
-) -> tuple[Array, Array, Array]:
-    """Point ``A + λ (B − A)`` of segment AB closest to P, with ``λ`` clamped to [0, 1].
+def singularity_free_radii(l1: float, l2: float, margin: float) -> tuple[float, float]:
+    """:func:`singularity_free_radii_scalar`, with ``ValueError`` unless ``0 ≤ margin < l2``."""
+    if not 0.0 <= margin < l2:
+        raise ValueError(f"singularity_margin must satisfy 0 <= margin < l2 = {l2}, got {margin}")
+    return singularity_free_radii_scalar(float(l1), float(l2), float(margin))
 
-    ``length``, if given, is ``|B − A|`` (a link's length), which saves computing it.
-    Returns ``(x, y, λ)``.
+
+@njit(**_SCALAR)
+def closest_point_on_segment_scalar(
+    ax: float, ay: float, bx: float, by: float, px: float, py: float, length: float
+) -> tuple[float, float, float]:
+    """``(x, y, λ)`` of the point ``A + λ (B − A)`` of segment AB closest to P, ``λ`` clamped to [0, 1].
+
+    ``length`` is ``|B − A|`` if known (a link's length), else NaN.
     """
-    dx, dy = np.subtract(bx, ax), np.subtract(by, ay)
-    length_squared = length * length if length is not None else np.maximum(dx * dx + dy * dy, 1e-300)
-    lam = (np.subtract(px, ax) * dx + np.subtract(py, ay) * dy) / length_squared
-    lam = np.minimum(np.maximum(lam, 0.0), 1.0)  # np.clip is several times slower on small arrays
+    dx, dy = bx - ax, by - ay
+    length_squared = length * length if not math.isnan(length) else max(dx * dx + dy * dy, 1e-300)
+    lam = ((px - ax) * dx + (py - ay) * dy) / length_squared
+    lam = min(max(lam, 0.0), 1.0)
     return ax + lam * dx, ay + lam * dy, lam
 
 
-def segment_circle_gap(
-    ax: ArrayLike,
-    ay: ArrayLike,
-    bx: ArrayLike,
-    by: ArrayLike,
-    cx: ArrayLike,
-    cy: ArrayLike,
-    radius: ArrayLike,
-    length: float | None = None,
-) -> tuple[Array, Array, Array]:
+@njit(**_SCALAR)
+def segment_circle_gap_scalar(
+    ax: float, ay: float, bx: float, by: float, cx: float, cy: float, radius: float, length: float
+) -> tuple[float, float, float]:
     """Clearance ``|X* − c| − r`` of segment AB to the disk (c, r), and ``X* − c``.
 
     ``X*`` is the point of AB closest to c; ``X* − c`` points from the centre
     to it, the direction in which the segment gains clearance. ``length`` is
-    ``|B − A|`` if known. Returns ``(clearance, dx, dy)``.
+    ``|B − A|`` if known, else NaN. Returns ``(clearance, dx, dy)``.
     """
-    closest_x, closest_y, _ = closest_point_on_segment(ax, ay, bx, by, cx, cy, length)
+    closest_x, closest_y, _ = closest_point_on_segment_scalar(ax, ay, bx, by, cx, cy, length)
     dx, dy = closest_x - cx, closest_y - cy
-    return norm(dx, dy) - radius, dx, dy
+    return norm_scalar(dx, dy) - radius, dx, dy
 
 
-def link_gaps(
-    elbow_x: ArrayLike,
-    elbow_y: ArrayLike,
-    x: ArrayLike,
-    y: ArrayLike,
-    ox: ArrayLike,
-    oy: ArrayLike,
-    radius: ArrayLike,
-    l1: float | None = None,
-    l2: float | None = None,
-) -> tuple[Array, Array, Array, Array]:
-    """``(link 1 clearance, link 2 clearance, x and y of X* − o)`` to each obstacle, shape of the broadcast.
+@njit(**_SCALAR)
+def link_gaps_scalar(
+    elbow_x: float,
+    elbow_y: float,
+    x: float,
+    y: float,
+    ox: float,
+    oy: float,
+    radius: float,
+    l1: float,
+    l2: float,
+) -> tuple[float, float, float, float]:
+    """``(link 1 clearance, link 2 clearance, x and y of X* − o)`` to the obstacle ``(o, r)``.
 
     Link 1 runs from the origin to the elbow, link 2 from the end-effector
     ``(x, y)`` to the elbow. Link 2's clearance is the paper's ``R_l``
     (erratum E7: a clearance, not a distance to the centre); ``X* − o`` runs
-    from each centre to link 2's closest point. ``l1``, ``l2``, if given, are
-    the link lengths, which saves computing them.
+    from the centre to link 2's closest point. ``l1``, ``l2`` are the link
+    lengths (NaN: measure them).
     """
-    link1 = segment_circle_gap(0.0, 0.0, elbow_x, elbow_y, ox, oy, radius, l1)[0]
-    link2, away_x, away_y = segment_circle_gap(x, y, elbow_x, elbow_y, ox, oy, radius, l2)
+    link1 = segment_circle_gap_scalar(0.0, 0.0, elbow_x, elbow_y, ox, oy, radius, l1)[0]
+    link2, away_x, away_y = segment_circle_gap_scalar(x, y, elbow_x, elbow_y, ox, oy, radius, l2)
     return link1, link2, away_x, away_y
 
 
-def link_clearances(
-    elbow_x: ArrayLike,
-    elbow_y: ArrayLike,
-    x: ArrayLike,
-    y: ArrayLike,
-    ox: ArrayLike,
-    oy: ArrayLike,
-    radius: ArrayLike,
-) -> tuple[Array, Array]:
-    """Clearances ``(link 1, link 2)`` of :func:`link_gaps`."""
-    return link_gaps(elbow_x, elbow_y, x, y, ox, oy, radius)[:2]
-
-
-def disk_entry_time(
-    x: ArrayLike,
-    y: ArrayLike,
-    u1: ArrayLike,
-    u2: ArrayLike,
-    cx: ArrayLike,
-    cy: ArrayLike,
-    radius: ArrayLike,
-    t_max: ArrayLike,
-) -> Array:
+@njit(**_SCALAR)
+def disk_entry_time_scalar(
+    x: float, y: float, u1: float, u2: float, cx: float, cy: float, radius: float, t_max: float
+) -> float:
     """First time ``t ∈ [0, t_max]`` at which ``P + u t`` is inside the disk (c, r); ``inf`` if never."""
-    rel_x, rel_y = np.subtract(x, cx), np.subtract(y, cy)
-    a = np.multiply(u1, u1) + np.multiply(u2, u2)
+    rel_x, rel_y = x - cx, y - cy
+    c = rel_x * rel_x + rel_y * rel_y - radius * radius
+    if c <= 0.0:
+        return 0.0
+    a = u1 * u1 + u2 * u2
     b = rel_x * u1 + rel_y * u2
-    c = rel_x * rel_x + rel_y * rel_y - np.multiply(radius, radius)
     discriminant = b * b - a * c
-    with np.errstate(invalid="ignore", divide="ignore"):
-        entry = (-b - np.sqrt(discriminant)) / a
-    entry = np.where(c <= 0.0, 0.0, entry)
-    hit = (c <= 0.0) | ((discriminant >= 0.0) & (b < 0.0) & (entry <= t_max))
-    return np.where(hit, np.maximum(entry, 0.0), np.inf)
+    if a <= 0.0 or discriminant < 0.0 or b >= 0.0:
+        return math.inf
+    entry = (-b - math.sqrt(discriminant)) / a
+    return max(entry, 0.0) if entry <= t_max else math.inf
 
 
-def annulus_exit_time(
-    x: ArrayLike,
-    y: ArrayLike,
-    u1: ArrayLike,
-    u2: ArrayLike,
-    r_low: float,
-    r_high: float,
-    t_max: ArrayLike,
-) -> Array:
+@njit(**_SCALAR)
+def annulus_exit_time_scalar(
+    x: float, y: float, u1: float, u2: float, r_low: float, r_high: float, t_max: float
+) -> float:
     """First time ``t ∈ [0, t_max]`` at which ``|P + u t|`` reaches ``r_low`` or ``r_high``; ``inf`` if never.
 
     The end-effector's radius along a straight line is smallest at the foot of
     the perpendicular from the origin and largest at an end, so both crossings
     follow from quadratics.
     """
-    a = np.multiply(u1, u1) + np.multiply(u2, u2)
-    b = np.multiply(x, u1) + np.multiply(y, u2)
-    radius_squared = np.multiply(x, x) + np.multiply(y, y)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        # Outer circle: the positive root of |P + u t|² = r_high².
-        outer_c = radius_squared - r_high * r_high
-        outer = (-b + np.sqrt(b * b - a * outer_c)) / a
-        outer = np.where(outer_c >= 0.0, 0.0, outer)
-        # Inner circle: the smaller root, reached only while moving inwards.
-        inner_c = radius_squared - r_low * r_low
-        inner_discriminant = b * b - a * inner_c
-        inner = (-b - np.sqrt(inner_discriminant)) / a
-        inner = np.where(inner_discriminant >= 0.0, inner, np.inf)
-        inner = np.where(b < 0.0, inner, np.inf)
-        inner = np.where(inner_c <= 0.0, 0.0, inner)
-    first = np.fmin(np.where(a > 0.0, outer, np.inf), np.where(a > 0.0, inner, np.inf))
-    first = np.where((outer_c >= 0.0) | (inner_c <= 0.0), 0.0, first)
-    return np.where(first <= t_max, np.maximum(first, 0.0), np.inf)
+    radius_squared = x * x + y * y
+    outer_c = radius_squared - r_high * r_high
+    inner_c = radius_squared - r_low * r_low
+    if outer_c >= 0.0 or inner_c <= 0.0:
+        return 0.0
+    a = u1 * u1 + u2 * u2
+    if a <= 0.0:
+        return math.inf
+    b = x * u1 + y * u2
+    # Outer circle: the positive root of |P + u t|² = r_high²; inner: the smaller root, moving inwards.
+    first = (-b + math.sqrt(b * b - a * outer_c)) / a
+    inner_discriminant = b * b - a * inner_c
+    if b < 0.0 and inner_discriminant >= 0.0:
+        first = min(first, (-b - math.sqrt(inner_discriminant)) / a)
+    return max(first, 0.0) if first <= t_max else math.inf
 
 
-def segment_radius_range(ax: ArrayLike, ay: ArrayLike, bx: ArrayLike, by: ArrayLike) -> tuple[Array, Array]:
+@njit(**_SCALAR)
+def segment_radius_range_scalar(ax: float, ay: float, bx: float, by: float) -> tuple[float, float]:
     """Smallest and largest distance ``(r_min, r_max)`` from the origin to a point of segment AB."""
-    closest_x, closest_y, _ = closest_point_on_segment(ax, ay, bx, by, 0.0, 0.0)
-    return norm(closest_x, closest_y), np.maximum(norm(ax, ay), norm(bx, by))
+    closest_x, closest_y, _ = closest_point_on_segment_scalar(ax, ay, bx, by, 0.0, 0.0, math.nan)
+    return norm_scalar(closest_x, closest_y), max(norm_scalar(ax, ay), norm_scalar(bx, by))
 
 
-def sin_theta2_at_radius(radius: ArrayLike, l1: float, l2: float) -> Array:
+@njit(**_SCALAR)
+def sin_theta2_at_radius_scalar(radius: float, l1: float, l2: float) -> float:
     """``|sin θ2|`` of the arm with its end-effector at distance ``radius`` from the base.
 
     From ``|P|² = l1² + l2² − 2 l1 l2 cos θ2``.
     """
-    radius = np.asarray(radius, dtype=np.float64)
     cos_theta2 = (l1 * l1 + l2 * l2 - radius * radius) / (2.0 * l1 * l2)
-    return np.sqrt(np.maximum(1.0 - cos_theta2 * cos_theta2, 0.0))
+    return math.sqrt(max(1.0 - cos_theta2 * cos_theta2, 0.0))
 
 
-def smallest_sin_theta2_on_segment(
-    ax: ArrayLike, ay: ArrayLike, bx: ArrayLike, by: ArrayLike, l1: float, l2: float
-) -> Array:
+@njit(**_SCALAR)
+def smallest_sin_theta2_on_segment_scalar(
+    ax: float, ay: float, bx: float, by: float, l1: float, l2: float
+) -> float:
     """Smallest ``|sin θ2|`` while the end-effector runs along segment AB.
 
     ``|cos θ2|`` is monotone in ``|P|`` on either side of ``|P|² = l1² + l2²``,
     so over the segment's radius range the extreme lies at one of its ends.
     """
-    r_min, r_max = segment_radius_range(ax, ay, bx, by)
-    return np.minimum(sin_theta2_at_radius(r_min, l1, l2), sin_theta2_at_radius(r_max, l1, l2))
+    r_min, r_max = segment_radius_range_scalar(ax, ay, bx, by)
+    return min(sin_theta2_at_radius_scalar(r_min, l1, l2), sin_theta2_at_radius_scalar(r_max, l1, l2))
+
+
+# -- the same functions, broadcasting over arrays ---------------------------------
+
+
+@vectorize(["f8(f8, f8)"], **_UFUNC)
+def norm(x, y):  # type: ignore[no-untyped-def]
+    """``√(x² + y²)``; broadcasts."""
+    return norm_scalar(x, y)
+
+
+@vectorize(["f8(f8, f8)"], **_UFUNC)
+def singularity_distance(theta2, l2):  # type: ignore[no-untyped-def]
+    """``R0 = l2 |sin θ2|`` (:func:`singularity_distance_scalar`); broadcasts."""
+    return singularity_distance_scalar(theta2, l2)
+
+
+@guvectorize(
+    ["void(f8, f8, f8, f8, f8, f8, f8, f8, f8[:], f8[:], f8[:])"],
+    "(),(),(),(),(),(),(),()->(),(),()",
+    **_UFUNC,
+)
+def _segment_circle_gap(ax, ay, bx, by, cx, cy, radius, length, gap, dx, dy):  # type: ignore[no-untyped-def]
+    gap[0], dx[0], dy[0] = segment_circle_gap_scalar(ax, ay, bx, by, cx, cy, radius, length)
+
+
+def segment_circle_gap(ax, ay, bx, by, cx, cy, radius, length=None):  # type: ignore[no-untyped-def]
+    """``(clearance, dx, dy)`` of :func:`segment_circle_gap_scalar`; broadcasts."""
+    return _segment_circle_gap(ax, ay, bx, by, cx, cy, radius, math.nan if length is None else length)
+
+
+@guvectorize(
+    ["void(f8, f8, f8, f8, f8, f8, f8, f8, f8, f8[:], f8[:], f8[:], f8[:])"],
+    "(),(),(),(),(),(),(),(),()->(),(),(),()",
+    **_UFUNC,
+)
+def _link_gaps(elbow_x, elbow_y, x, y, ox, oy, radius, l1, l2, link1, link2, away_x, away_y):  # type: ignore[no-untyped-def]
+    link1[0], link2[0], away_x[0], away_y[0] = link_gaps_scalar(
+        elbow_x, elbow_y, x, y, ox, oy, radius, l1, l2
+    )
+
+
+def link_gaps(elbow_x, elbow_y, x, y, ox, oy, radius, l1=None, l2=None):  # type: ignore[no-untyped-def]
+    """``(link 1 clearance, link 2 clearance, x and y of X* − o)`` of :func:`link_gaps_scalar`; broadcasts."""
+    return _link_gaps(
+        elbow_x, elbow_y, x, y, ox, oy, radius, math.nan if l1 is None else l1, math.nan if l2 is None else l2
+    )
+
+
+def link_clearances(elbow_x, elbow_y, x, y, ox, oy, radius):  # type: ignore[no-untyped-def]
+    """Clearances ``(link 1, link 2)`` of :func:`link_gaps`; broadcasts."""
+    return link_gaps(elbow_x, elbow_y, x, y, ox, oy, radius)[:2]
+
+
+@vectorize(["f8(f8, f8, f8, f8, f8, f8, f8, f8)"], **_UFUNC)
+def disk_entry_time(x, y, u1, u2, cx, cy, radius, t_max):  # type: ignore[no-untyped-def]
+    """:func:`disk_entry_time_scalar`; broadcasts."""
+    return disk_entry_time_scalar(x, y, u1, u2, cx, cy, radius, t_max)
+
+
+@vectorize(["f8(f8, f8, f8, f8, f8, f8, f8)"], **_UFUNC)
+def annulus_exit_time(x, y, u1, u2, r_low, r_high, t_max):  # type: ignore[no-untyped-def]
+    """:func:`annulus_exit_time_scalar`; broadcasts."""
+    return annulus_exit_time_scalar(x, y, u1, u2, r_low, r_high, t_max)
+
+
+@vectorize(["f8(f8, f8, f8)"], **_UFUNC)
+def sin_theta2_at_radius(radius, l1, l2):  # type: ignore[no-untyped-def]
+    """:func:`sin_theta2_at_radius_scalar`; broadcasts."""
+    return sin_theta2_at_radius_scalar(radius, l1, l2)
+
+
+@vectorize(["f8(f8, f8, f8, f8, f8, f8)"], **_UFUNC)
+def smallest_sin_theta2_on_segment(ax, ay, bx, by, l1, l2):  # type: ignore[no-untyped-def]
+    """:func:`smallest_sin_theta2_on_segment_scalar`; broadcasts."""
+    return smallest_sin_theta2_on_segment_scalar(ax, ay, bx, by, l1, l2)
+
+
+@guvectorize(["void(f8, f8, f8, f8, f8, f8, f8[:], f8[:], f8[:])"], "(),(),(),(),(),()->(),(),()", **_UFUNC)
+def closest_point_on_segment(ax, ay, bx, by, px, py, x, y, lam):  # type: ignore[no-untyped-def]
+    """``(x, y, λ)`` of :func:`closest_point_on_segment_scalar` (segment length measured); broadcasts."""
+    x[0], y[0], lam[0] = closest_point_on_segment_scalar(ax, ay, bx, by, px, py, math.nan)

@@ -66,17 +66,17 @@ class ArmNavShell:
             self._trails[row] = deque([state.scenarios[row].start], maxlen=limit)
         moved = np.setdiff1d(np.arange(state.num_envs), restarted)
         for row in moved:
-            self._trails[row].append((float(state.x[row]), float(state.y[row])))
+            self._trails[row].append((float(state.arm[row, core.X]), float(state.arm[row, core.Y])))
 
     @property
     def _joint_angles(self) -> np.ndarray:
         state = self._require_reset()
-        return np.stack((state.theta1, state.theta2), axis=-1)
+        return state.arm[:, [core.THETA1, core.THETA2]]
 
     @property
     def _end_effectors(self) -> np.ndarray:
         state = self._require_reset()
-        return np.stack((state.x, state.y), axis=-1)
+        return state.arm[:, [core.X, core.Y]]
 
     @property
     def _scenarios(self) -> list[Scenario]:
@@ -92,21 +92,16 @@ class ArmNavShell:
             self._renderer = ArmRenderer(self.params.l1, self.params.l2, mode, self.metadata["render_fps"])
         return self._renderer.draw(
             scenario=state.scenarios[row],
-            theta1=float(state.theta1[row]),
-            theta2=float(state.theta2[row]),
+            theta1=float(state.arm[row, core.THETA1]),
+            theta2=float(state.arm[row, core.THETA2]),
             trail=list(self._trails[row]),
             info=info,
         )
 
     def _row_info(self, row: int) -> dict[str, Any]:
         """What the status line of row ``row``'s frame shows."""
-        state = self._require_reset()
-        return {
-            "time": float(state.elapsed[row]),
-            "distance": float(state.distance[row]),
-            "clearance": float(state.clearance[row]),
-            "termination_reason": core.TERMINATION_REASONS[int(state.outcome[row])],
-        }
+        info = core.info_row(self.params, self._require_reset(), row)
+        return {key: info[key] for key in ("time", "distance", "clearance", "termination_reason")}
 
     def _close_renderer(self) -> None:
         if self._renderer is not None:

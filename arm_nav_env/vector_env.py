@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numba
 import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -39,7 +40,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
     """``num_envs`` copies of ``TwoLinkArmObstacles-v0`` batched in numpy.
 
     Takes the single env's keyword arguments (:class:`arm_nav_env.EnvParams`)
-    plus ``num_envs`` and ``autoreset_mode``. Create it with
+    plus ``num_envs``, ``autoreset_mode`` and ``num_threads``. Create it with
     ``gym.make_vec("TwoLinkArmObstacles-v0", num_envs=N,
     vectorization_mode="vector_entry_point")``.
 
@@ -57,6 +58,10 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
       observation, the final step's reward, terminated and truncated, and
       ``info["final_obs"]`` / ``info["final_info"]`` (masked by
       ``info["_final_obs"]``) for the episode that ended.
+
+    ``num_threads``: batches of 256 envs or more step on numba's threads,
+    by default as many as ``NUMBA_NUM_THREADS`` (the machine's cores); pass
+    a smaller number to leave cores to torch while training (1: no threads).
 
     ``reset(options={"scenario": spec})`` sets the scenario of every env for
     that reset; ``spec`` may also be a sequence of ``num_envs`` specs, one per
@@ -77,10 +82,19 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         scenario: ScenarioSpec = "random",
         *,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        num_threads: int | None = None,
         render_mode: str | None = None,
         **params: Any,
     ) -> None:
         self.num_envs = core.whole_number("num_envs", num_envs, minimum=1)
+        if num_threads is not None:
+            num_threads = core.whole_number("num_threads", num_threads, minimum=1)
+            if num_threads > numba.config.NUMBA_NUM_THREADS:
+                raise ValueError(
+                    f"num_threads={num_threads} exceeds numba's thread pool of "
+                    f"NUMBA_NUM_THREADS={numba.config.NUMBA_NUM_THREADS}"
+                )
+        self.num_threads = num_threads
         self.autoreset_mode = autoreset_mode_of(autoreset_mode)
         self._setup_shell(EnvParams(scenario=scenario, **params), render_mode)
         self.metadata["autoreset_mode"] = self.autoreset_mode
@@ -125,6 +139,8 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         return self._step_same_step(state, clipped)
 
     def _advance(self, state: State, clipped: np.ndarray) -> tuple[State, np.ndarray, dict[str, np.ndarray]]:
+        if self.num_threads is not None:
+            numba.set_num_threads(self.num_threads)
         next_state, step = core.transition(self.params, state, clipped)
         return next_state, step.reward, step.terms
 

@@ -385,13 +385,11 @@ def test_no_step_limit_never_truncates():
 
 
 def test_an_arm_already_touching_stops_at_once():
-    from arm_nav_env.collision import first_contact_time
+    from arm_nav_env.collision import first_contact_time_scalar
 
-    zero, one = np.zeros(1), np.ones(1)
-    t = first_contact_time(
-        np.array([1.0]), 8 * one, zero, one, zero, 0.1 * one, zero, -one, lambda *_: zero, 6.0, 6.0, 0.04
-    )
-    assert t.tolist() == [0.0]
+    obstacles = np.array([[8.0, 0.5, 0.5]])  # the end-effector at (8, 0) touches it
+    t = first_contact_time_scalar(1.0, 8.0, 0.0, 1.0, 0.0, 0.1, 0.0, obstacles, 1, 6.0, 6.0, 0.04)
+    assert t == 0.0
 
 
 def test_many_bad_rows_are_summarised_and_a_single_env_names_its_scenario():

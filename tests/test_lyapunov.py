@@ -22,29 +22,12 @@ def observation_at(point, scenario):
     _obs, _ = env.reset(seed=0)
     theta1, theta2 = inverse_kinematics(*point, L1, L2)
     assert forward_kinematics(theta1, theta2, L1, L2) == pytest.approx(point)
-    import dataclasses
-
     from arm_nav_env import core
 
-    state = env._state
-    theta1_, x, y = np.array([theta1]), np.array([point[0]]), np.array([point[1]])
-    batch = state.batch
-    clearances = core.pose_clearances(
-        env.params, batch.obstacle_x, batch.obstacle_y, batch.obstacle_radius, theta1_, x, y
-    )
-    target = state.batch.target[0]
-    state = dataclasses.replace(
-        state,
-        theta1=theta1_,
-        theta2=np.array([theta2]),
-        x=x,
-        y=y,
-        distance=np.array([math.dist(point, target)]),
-        link2_clearance=clearances.link2,
-        away_x=clearances.away_x,
-        away_y=clearances.away_y,
-        clearance=clearances.smallest,
-    )
+    state = core.moved_to(env.params, env._state, [point[0]], [point[1]])
+    assert state.theta2[0] == pytest.approx(theta2) and math.dist(
+        point, state.batch.target[0]
+    ) == pytest.approx(state.distance[0])
     return core.observation(env.params, state)[0], (float(theta1), float(theta2))
 
 
