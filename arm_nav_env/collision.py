@@ -59,15 +59,16 @@ MAX_ADVANCES = 100_000_000
 def arm_clearance_scalar(
     theta1: float, x: float, y: float, obstacles: Array, count: int, l1: float, l2: float
 ) -> float:
-    """Smallest clearance of either link to the first ``count`` rows ``(ox, oy, r)`` of ``obstacles``.
+    """Smallest clearance of either link to the first ``count`` obstacles ``(ox, oy, r)`` packed in ``obstacles``.
 
+    ``obstacles`` is flat: ``ox, oy, r`` of obstacle k at ``3k, 3k + 1, 3k + 2``.
     Link 1 is checked too, since a user may lift Assumption 1; ``inf`` without obstacles.
     """
     elbow_x, elbow_y = elbow_position_scalar(theta1, l1)
     smallest = math.inf
     for k in range(count):
         link1, link2, _, _ = link_gaps_scalar(
-            elbow_x, elbow_y, x, y, obstacles[k, 0], obstacles[k, 1], obstacles[k, 2], l1, l2
+            elbow_x, elbow_y, x, y, obstacles[3 * k], obstacles[3 * k + 1], obstacles[3 * k + 2], l1, l2
         )
         smallest = min(smallest, link1, link2)
     return smallest
@@ -121,7 +122,8 @@ def first_contact_time_scalar(
     """First time in ``[0, t_end)`` at which the arm's clearance reaches :data:`CONTACT_TOLERANCE`; ``inf`` if none.
 
     ``(θ1, x, y)`` is the arm's pose at ``t = 0``, with smallest clearance
-    ``clearance`` to the first ``count`` rows of ``obstacles``; it holds the
+    ``clearance`` to the first ``count`` obstacles of ``obstacles`` (packed as in
+    :func:`arm_clearance_scalar`); it holds the
     end-effector velocity ``u``. A contact exactly at ``t_end`` is left to the
     caller. ``sin_floor`` is the smallest ``|sin θ2|`` the step can reach (the
     singularity margin over ``l2``): with it a cheap bound first settles the

@@ -304,8 +304,17 @@ class EnvParams:
 # -- state -------------------------------------------------------------------------
 
 # Columns of ScenarioBatch.task.
-START_X, START_Y, TARGET_X, TARGET_Y, TARGET_RADIUS, START_DISTANCE = range(6)
-# Columns of State.arm: the pose, what is measured there, and the episode's metrics.
+TASK_COLUMNS = (
+    "start_x",
+    "start_y",
+    "target_x",
+    "target_y",
+    "target_radius",
+    "start_distance",
+    "obstacle_count",
+)
+START_X, START_Y, TARGET_X, TARGET_Y, TARGET_RADIUS, START_DISTANCE, OBSTACLE_COUNT = range(len(TASK_COLUMNS))
+# Columns of State.arm: the pose, what is measured there, the outcome and the episode's metrics.
 ARM_COLUMNS = (
     "theta1",
     "theta2",
@@ -313,6 +322,8 @@ ARM_COLUMNS = (
     "y",
     "distance",
     "clearance",
+    "outcome",
+    "steps",
     "elapsed",
     "path_length",
     "min_clearance",
@@ -327,6 +338,8 @@ ARM_COLUMNS = (
     Y,
     DISTANCE,
     CLEARANCE,
+    OUTCOME,
+    STEPS,
     ELAPSED,
     PATH_LENGTH,
     MIN_CLEARANCE,
@@ -336,18 +349,22 @@ ARM_COLUMNS = (
 ) = range(len(ARM_COLUMNS))
 # Columns of State.slots, per obstacle slot.
 LINK2_CLEARANCE, AWAY_X, AWAY_Y = range(3)
+_ARM_SIZE = HEAD_SIZE - 5  # observation entries before the task fields (target, start, target radius)
+_SLOTS = len(ARM_COLUMNS)  # where the slots start in a state's row
+_OBSTACLES = len(TASK_COLUMNS)  # where the obstacles start in a table's row
+_EARNED = 8  # the reward and its 7 terms, after the next state in a transition kernel's rows
+
+# Codes of outcomes; index into TERMINATION_REASONS.
+TERMINATION_REASONS: tuple[str | None, ...] = (None, "success", "collision", "singularity")
+SUCCESS, COLLISION, SINGULARITY = 1, 2, 3
 
 
 @dataclass(frozen=True)
 class ScenarioBatch:
     """N scenarios as arrays, one row per env."""
 
-    task: Array
-    """(N, 6) start x, y; target x, y; target radius; start distance ‖target − start‖ (the paper's ‖p − P(0)‖)."""
-    obstacles: Array
-    """(N, M, 3) ``(x, y, radius)`` of each slot; a scenario's obstacles fill its first slots, the rest are zero."""
-    counts: NDArray[np.int64]
-    """(N,) obstacles of each scenario."""
+    table: Array
+    """(N, 7 + 3M) per row the :data:`TASK_COLUMNS`, then ``(x, y, radius)`` of each obstacle slot."""
     task_observation: NDArray[np.float32]
     """(N, observation_size) the per-episode part of the observation; the per-step entries are zero."""
 
@@ -355,26 +372,38 @@ class ScenarioBatch:
     def of(cls, scenarios: Sequence[Scenario], max_obstacles: int) -> ScenarioBatch:
         """Stack scenarios into arrays."""
         n = len(scenarios)
-        obstacles = np.zeros((n, max_obstacles, 3))
-        counts = np.zeros(n, dtype=np.int64)
-        task = np.zeros((n, 6))
+        table = np.zeros((n, len(TASK_COLUMNS) + 3 * max_obstacles))
+        task, obstacles = (
+            table[:, : len(TASK_COLUMNS)],
+            table[:, len(TASK_COLUMNS) :].reshape(n, max_obstacles, 3),
+        )
         for row, scenario in enumerate(scenarios):
-            counts[row] = len(scenario.obstacles)
-            if counts[row]:
-                obstacles[row, : counts[row]] = scenario.obstacles
+            count = len(scenario.obstacles)
+            if count:
+                obstacles[row, :count] = scenario.obstacles
             task[row, :5] = (*scenario.start, *scenario.target, scenario.target_radius)
+            task[row, OBSTACLE_COUNT] = count
         task[:, START_DISTANCE] = norm(
             task[:, TARGET_X] - task[:, START_X], task[:, TARGET_Y] - task[:, START_Y]
         )
         observation = np.zeros((n, observation_size(max_obstacles)), dtype=np.float32)
-        arm_size = HEAD_SIZE - 5  # the task fields close the head: target, start, target radius
-        observation[:, arm_size : arm_size + 2] = task[:, TARGET_X : TARGET_Y + 1]
-        observation[:, arm_size + 2 : arm_size + 4] = task[:, START_X : START_Y + 1]
-        observation[:, arm_size + 4] = task[:, TARGET_RADIUS]
+        observation[:, _ARM_SIZE : _ARM_SIZE + 2] = task[:, TARGET_X : TARGET_Y + 1]
+        observation[:, _ARM_SIZE + 2 : _ARM_SIZE + 4] = task[:, START_X : START_Y + 1]
+        observation[:, _ARM_SIZE + 4] = task[:, TARGET_RADIUS]
         slots = observation[:, HEAD_SIZE:].reshape(n, max_obstacles, len(SLOT_FIELDS))
         slots[..., :3] = obstacles
-        slots[..., 3] = np.arange(max_obstacles) < counts[:, None]
-        return cls(task=task, obstacles=obstacles, counts=counts, task_observation=observation)
+        slots[..., 3] = np.arange(max_obstacles) < task[:, OBSTACLE_COUNT, None]
+        return cls(table=table, task_observation=observation)
+
+    @property
+    def task(self) -> Array:
+        """(N, 7) the :data:`TASK_COLUMNS` (start, target, target radius, start distance, obstacle count)."""
+        return self.table[:, : len(TASK_COLUMNS)]
+
+    @property
+    def obstacles(self) -> Array:
+        """(N, M, 3) ``(x, y, radius)`` of each slot; a scenario's obstacles fill its first slots, the rest are 0."""
+        return self.table[:, len(TASK_COLUMNS) :].reshape(len(self.table), -1, 3)
 
     @property
     def start(self) -> Array:
@@ -394,7 +423,7 @@ class ScenarioBatch:
     @property
     def present(self) -> NDArray[np.bool_]:
         """(N, M) whether each slot holds an obstacle."""
-        return np.arange(self.obstacles.shape[1]) < self.counts[:, None]
+        return np.arange(self.obstacles.shape[1]) < self.table[:, OBSTACLE_COUNT, None]
 
 
 @dataclass(frozen=True)
@@ -403,29 +432,41 @@ class State:
 
     A value: functions of the core return new states and never write into one.
     Per-arm numbers are the columns of ``arm`` (:data:`ARM_COLUMNS`), readable
-    by name (``state.x``, ``state.clearance``, ...).
+    by name as read-only views (``state.x``, ``state.clearance``, ...);
+    ``outcome`` and ``steps`` read as integer arrays.
     """
 
     scenarios: tuple[Scenario, ...]
     batch: ScenarioBatch
     arm: Array
-    """(N, 12) θ1, θ2, x, y; distance to the target centre; smallest clearance over both links and all
-    obstacles; seconds since the episode started; the episode's path length, smallest clearance, summed
-    ``info["cost"]``, summed action norm and return."""
-    slots: Array
-    """(N, M, 3) per slot: link 2's clearance ``R_l`` (+inf for empty slots) and ``X*_l − o_l``, from the
-    centre to link 2's closest point (zero for empty slots)."""
-    outcome: NDArray[np.int8]
-    """0 while running, else the index of the reason in :data:`TERMINATION_REASONS`."""
-    steps: NDArray[np.int64]
+    """(N, 14 + 3M): the :data:`ARM_COLUMNS` (θ1, θ2, x, y; distance to the target centre; smallest
+    clearance over both links and all obstacles; outcome code, 0 while running, else the index in
+    :data:`TERMINATION_REASONS`; steps; seconds since the episode started; the episode's path length,
+    smallest clearance, summed ``info["cost"]``, summed action norm and return), then :attr:`slots`."""
+
+    @property
+    def slots(self) -> Array:
+        """(N, M, 3) per slot: link 2's clearance ``R_l`` (+inf for empty slots) and ``X*_l − o_l``, from
+        the centre to link 2's closest point (zero for empty slots)."""
+        return self.arm[:, len(ARM_COLUMNS) :].reshape(len(self.arm), -1, 3)
 
     @property
     def num_envs(self) -> int:
         """N."""
         return len(self.arm)
 
+    @property
+    def outcome(self) -> NDArray[np.int8]:
+        """(N,) outcome codes, indices into :data:`TERMINATION_REASONS`."""
+        return self.arm[:, OUTCOME].astype(np.int8)
+
+    @property
+    def steps(self) -> NDArray[np.int64]:
+        """(N,) steps taken this episode."""
+        return self.arm[:, STEPS].astype(np.int64)
+
     def __getattr__(self, name: str) -> Array:
-        # Named read-only views of the arm columns; only called for names that are not fields.
+        # Named read-only views of the arm columns; only called for names that are not attributes.
         if name in _ARM_INDEX:
             view = self.arm[:, _ARM_INDEX[name]]
             view.flags.writeable = False
@@ -448,20 +489,8 @@ def put(state: State, rows: NDArray[np.intp], part: State) -> State:
     for row, scenario in zip(rows, part.scenarios, strict=True):
         scenarios[row] = scenario
     old, new = state.batch, part.batch
-    batch = ScenarioBatch(
-        task=merged(old.task, new.task),
-        obstacles=merged(old.obstacles, new.obstacles),
-        counts=merged(old.counts, new.counts),
-        task_observation=merged(old.task_observation, new.task_observation),
-    )
-    return State(
-        scenarios=tuple(scenarios),
-        batch=batch,
-        arm=merged(state.arm, part.arm),
-        slots=merged(state.slots, part.slots),
-        outcome=merged(state.outcome, part.outcome),
-        steps=merged(state.steps, part.steps),
-    )
+    batch = ScenarioBatch(merged(old.table, new.table), merged(old.task_observation, new.task_observation))
+    return State(tuple(scenarios), batch, merged(state.arm, part.arm))
 
 
 # -- compiled kernels ------------------------------------------------------------------
@@ -477,20 +506,38 @@ PARALLEL_MIN_ROWS = 256
 
 @njit(cache=True)
 def _measure_pose_row(
-    theta1: float, x: float, y: float, obstacles: Array, count: int, l1: float, l2: float, slots: Array
+    theta1: float, x: float, y: float, table_row: Array, l1: float, l2: float, arm_row: Array
 ) -> float:
-    """Fill ``slots`` (M, 3) with link 2's clearance and ``X* − o`` per slot; the smallest clearance of both links."""
+    """Write link 2's clearance and ``X* − o`` per slot into ``arm_row``'s slots; the smallest clearance of both links."""
+    count = int(table_row[OBSTACLE_COUNT])
     elbow_x, elbow_y = elbow_position_scalar(theta1, l1)
     smallest = math.inf
-    for k in range(slots.shape[0]):
+    for k in range((len(arm_row) - _SLOTS) // 3):
+        slot, obstacle = _SLOTS + 3 * k, _OBSTACLES + 3 * k
         if k < count:
             link1, link2, away_x, away_y = link_gaps_scalar(
-                elbow_x, elbow_y, x, y, obstacles[k, 0], obstacles[k, 1], obstacles[k, 2], l1, l2
+                elbow_x,
+                elbow_y,
+                x,
+                y,
+                table_row[obstacle],
+                table_row[obstacle + 1],
+                table_row[obstacle + 2],
+                l1,
+                l2,
             )
-            slots[k, LINK2_CLEARANCE], slots[k, AWAY_X], slots[k, AWAY_Y] = link2, away_x, away_y
+            arm_row[slot + LINK2_CLEARANCE], arm_row[slot + AWAY_X], arm_row[slot + AWAY_Y] = (
+                link2,
+                away_x,
+                away_y,
+            )
             smallest = min(smallest, link1, link2)
         else:
-            slots[k, LINK2_CLEARANCE], slots[k, AWAY_X], slots[k, AWAY_Y] = math.inf, 0.0, 0.0
+            arm_row[slot + LINK2_CLEARANCE], arm_row[slot + AWAY_X], arm_row[slot + AWAY_Y] = (
+                math.inf,
+                0.0,
+                0.0,
+            )
     return smallest
 
 
@@ -504,219 +551,146 @@ def _reward_row(
     reached: bool,
     collided: bool,
     singular: bool,
-    terms: Array,
-) -> float:
-    """Fill ``terms`` with the weighted reward terms (order of :data:`REWARD_TERMS`); their sum."""
+    earned: Array,
+) -> None:
+    """Fill ``earned`` with the reward and then its weighted terms (order of :data:`REWARD_TERMS`)."""
     w = constants[WEIGHTS:]
     # The clearance never falls below zero (the step stops at the first contact), so this is at most 1.
     proximity = max(0.0, 1.0 - clearance / max(constants[SAFETY_MARGIN], 1e-12))
-    terms[0] = w[0] * (previous_distance - distance)
-    terms[1] = w[1] * reached
-    terms[2] = -w[2] * collided
-    terms[3] = -w[3] * singular
-    terms[4] = -w[4]
-    terms[5] = -w[5] * action_norm_squared
-    terms[6] = -w[6] * min(proximity, 1.0)
-    total = terms[0]
-    for j in range(1, 7):
-        total += terms[j]
-    return total
+    earned[1] = w[0] * (previous_distance - distance)
+    earned[2] = w[1] * reached
+    earned[3] = -w[2] * collided
+    earned[4] = -w[3] * singular
+    earned[5] = -w[4]
+    earned[6] = -w[5] * action_norm_squared
+    earned[7] = -w[6] * min(proximity, 1.0)
+    total = earned[1]
+    for j in range(2, 8):
+        total += earned[j]
+    earned[0] = total
 
 
 @njit(cache=True)
-def _transition_row(
-    i: int,
-    constants: Array,
-    task: Array,
-    obstacles: Array,
-    counts: NDArray[np.int64],
-    arm: Array,
-    steps: NDArray[np.int64],
-    actions: Array,
-    new_arm: Array,
-    new_slots: Array,
-    new_outcome: NDArray[np.int8],
-    new_steps: NDArray[np.int64],
-    rewards: Array,
-    terms: Array,
-) -> None:
-    """Row ``i`` of :func:`transition`."""
+def _transition_row(constants: Array, task: Array, arm: Array, action: Array, out: Array) -> bool:
+    """One row of :func:`transition`: clip the action, step, measure, earn. False for a non-finite action.
+
+    ``task`` and ``arm`` are the row of the batch's table and of the state;
+    ``out`` receives the next state's row, then the 8 numbers of what the step earned.
+    """
     l1, l2, dt, v_max = constants[L1], constants[L2], constants[DT], constants[V_MAX]
-    u1, u2 = actions[i, 0] * v_max, actions[i, 1] * v_max
-    theta1, x, y = arm[i, THETA1], arm[i, X], arm[i, Y]
+    a1, a2 = action[0], action[1]
+    if not (math.isfinite(a1) and math.isfinite(a2)):
+        return False
+    size = math.hypot(a1, a2)  # hypot does not overflow for huge finite actions
+    scale = v_max / size if size > 1.0 else v_max
+    u1, u2 = a1 * scale, a2 * scale
+    theta1, x, y = arm[THETA1], arm[X], arm[Y]
+    target_x, target_y, target_radius = task[TARGET_X], task[TARGET_Y], task[TARGET_RADIUS]
     speed = norm_scalar(u1, u2)
     reach = speed * dt  # length of the end-effector's segment
     # The exact event times are solved only where the segment can get there.
     t_goal = math.inf
-    if arm[i, DISTANCE] - reach <= task[i, TARGET_RADIUS]:
-        t_goal = disk_entry_time_scalar(
-            x, y, u1, u2, task[i, TARGET_X], task[i, TARGET_Y], task[i, TARGET_RADIUS], dt
-        )
+    if arm[DISTANCE] - reach <= target_radius:
+        t_goal = disk_entry_time_scalar(x, y, u1, u2, target_x, target_y, target_radius, dt)
     radius = norm_scalar(x, y)
     t_singular = math.inf
     if radius - reach <= constants[R_LOW] or radius + reach >= constants[R_HIGH]:
         t_singular = annulus_exit_time_scalar(x, y, u1, u2, constants[R_LOW], constants[R_HIGH], dt)
     t_end = min(t_goal, t_singular, dt)
-    count = counts[i]
     t_contact = first_contact_time_scalar(
-        theta1, x, y, u1, u2, t_end, arm[i, CLEARANCE], obstacles[i], count, l1, l2, constants[SIN_FLOOR]
-    )
+        theta1, x, y, u1, u2, t_end, arm[CLEARANCE], task[_OBSTACLES:], int(task[OBSTACLE_COUNT]), l1, l2,
+        constants[SIN_FLOOR],
+    )  # fmt: skip
     t_stop = min(t_contact, t_end)
     theta1, theta2, x, y = exact_flow_scalar(theta1, x, y, u1, u2, t_stop, l1, l2)
-    clearance = _measure_pose_row(theta1, x, y, obstacles[i], count, l1, l2, new_slots[i])
+    width = len(arm)
+    clearance = _measure_pose_row(theta1, x, y, task, l1, l2, out[:width])
     collided = t_contact < math.inf or clearance <= CONTACT_TOLERANCE
     reached = not collided and t_goal <= t_stop
     singular = not collided and not reached and t_singular <= t_stop
-    new_outcome[i] = SUCCESS if reached else COLLISION if collided else SINGULARITY if singular else 0
-    distance = norm_scalar(task[i, TARGET_X] - x, task[i, TARGET_Y] - y)
+    distance = norm_scalar(target_x - x, target_y - y)
     action_norm = speed / v_max
-    reward = _reward_row(
-        constants,
-        action_norm * action_norm,
-        arm[i, DISTANCE],
-        distance,
-        clearance,
-        reached,
-        collided,
-        singular,
-        terms[i],
-    )
-    rewards[i] = reward
-    new_steps[i] = steps[i] + 1
-    out = new_arm[i]
+    earned = out[width:]
+    _reward_row(
+        constants, action_norm * action_norm, arm[DISTANCE], distance, clearance, reached, collided, singular,
+        earned,
+    )  # fmt: skip
     out[THETA1], out[THETA2], out[X], out[Y] = theta1, theta2, x, y
     out[DISTANCE], out[CLEARANCE] = distance, clearance
-    out[ELAPSED] = arm[i, ELAPSED] + t_stop
-    out[PATH_LENGTH] = arm[i, PATH_LENGTH] + speed * t_stop
-    out[MIN_CLEARANCE] = min(arm[i, MIN_CLEARANCE], clearance)
-    out[COST] = arm[i, COST] + (clearance < constants[SAFETY_MARGIN])
-    out[ACTION_NORM] = arm[i, ACTION_NORM] + action_norm
-    out[EPISODE_RETURN] = arm[i, EPISODE_RETURN] + reward
+    out[OUTCOME] = SUCCESS if reached else COLLISION if collided else SINGULARITY if singular else 0
+    out[STEPS] = arm[STEPS] + 1.0
+    out[ELAPSED] = arm[ELAPSED] + t_stop
+    out[PATH_LENGTH] = arm[PATH_LENGTH] + speed * t_stop
+    out[MIN_CLEARANCE] = min(arm[MIN_CLEARANCE], clearance)
+    out[COST] = arm[COST] + (clearance < constants[SAFETY_MARGIN])
+    out[ACTION_NORM] = arm[ACTION_NORM] + action_norm
+    out[EPISODE_RETURN] = arm[EPISODE_RETURN] + earned[0]
+    return True
 
 
 @njit(cache=True)
-def _transition_serial(
-    constants,
-    task,
-    obstacles,
-    counts,
-    arm,
-    steps,
-    actions,
-    new_arm,
-    new_slots,
-    new_outcome,
-    new_steps,
-    rewards,
-    terms,
-):  # type: ignore[no-untyped-def]
+def _transition_serial(constants, table, arm, actions):  # type: ignore[no-untyped-def]
+    out = np.empty((len(arm), arm.shape[1] + _EARNED))
+    finite = True
     for i in range(len(arm)):
-        _transition_row(
-            i,
-            constants,
-            task,
-            obstacles,
-            counts,
-            arm,
-            steps,
-            actions,
-            new_arm,
-            new_slots,
-            new_outcome,
-            new_steps,
-            rewards,
-            terms,
-        )
+        finite &= _transition_row(constants, table[i], arm[i], actions[i], out[i])
+    return finite, out
 
 
 @njit(cache=True, parallel=True)
-def _transition_parallel(
-    constants,
-    task,
-    obstacles,
-    counts,
-    arm,
-    steps,
-    actions,
-    new_arm,
-    new_slots,
-    new_outcome,
-    new_steps,
-    rewards,
-    terms,
-):  # type: ignore[no-untyped-def]
+def _transition_parallel(constants, table, arm, actions):  # type: ignore[no-untyped-def]
+    out = np.empty((len(arm), arm.shape[1] + _EARNED))
+    finite = np.empty(len(arm), dtype=np.bool_)
     for i in prange(len(arm)):
-        _transition_row(
-            i,
-            constants,
-            task,
-            obstacles,
-            counts,
-            arm,
-            steps,
-            actions,
-            new_arm,
-            new_slots,
-            new_outcome,
-            new_steps,
-            rewards,
-            terms,
-        )
+        finite[i] = _transition_row(constants, table[i], arm[i], actions[i], out[i])
+    return finite.all(), out
 
 
 @njit(cache=True)
-def _pose_rows(
-    constants: Array, obstacles: Array, counts: NDArray[np.int64], arm: Array, slots: Array
-) -> None:
-    """Measure ``CLEARANCE`` and ``slots`` at the pose in each row of ``arm``."""
+def _pose_rows(constants: Array, table: Array, arm: Array) -> None:
+    """Measure ``CLEARANCE`` and the slots in each row of ``arm`` at its pose."""
     for i in range(len(arm)):
-        arm[i, CLEARANCE] = _measure_pose_row(
-            arm[i, THETA1],
-            arm[i, X],
-            arm[i, Y],
-            obstacles[i],
-            counts[i],
-            constants[L1],
-            constants[L2],
-            slots[i],
+        row = arm[i]
+        row[CLEARANCE] = _measure_pose_row(
+            row[THETA1], row[X], row[Y], table[i], constants[L1], constants[L2], row
         )
 
 
 @njit(cache=True)
-def _observation_row(
-    i: int, constants: Array, arm: Array, slots: Array, counts: NDArray[np.int64], obs: Array
-) -> None:
-    l1, l2 = constants[L1], constants[L2]
-    theta1, theta2, x, y, distance = arm[i, THETA1], arm[i, THETA2], arm[i, X], arm[i, Y], arm[i, DISTANCE]
-    row = obs[i]
-    to_target_x = row[14] - x  # the task part (target x, y at 14, 15) is filled in already
-    to_target_y = row[15] - y
-    elbow_x, elbow_y = elbow_position_scalar(theta1, l1)
+def _observation_row(constants: Array, task: Array, arm: Array, obs: Array) -> None:
+    """Fill the per-step entries of ``obs`` (its task entries are in already) from the state's row ``arm``."""
+    theta1, theta2, x, y, distance = arm[THETA1], arm[THETA2], arm[X], arm[Y], arm[DISTANCE]
+    to_target_x, to_target_y = task[TARGET_X] - x, task[TARGET_Y] - y
+    elbow_x, elbow_y = elbow_position_scalar(theta1, constants[L1])
     inverse = 1.0 / max(distance, 1e-9)
-    row[0], row[1] = math.cos(theta1), math.sin(theta1)
-    row[2], row[3] = math.cos(theta2), math.sin(theta2)
-    row[4], row[5], row[6], row[7] = x, y, to_target_x, to_target_y
-    row[8], row[9], row[10] = distance, to_target_x * inverse, to_target_y * inverse
-    row[11] = singularity_distance_scalar(theta2, l2)
-    row[12], row[13] = elbow_x, elbow_y
-    width = len(SLOT_FIELDS)
-    for k in range(slots.shape[1]):
-        base = HEAD_SIZE + width * k
-        row[base + 4] = min(slots[i, k, LINK2_CLEARANCE], constants[CLEARANCE_CAP])
-        if k < counts[i]:
-            row[base + 5], row[base + 6] = slots[i, k, AWAY_X], slots[i, k, AWAY_Y]
+    obs[0], obs[1] = math.cos(theta1), math.sin(theta1)
+    obs[2], obs[3] = math.cos(theta2), math.sin(theta2)
+    obs[4], obs[5], obs[6], obs[7] = x, y, to_target_x, to_target_y
+    obs[8], obs[9], obs[10] = distance, to_target_x * inverse, to_target_y * inverse
+    obs[11] = singularity_distance_scalar(theta2, constants[L2])
+    obs[12], obs[13] = elbow_x, elbow_y
+    width, count = len(SLOT_FIELDS), int(task[OBSTACLE_COUNT])
+    for k in range((len(arm) - _SLOTS) // 3):
+        base, slot = HEAD_SIZE + width * k, _SLOTS + 3 * k
+        obs[base + 4] = min(arm[slot + LINK2_CLEARANCE], constants[CLEARANCE_CAP])
+        if k < count:
+            obs[base + 5], obs[base + 6] = arm[slot + AWAY_X], arm[slot + AWAY_Y]
 
 
 @njit(cache=True)
-def _observation_serial(constants, arm, slots, counts, obs):  # type: ignore[no-untyped-def]
+def _observation_serial(constants, table, arm, task_observation):  # type: ignore[no-untyped-def]
+    obs = task_observation.copy()
     for i in range(len(arm)):
-        _observation_row(i, constants, arm, slots, counts, obs)
+        _observation_row(constants, table[i], arm[i], obs[i])
+    return obs
 
 
 @njit(cache=True, parallel=True)
-def _observation_parallel(constants, arm, slots, counts, obs):  # type: ignore[no-untyped-def]
+def _observation_parallel(constants, table, arm, task_observation):  # type: ignore[no-untyped-def]
+    obs = task_observation.copy()
     for i in prange(len(arm)):
-        _observation_row(i, constants, arm, slots, counts, obs)
+        _observation_row(constants, table[i], arm[i], obs[i])
+    return obs
 
 
 INFO_MEASUREMENTS = (
@@ -732,24 +706,35 @@ INFO_MEASUREMENTS = (
     "episode_mean_action_norm",
     "episode_return",
 )
-"""The float entries of ``info``, in the order of :func:`_info_measurements`' rows."""
+"""The float entries of ``info``, in the order :func:`_info_row` gives them."""
 
 
 @njit(cache=True)
-def _info_measurements(constants: Array, arm: Array, steps: NDArray[np.int64]) -> Array:
+def _info_row(constants: Array, arm: Array, i: int) -> tuple[float, ...]:
+    distance, clearance = arm[i, DISTANCE], arm[i, CLEARANCE]
+    return (
+        distance,
+        clearance,
+        singularity_distance_scalar(arm[i, THETA2], constants[L2]),
+        0.5 * distance * distance,
+        1.0 if clearance < constants[SAFETY_MARGIN] else 0.0,
+        arm[i, ELAPSED],
+        arm[i, PATH_LENGTH],
+        arm[i, MIN_CLEARANCE],
+        arm[i, COST],
+        arm[i, ACTION_NORM] / max(arm[i, STEPS], 1.0),
+        arm[i, EPISODE_RETURN],
+    )
+
+
+@njit(cache=True)
+def _info_rows(constants: Array, arm: Array) -> Array:
     """(len(INFO_MEASUREMENTS), N) float entries of ``info``."""
-    n = len(arm)
-    out = np.empty((len(INFO_MEASUREMENTS), n))
-    for i in range(n):
-        distance, clearance = arm[i, DISTANCE], arm[i, CLEARANCE]
-        out[0, i], out[1, i] = distance, clearance
-        out[2, i] = singularity_distance_scalar(arm[i, THETA2], constants[L2])
-        out[3, i] = 0.5 * distance * distance
-        out[4, i] = 1.0 if clearance < constants[SAFETY_MARGIN] else 0.0
-        out[5, i] = arm[i, ELAPSED]
-        out[6, i], out[7, i], out[8, i] = arm[i, PATH_LENGTH], arm[i, MIN_CLEARANCE], arm[i, COST]
-        out[9, i] = arm[i, ACTION_NORM] / max(steps[i], 1)
-        out[10, i] = arm[i, EPISODE_RETURN]
+    out = np.empty((len(INFO_MEASUREMENTS), len(arm)))
+    for i in range(len(arm)):
+        values = _info_row(constants, arm, i)
+        for j in range(len(INFO_MEASUREMENTS)):
+            out[j, i] = values[j]
     return out
 
 
@@ -757,15 +742,13 @@ def _info_measurements(constants: Array, arm: Array, steps: NDArray[np.int64]) -
 def _reward_rows(
     constants, action_norm_squared, previous_distance, distance, clearance, reached, collided, singular
 ):  # type: ignore[no-untyped-def]
-    n = len(distance)
-    terms = np.empty((n, 7))
-    total = np.empty(n)
-    for i in range(n):
-        total[i] = _reward_row(
+    earned = np.empty((len(distance), 8))
+    for i in range(len(distance)):
+        _reward_row(
             constants, action_norm_squared[i], previous_distance[i], distance[i], clearance[i],
-            reached[i], collided[i], singular[i], terms[i],
+            reached[i], collided[i], singular[i], earned[i],
         )  # fmt: skip
-    return total, terms
+    return earned
 
 
 def _use_threads(rows: int) -> bool:
@@ -788,22 +771,13 @@ def initial(params: EnvParams, specs: Sequence[Any], rng: np.random.Generator) -
         resolved.append(params.resolve(spec, where))
     scenarios = params.draw(resolved, rng)
     batch = ScenarioBatch.of(scenarios, params.max_obstacles)
-    n = len(scenarios)
-    arm = np.zeros((n, len(ARM_COLUMNS)))
-    arm[:, X], arm[:, Y] = batch.task[:, START_X], batch.task[:, START_Y]
+    arm = np.zeros((len(scenarios), _SLOTS + 3 * params.max_obstacles))
+    arm[:, X], arm[:, Y] = batch.table[:, START_X], batch.table[:, START_Y]
     arm[:, THETA1], arm[:, THETA2] = inverse_kinematics(arm[:, X], arm[:, Y], params.l1, params.l2)
-    arm[:, DISTANCE] = batch.task[:, START_DISTANCE]
-    slots = np.empty((n, params.max_obstacles, 3))
-    _pose_rows(params.constants, batch.obstacles, batch.counts, arm, slots)
+    arm[:, DISTANCE] = batch.table[:, START_DISTANCE]
+    _pose_rows(params.constants, batch.table, arm)
     arm[:, MIN_CLEARANCE] = arm[:, CLEARANCE]
-    return State(
-        scenarios=tuple(scenarios),
-        batch=batch,
-        arm=arm,
-        slots=slots,
-        outcome=np.zeros(n, dtype=np.int8),
-        steps=np.zeros(n, dtype=np.int64),
-    )
+    return State(tuple(scenarios), batch, arm)
 
 
 def moved_to(params: EnvParams, state: State, x: ArrayLike, y: ArrayLike) -> State:
@@ -817,67 +791,57 @@ def moved_to(params: EnvParams, state: State, x: ArrayLike, y: ArrayLike) -> Sta
     arm[:, THETA1], arm[:, THETA2] = inverse_kinematics(
         arm[:, X], arm[:, Y], params.l1, params.l2, state.arm[:, THETA1]
     )
-    target = state.batch.task
-    arm[:, DISTANCE] = norm(target[:, TARGET_X] - arm[:, X], target[:, TARGET_Y] - arm[:, Y])
-    slots = np.empty_like(state.slots)
-    _pose_rows(params.constants, state.batch.obstacles, state.batch.counts, arm, slots)
-    return State(state.scenarios, state.batch, arm, slots, state.outcome.copy(), state.steps.copy())
-
-
-# Codes of outcomes; index into TERMINATION_REASONS.
-TERMINATION_REASONS: tuple[str | None, ...] = (None, "success", "collision", "singularity")
-SUCCESS, COLLISION, SINGULARITY = 1, 2, 3
+    table = state.batch.table
+    arm[:, DISTANCE] = norm(table[:, TARGET_X] - arm[:, X], table[:, TARGET_Y] - arm[:, Y])
+    _pose_rows(params.constants, table, arm)
+    return State(state.scenarios, state.batch, arm)
 
 
 def clip_actions(actions: Any, num_envs: int, name: str = "actions") -> Array:
     """Normalised actions as ``(N, 2)`` float64 with norms clipped to 1.
 
     Raises ``ValueError`` on a wrong shape or a non-finite entry, naming the rows.
+    :func:`transition` clips with the same rule itself.
     """
     array = np.asarray(actions, dtype=np.float64)
     if array.shape != (num_envs, 2):
         raise ValueError(f"{name} must have shape ({num_envs}, 2), got {array.shape}")
-    clipped = np.empty_like(array)
-    if not _clip_rows(array, clipped):
-        bad = np.flatnonzero(~np.isfinite(array).all(axis=1))
+    finite = np.isfinite(array).all(axis=1)
+    if not finite.all():
+        bad = np.flatnonzero(~finite)
         shown = ", ".join(f"{name}[{row}] = {array[row].tolist()}" for row in bad[:5])
         more = f" and {len(bad) - 5} more rows" if len(bad) > 5 else ""
         raise ValueError(f"{name} must be finite: {shown}{more}")
-    return clipped
-
-
-@njit(cache=True)
-def _clip_rows(actions: Array, out: Array) -> bool:
-    """Rows scaled to norm at most 1 into ``out``; False if any entry is not finite."""
-    for i in range(len(actions)):
-        a1, a2 = actions[i, 0], actions[i, 1]
-        if not (math.isfinite(a1) and math.isfinite(a2)):
-            return False
-        size = math.hypot(a1, a2)  # hypot does not overflow for huge finite actions
-        scale = 1.0 / size if size > 1.0 else 1.0
-        out[i, 0], out[i, 1] = a1 * scale, a2 * scale
-    return True
+    size = np.hypot(array[:, 0], array[:, 1])
+    return array / np.maximum(size, 1.0)[:, None]
 
 
 @dataclass(frozen=True)
 class Transition:
     """What one step earned, per env (what it did is in the new state)."""
 
-    reward: Array
-    """(N,) the sum of the terms (:func:`reward`)."""
-    term_values: Array
-    """(N, 7) the weighted reward terms, columns in the order of :data:`REWARD_TERMS`."""
+    earned: Array
+    """(N, 8) the reward, then the weighted reward terms in the order of :data:`REWARD_TERMS`."""
+
+    @property
+    def reward(self) -> Array:
+        """(N,) the sum of the terms (:func:`reward`)."""
+        return self.earned[:, 0]
 
     @property
     def terms(self) -> dict[str, Array]:
         """The reward terms by name, each a fresh ``(N,)`` array."""
-        return {name: self.term_values[:, j].copy() for j, name in enumerate(REWARD_TERMS)}
+        return {name: self.earned[:, j + 1].copy() for j, name in enumerate(REWARD_TERMS)}
 
 
-def transition(params: EnvParams, state: State, action: Array) -> tuple[State, Transition]:
-    """Advance N arms by one control step of ``dt`` holding the clipped normalised ``action`` ``(N, 2)``.
+def transition(
+    params: EnvParams, state: State, action: ArrayLike, name: str = "actions"
+) -> tuple[State, Transition]:
+    """Advance N arms by one control step of ``dt`` holding the normalised ``action`` ``(N, 2)``.
 
-    The end-effector moves on ``P + u t`` (the exact flow of system (1)); the
+    Actions of norm above 1 are scaled to norm 1; a non-finite one raises
+    ``ValueError`` naming its row (``name[row]``), and nothing changes. The
+    end-effector moves on ``P + u t`` (the exact flow of system (1)); the
     step stops early at the first of: entering the target disk, reaching the
     singularity margin (both solved exactly on the segment), or the first
     contact of either link with an obstacle (exact continuous collision
@@ -886,17 +850,15 @@ def transition(params: EnvParams, state: State, action: Array) -> tuple[State, T
     it, row by row; batches of :data:`PARALLEL_MIN_ROWS` or more use numba's
     threads (``numba.set_num_threads`` or ``NUMBA_NUM_THREADS`` sets how many).
     """
-    n = state.num_envs
-    batch = state.batch
-    arm, slots = np.empty_like(state.arm), np.empty_like(state.slots)
-    outcome, steps = np.empty_like(state.outcome), np.empty_like(state.steps)
-    rewards, terms = np.empty(n), np.empty((n, len(REWARD_TERMS)))
-    kernel = _transition_parallel if _use_threads(n) else _transition_serial
-    kernel(
-        params.constants, batch.task, batch.obstacles, batch.counts, state.arm, state.steps,
-        np.ascontiguousarray(action, dtype=np.float64), arm, slots, outcome, steps, rewards, terms,
-    )  # fmt: skip
-    return State(state.scenarios, batch, arm, slots, outcome, steps), Transition(rewards, terms)
+    actions = np.ascontiguousarray(action, dtype=np.float64)
+    if actions.shape != (state.num_envs, 2):
+        raise ValueError(f"{name} must have shape ({state.num_envs}, 2), got {actions.shape}")
+    kernel = _transition_parallel if _use_threads(state.num_envs) else _transition_serial
+    finite, out = kernel(params.constants, state.batch.table, state.arm, actions)
+    if not finite:
+        clip_actions(actions, state.num_envs, name)  # raises, naming the rows
+    width = state.arm.shape[1]
+    return State(state.scenarios, state.batch, out[:, :width]), Transition(out[:, width:])
 
 
 def reward(
@@ -913,28 +875,28 @@ def reward(
 
     ``clearance`` and ``distance`` are measured at the step's end;
     ``action_norm_squared`` is ``|a|²`` of the clipped normalised action.
-    This is the function :func:`transition` computes the reward with.
+    :func:`transition` computes the reward with the same compiled function.
     """
-    values = [
-        np.atleast_1d(np.asarray(v, dtype=np.float64))
-        for v in (action_norm_squared, previous_distance, distance, clearance)
-    ]
-    flags = [np.atleast_1d(np.asarray(v, dtype=np.bool_)) for v in (reached, collided, singular)]
-    values = list(np.broadcast_arrays(*values, *flags))
-    total, terms = _reward_rows(params.constants, *(np.ascontiguousarray(v) for v in values))
-    return total, Transition(total, terms).terms
+    numbers = (action_norm_squared, previous_distance, distance, clearance)
+    arrays = np.broadcast_arrays(
+        *(np.atleast_1d(np.asarray(v, dtype=np.float64)) for v in numbers),
+        *(np.atleast_1d(np.asarray(v, dtype=np.bool_)) for v in (reached, collided, singular)),
+    )
+    earned = _reward_rows(params.constants, *(np.ascontiguousarray(v) for v in arrays))
+    step = Transition(earned)
+    return step.reward.copy(), step.terms
 
 
 def terminal(params: EnvParams, state: State) -> NDArray[np.bool_]:
     """Whether each episode has ended in success, collision or singularity."""
-    return state.outcome != 0
+    return state.arm[:, OUTCOME] != 0
 
 
 def truncated(params: EnvParams, state: State) -> NDArray[np.bool_]:
     """Whether each episode has reached ``max_episode_steps``."""
     if params.max_episode_steps is None:
         return np.zeros(state.num_envs, dtype=bool)
-    return state.steps >= params.max_episode_steps
+    return state.arm[:, STEPS] >= params.max_episode_steps
 
 
 _REASONS = np.array(TERMINATION_REASONS, dtype=object)
@@ -946,32 +908,51 @@ def info(params: EnvParams, state: State) -> dict[str, np.ndarray]:
     The ``episode_*`` entries are the episode's metrics so far (the one
     accumulator every episode runner reads).
     """
-    measured = _info_measurements(params.constants, state.arm, state.steps)
+    outcome = state.outcome
     values: dict[str, np.ndarray] = {
-        "is_success": state.outcome == SUCCESS,
-        "termination_reason": _REASONS[state.outcome],
-        "episode_steps": state.steps.copy(),
+        "is_success": outcome == SUCCESS,
+        "termination_reason": _REASONS[outcome],
+        "episode_steps": state.steps,
     }
-    values.update(zip(INFO_MEASUREMENTS, measured, strict=True))
+    values.update(zip(INFO_MEASUREMENTS, _info_rows(params.constants, state.arm), strict=True))
     return values
 
 
 def info_row(params: EnvParams, state: State, row: int = 0) -> dict[str, Any]:
     """Row ``row`` of :func:`info` as Python scalars (what a single env returns)."""
-    measured = _info_measurements(params.constants, state.arm[row : row + 1], state.steps[row : row + 1])
-    outcome = int(state.outcome[row])
+    outcome = int(state.arm[row, OUTCOME])
     values: dict[str, Any] = {
         "is_success": outcome == SUCCESS,
         "termination_reason": TERMINATION_REASONS[outcome],
-        "episode_steps": int(state.steps[row]),
+        "episode_steps": int(state.arm[row, STEPS]),
     }
-    values.update(zip(INFO_MEASUREMENTS, measured[:, 0].tolist(), strict=True))
+    values.update(zip(INFO_MEASUREMENTS, _info_row(params.constants, state.arm, row), strict=True))
     return values
 
 
 def observation(params: EnvParams, state: State) -> NDArray[np.float32]:
     """The observations ``(N, observation_size)`` float32 of ``state`` (layout in :mod:`arm_nav_env.observation`)."""
-    obs = state.batch.task_observation.copy()
     kernel = _observation_parallel if _use_threads(state.num_envs) else _observation_serial
-    kernel(params.constants, state.arm, state.slots, state.batch.counts, obs)
-    return obs
+    return kernel(params.constants, state.batch.table, state.arm, state.batch.task_observation)
+
+
+@njit(cache=True)
+def _observe_row(constants, table, arm, task_observation, i):  # type: ignore[no-untyped-def]
+    obs = task_observation[i].copy()
+    _observation_row(constants, table[i], arm[i], obs)
+    return obs, _info_row(constants, arm, i)
+
+
+def observe_row(params: EnvParams, state: State, row: int = 0) -> tuple[NDArray[np.float32], dict[str, Any]]:
+    """Row ``row`` of :func:`observation` and of :func:`info` (as Python scalars), in one kernel call."""
+    obs, measured = _observe_row(
+        params.constants, state.batch.table, state.arm, state.batch.task_observation, row
+    )
+    outcome = int(state.arm[row, OUTCOME])
+    values: dict[str, Any] = {
+        "is_success": outcome == SUCCESS,
+        "termination_reason": TERMINATION_REASONS[outcome],
+        "episode_steps": int(state.arm[row, STEPS]),
+    }
+    values.update(zip(INFO_MEASUREMENTS, measured, strict=True))
+    return obs, values

@@ -176,7 +176,6 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         low, high = self.params.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        self._info: dict[str, Any] = {}
         self._ended = False
 
     # -- Gymnasium API -----------------------------------------------------
@@ -193,10 +192,10 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         state = core.initial(self.params, [spec], self.np_random)
         self._set_state(state)
         self._ended = False
-        self._info = core.info_row(self.params, state)
+        obs, info = core.observe_row(self.params, state)
         if self.render_mode == "human":
             self.render()
-        return core.observation(self.params, state)[0], dict(self._info)
+        return obs, info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         state = self._require_reset()
@@ -206,26 +205,18 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {action.shape}")
-        clipped = core.clip_actions(action.reshape(1, 2), 1, name="action")
-        state, step = core.transition(self.params, state, clipped)
+        state, step = core.transition(self.params, state, action.reshape(1, 2), name="action")
         self._set_state(state, restarted=_NONE)
-        info = core.info_row(self.params, state)
-        info.update(zip(core.REWARD_TERMS, step.term_values[0].tolist(), strict=True))
-        self._info = info
+        earned = step.earned[0].tolist()
+        obs, info = core.observe_row(self.params, state)
+        info.update(zip(core.REWARD_TERMS, earned[1:], strict=True))
         if self.render_mode == "human":
             self.render()
-        outcome = int(state.outcome[0])
-        terminated = outcome != 0
+        terminated = info["termination_reason"] is not None
         limit = self.params.max_episode_steps
-        truncated = limit is not None and int(state.steps[0]) >= limit
+        truncated = limit is not None and info["episode_steps"] >= limit
         self._ended = terminated or truncated
-        return (
-            core.observation(self.params, state)[0],
-            float(step.reward[0]),
-            terminated,
-            truncated,
-            dict(info),
-        )
+        return obs, earned[0], terminated, truncated, info
 
     # -- read-only state ---------------------------------------------------
 

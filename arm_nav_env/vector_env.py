@@ -133,7 +133,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         self, actions: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         state = self._require_reset()
-        clipped = core.clip_actions(actions, self.num_envs)
+        clipped = np.asarray(actions)  # the transition clips and validates
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             return self._step_next_step(state, clipped)
         return self._step_same_step(state, clipped)
