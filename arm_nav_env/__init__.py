@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
+import arm_nav_env.compiled  # noqa: F401  (first: a writable cache for the compiled kernels)
 from arm_nav_env.core import MAX_EPISODE_STEPS, EnvParams, RewardWeights
 from arm_nav_env.env import TwoLinkArmObstaclesEnv
 from arm_nav_env.observation import ObservationFields, observation_size, unpack_observation

@@ -246,6 +246,11 @@ class EnvParams:
             self.l1, self.l2, min_obstacles=self.min_random_obstacles, max_obstacles=self.max_random_obstacles
         )
 
+    @cached_property
+    def observation_size(self) -> int:
+        """Length of the observation vector."""
+        return observation_size(self.max_obstacles)
+
     def observation_bounds(self) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
         """``(low, high)`` of the observation space."""
         return observation_bounds(self.l1, self.l2, self.max_obstacles)
@@ -365,8 +370,6 @@ class ScenarioBatch:
 
     table: Array
     """(N, 7 + 3M) per row the :data:`TASK_COLUMNS`, then ``(x, y, radius)`` of each obstacle slot."""
-    task_observation: NDArray[np.float32]
-    """(N, observation_size) the per-episode part of the observation; the per-step entries are zero."""
 
     @classmethod
     def of(cls, scenarios: Sequence[Scenario], max_obstacles: int) -> ScenarioBatch:
@@ -386,14 +389,7 @@ class ScenarioBatch:
         task[:, START_DISTANCE] = norm(
             task[:, TARGET_X] - task[:, START_X], task[:, TARGET_Y] - task[:, START_Y]
         )
-        observation = np.zeros((n, observation_size(max_obstacles)), dtype=np.float32)
-        observation[:, _ARM_SIZE : _ARM_SIZE + 2] = task[:, TARGET_X : TARGET_Y + 1]
-        observation[:, _ARM_SIZE + 2 : _ARM_SIZE + 4] = task[:, START_X : START_Y + 1]
-        observation[:, _ARM_SIZE + 4] = task[:, TARGET_RADIUS]
-        slots = observation[:, HEAD_SIZE:].reshape(n, max_obstacles, len(SLOT_FIELDS))
-        slots[..., :3] = obstacles
-        slots[..., 3] = np.arange(max_obstacles) < task[:, OBSTACLE_COUNT, None]
-        return cls(table=table, task_observation=observation)
+        return cls(table)
 
     @property
     def task(self) -> Array:
@@ -477,11 +473,15 @@ class State:
 _ARM_INDEX = {name: index for index, name in enumerate(ARM_COLUMNS)}
 
 
-def put(state: State, rows: NDArray[np.intp], part: State) -> State:
-    """A new state: ``state`` with ``rows`` replaced by the rows of ``part``."""
+def put(state: State, rows: NDArray[np.intp], part: State, *, owned: bool = False) -> State:
+    """A new state: ``state`` with ``rows`` replaced by the rows of ``part``.
 
-    def merged(old: np.ndarray, new: np.ndarray) -> np.ndarray:
-        out = old.copy()
+    With ``owned`` the caller has just made ``state`` and nothing else holds
+    it, so its per-arm array is written into instead of copied.
+    """
+
+    def merged(old: np.ndarray, new: np.ndarray, copy: bool = True) -> np.ndarray:
+        out = old.copy() if copy else old
         out[rows] = new
         return out
 
@@ -489,8 +489,8 @@ def put(state: State, rows: NDArray[np.intp], part: State) -> State:
     for row, scenario in zip(rows, part.scenarios, strict=True):
         scenarios[row] = scenario
     old, new = state.batch, part.batch
-    batch = ScenarioBatch(merged(old.table, new.table), merged(old.task_observation, new.task_observation))
-    return State(tuple(scenarios), batch, merged(state.arm, part.arm))
+    batch = ScenarioBatch(merged(old.table, new.table))
+    return State(tuple(scenarios), batch, merged(state.arm, part.arm, copy=not owned))
 
 
 # -- compiled kernels ------------------------------------------------------------------
@@ -658,7 +658,7 @@ def _pose_rows(constants: Array, table: Array, arm: Array) -> None:
 
 @njit(cache=True)
 def _observation_row(constants: Array, task: Array, arm: Array, obs: Array) -> None:
-    """Fill the per-step entries of ``obs`` (its task entries are in already) from the state's row ``arm``."""
+    """Fill ``obs`` from the batch's row ``task`` and the state's row ``arm``."""
     theta1, theta2, x, y, distance = arm[THETA1], arm[THETA2], arm[X], arm[Y], arm[DISTANCE]
     to_target_x, to_target_y = task[TARGET_X] - x, task[TARGET_Y] - y
     elbow_x, elbow_y = elbow_position_scalar(theta1, constants[L1])
@@ -669,25 +669,32 @@ def _observation_row(constants: Array, task: Array, arm: Array, obs: Array) -> N
     obs[8], obs[9], obs[10] = distance, to_target_x * inverse, to_target_y * inverse
     obs[11] = singularity_distance_scalar(theta2, constants[L2])
     obs[12], obs[13] = elbow_x, elbow_y
+    obs[_ARM_SIZE], obs[_ARM_SIZE + 1] = task[TARGET_X], task[TARGET_Y]
+    obs[_ARM_SIZE + 2], obs[_ARM_SIZE + 3] = task[START_X], task[START_Y]
+    obs[_ARM_SIZE + 4] = task[TARGET_RADIUS]
     width, count = len(SLOT_FIELDS), int(task[OBSTACLE_COUNT])
     for k in range((len(arm) - _SLOTS) // 3):
-        base, slot = HEAD_SIZE + width * k, _SLOTS + 3 * k
+        base, slot, obstacle = HEAD_SIZE + width * k, _SLOTS + 3 * k, _OBSTACLES + 3 * k
         obs[base + 4] = min(arm[slot + LINK2_CLEARANCE], constants[CLEARANCE_CAP])
-        if k < count:
+        if k < count:  # an empty slot is zeros with the clearance at its cap
+            obs[base], obs[base + 1], obs[base + 2] = task[obstacle], task[obstacle + 1], task[obstacle + 2]
+            obs[base + 3] = 1.0
             obs[base + 5], obs[base + 6] = arm[slot + AWAY_X], arm[slot + AWAY_Y]
+        else:
+            obs[base] = obs[base + 1] = obs[base + 2] = obs[base + 3] = obs[base + 5] = obs[base + 6] = 0.0
 
 
 @njit(cache=True)
-def _observation_serial(constants, table, arm, task_observation):  # type: ignore[no-untyped-def]
-    obs = task_observation.copy()
+def _observation_serial(constants, table, arm, size):  # type: ignore[no-untyped-def]
+    obs = np.empty((len(arm), size), dtype=np.float32)
     for i in range(len(arm)):
         _observation_row(constants, table[i], arm[i], obs[i])
     return obs
 
 
 @njit(cache=True, parallel=True)
-def _observation_parallel(constants, table, arm, task_observation):  # type: ignore[no-untyped-def]
-    obs = task_observation.copy()
+def _observation_parallel(constants, table, arm, size):  # type: ignore[no-untyped-def]
+    obs = np.empty((len(arm), size), dtype=np.float32)
     for i in prange(len(arm)):
         _observation_row(constants, table[i], arm[i], obs[i])
     return obs
@@ -769,7 +776,11 @@ def initial(params: EnvParams, specs: Sequence[Any], rng: np.random.Generator) -
     for index, spec in enumerate(specs):
         where = "scenario" if len(specs) == 1 else f"scenario[{index}]"
         resolved.append(params.resolve(spec, where))
-    scenarios = params.draw(resolved, rng)
+    return initial_at(params, params.draw(resolved, rng))
+
+
+def initial_at(params: EnvParams, scenarios: Sequence[Scenario]) -> State:
+    """A state of arms at the starts of ``scenarios``, which :meth:`EnvParams.resolve` has validated."""
     batch = ScenarioBatch.of(scenarios, params.max_obstacles)
     arm = np.zeros((len(scenarios), _SLOTS + 3 * params.max_obstacles))
     arm[:, X], arm[:, Y] = batch.table[:, START_X], batch.table[:, START_Y]
@@ -933,21 +944,19 @@ def info_row(params: EnvParams, state: State, row: int = 0) -> dict[str, Any]:
 def observation(params: EnvParams, state: State) -> NDArray[np.float32]:
     """The observations ``(N, observation_size)`` float32 of ``state`` (layout in :mod:`arm_nav_env.observation`)."""
     kernel = _observation_parallel if _use_threads(state.num_envs) else _observation_serial
-    return kernel(params.constants, state.batch.table, state.arm, state.batch.task_observation)
+    return kernel(params.constants, state.batch.table, state.arm, params.observation_size)
 
 
 @njit(cache=True)
-def _observe_row(constants, table, arm, task_observation, i):  # type: ignore[no-untyped-def]
-    obs = task_observation[i].copy()
+def _observe_row(constants, table, arm, size, i):  # type: ignore[no-untyped-def]
+    obs = np.empty(size, dtype=np.float32)
     _observation_row(constants, table[i], arm[i], obs)
     return obs, _info_row(constants, arm, i)
 
 
 def observe_row(params: EnvParams, state: State, row: int = 0) -> tuple[NDArray[np.float32], dict[str, Any]]:
     """Row ``row`` of :func:`observation` and of :func:`info` (as Python scalars), in one kernel call."""
-    obs, measured = _observe_row(
-        params.constants, state.batch.table, state.arm, state.batch.task_observation, row
-    )
+    obs, measured = _observe_row(params.constants, state.batch.table, state.arm, params.observation_size, row)
     outcome = int(state.arm[row, OUTCOME])
     values: dict[str, Any] = {
         "is_success": outcome == SUCCESS,

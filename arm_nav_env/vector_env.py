@@ -16,6 +16,8 @@ from arm_nav_env.scenario import Scenario
 from arm_nav_env.shell import ArmNavShell
 
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
+SCENARIO_POOL = 64
+"""Random scenarios drawn at a time for autoresets."""
 
 
 def autoreset_mode_of(value: Any) -> AutoresetMode:
@@ -66,8 +68,8 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
     ``reset(options={"scenario": spec})`` sets the scenario of every env for
     that reset; ``spec`` may also be a sequence of ``num_envs`` specs, one per
     env; every spec is validated before anything changes. Random scenarios are
-    drawn together, from the vector env's ``np_random``, so they differ from
-    those of N seeded single envs; given the same scenarios and actions the
+    drawn together, from the vector env's ``np_random`` (those of autoresets
+    64 at a time), so they differ from those of N seeded single envs; given the same scenarios and actions the
     results are identical to N single envs. Info values are fresh arrays over
     envs, each with its own ``_key`` mask, as in Gymnasium. ``render()``
     returns one frame per env in ``rgb_array`` mode and shows env 0 in a
@@ -105,6 +107,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        self._pool: list[Scenario] = []
 
     # -- Gymnasium API -------------------------------------------------------
 
@@ -127,6 +130,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
             raise
         self._set_state(state)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        self._pool = []
         return core.observation(self.params, state), self._masked(core.info(self.params, state))
 
     def step(
@@ -145,7 +149,14 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         return next_state, step.reward, step.terms
 
     def _fresh(self, count: int) -> State:
-        return core.initial(self.params, [self.params.scenario] * count, self.np_random)
+        """``count`` new episodes of the env's scenario; random ones come from a pool drawn in batches."""
+        if self.params.scenario != "random":
+            return core.initial(self.params, [self.params.scenario] * count, self.np_random)
+        if len(self._pool) < count:  # drawing many at once costs about as much as drawing one
+            more = max(count - len(self._pool), SCENARIO_POOL)
+            self._pool.extend(self.params.draw(["random"] * more, self.np_random))
+        scenarios, self._pool = self._pool[:count], self._pool[count:]
+        return core.initial_at(self.params, scenarios)
 
     def _step_next_step(self, state: State, clipped: np.ndarray) -> tuple[Any, ...]:
         restarting = np.flatnonzero(self._needs_reset)
@@ -153,7 +164,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         # splitting the batch), then the ended ones restart and earn nothing.
         state, rewards, terms = self._advance(state, clipped)
         if len(restarting):
-            state = core.put(state, restarting, self._fresh(len(restarting)))
+            state = core.put(state, restarting, self._fresh(len(restarting)), owned=True)
             rewards[restarting] = 0.0
             for value in terms.values():
                 value[restarting] = 0.0
@@ -178,7 +189,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
             final_info = {**core.info(self.params, state), **{k: v.copy() for k, v in terms.items()}}
             final_info.update({f"_{key}": done.copy() for key in list(final_info)})
             fresh = self._fresh(len(ended))
-            state = core.put(state, ended, fresh)
+            state = core.put(state, ended, fresh, owned=True)
             obs[ended] = core.observation(self.params, fresh)
             extra = {
                 "final_obs": final_obs,

@@ -1,10 +1,12 @@
 """Total env-steps/s of the native vector env, its sync mode, and CartPoleVectorEnv; one batched evaluation.
 
-    python benchmarks/bench_vector_env.py [--max-n 4096]
+    python benchmarks/bench_vector_env.py [--max-n 65536] [--threads 1 2]
 
-All in one run: N = 1, 16, 256, 4096 envs, random scenarios with 4 obstacles,
-actions pre-sampled. Then the Lyapunov policy on 4096 scenarios to the end of
-their episodes, batched, against a loop of single envs (timed on a subset and
+All in one run: N = 1, 16, 256, 4096, 65536 envs, random scenarios with 4
+obstacles, actions pre-sampled, the native env once per thread count (numba
+threads; batches under 256 envs never use them). The sync mode is timed up to
+N = 4096. Then the Lyapunov policy on 4096 scenarios to the end of their
+episodes, batched, against a loop of single envs (timed on a subset and
 scaled, printed as such).
 """
 
@@ -14,6 +16,7 @@ import argparse
 import time
 
 import gymnasium as gym
+import numba
 import numpy as np
 
 import arm_nav_env  # noqa: F401
@@ -30,48 +33,62 @@ def throughput(env: gym.vector.VectorEnv, n: int, steps: int, discrete: bool = F
     actions = (
         rng.integers(0, 2, (steps, n)) if discrete else rng.uniform(-1, 1, (steps, n, 2)).astype(np.float32)
     )
+    env.step(actions[0])  # compiled kernels load on the first call
     start = time.perf_counter()
     for action in actions:
         env.step(action)
     return steps * n / (time.perf_counter() - start)
 
 
+def native(n: int, steps: int, threads: int) -> float:
+    env = gym.make_vec(
+        "TwoLinkArmObstacles-v0",
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        num_threads=threads,
+        **KWARGS,
+    )
+    return throughput(env, n, steps)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--max-n", type=int, default=4096)
+    parser.add_argument("--max-n", type=int, default=65536)
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, numba.config.NUMBA_NUM_THREADS])
     args = parser.parse_args()
-    print("| N | native vector env | sync mode | CartPoleVectorEnv | native / sync | native / CartPole |")
-    print("|---|---|---|---|---|---|")
-    for n in (1, 16, 256, 4096):
+    threads = sorted(set(args.threads))
+    native_heads = " | ".join(f"native, {t} thread{'s' * (t > 1)}" for t in threads)
+    print(f"| N | {native_heads} | sync mode | CartPoleVectorEnv | native / sync | native / CartPole |")
+    print("|---" * (len(threads) + 5) + "|")
+    for n in (1, 16, 256, 4096, 65536):
         if n > args.max_n:
             break
         steps = max(20, min(2000, 400_000 // n))
-        native = throughput(
-            gym.make_vec(
-                "TwoLinkArmObstacles-v0", num_envs=n, vectorization_mode="vector_entry_point", **KWARGS
-            ),
-            n,
-            steps,
-        )
-        sync_steps = max(5, min(2000, 40_000 // n))
-        sync = throughput(
-            gym.make_vec("TwoLinkArmObstacles-v0", num_envs=n, vectorization_mode="sync", **KWARGS),
-            n,
-            sync_steps,
-        )
+        natives = [native(n, steps, t) for t in threads]
+        best = max(natives)
         cartpole = throughput(
             gym.make_vec("CartPole-v1", num_envs=n, vectorization_mode="vector_entry_point"),
             n,
             steps,
             discrete=True,
         )
-        print(
-            f"| {n} | {native:,.0f} | {sync:,.0f} | {cartpole:,.0f} | {native / sync:.1f} | {native / cartpole:.3f} |"
-        )
+        if n <= 4096:
+            sync_steps = max(5, min(2000, 40_000 // n))
+            sync = throughput(
+                gym.make_vec("TwoLinkArmObstacles-v0", num_envs=n, vectorization_mode="sync", **KWARGS),
+                n,
+                sync_steps,
+            )
+            sync_text, ratio_text = f"{sync:,.0f}", f"{best / sync:.0f}"
+        else:
+            sync_text = ratio_text = "—"
+        cells = " | ".join(f"{value:,.0f}" for value in natives)
+        print(f"| {n} | {cells} | {sync_text} | {cartpole:,.0f} | {ratio_text} | {best / cartpole:.3f} |")
 
     count = min(4096, args.max_n)
     scenarios = EnvParams(**KWARGS).draw(["random"] * count, np.random.default_rng(0))
     policy = LyapunovPolicy()
+    run_episodes(policy, scenarios[:8], batch_size=8)  # load the kernels
     start = time.perf_counter()
     results = run_episodes(policy, scenarios, batch_size=count)
     batched = time.perf_counter() - start

@@ -1,0 +1,101 @@
+"""The compiled kernels: a cache that works on a read-only installation, and pickles that load in a fresh process."""
+
+from __future__ import annotations
+
+import os
+import pickle
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+
+import arm_nav_env
+from arm_nav_env.env import TwoLinkArmObstaclesEnv
+
+PACKAGE = Path(arm_nav_env.__file__).parent
+
+# The child process refuses every file numba (or anyone) would create under the
+# package or the home folder, as a read-only site-packages and home do; tests
+# may run as root, for whom file permissions alone would not refuse it.
+READ_ONLY = textwrap.dedent(
+    """
+    import os, sys, tempfile
+    refused = tuple(os.path.realpath(p) for p in sys.argv[1:3])
+    original_file, original_makedirs = tempfile.TemporaryFile, os.makedirs
+    def guard(path):
+        if os.path.realpath(str(path)).startswith(refused):
+            raise PermissionError(13, "read-only file system", str(path))
+    def temporary_file(*args, dir=None, **kwargs):
+        guard(dir or "")
+        return original_file(*args, dir=dir, **kwargs)
+    def makedirs(path, *args, **kwargs):
+        guard(path)
+        return original_makedirs(path, *args, **kwargs)
+    tempfile.TemporaryFile, os.makedirs = temporary_file, makedirs
+    sys.path.insert(0, sys.argv[3])
+    import numba, numpy as np, gymnasium as gym
+    import arm_nav_env
+    env = gym.make("TwoLinkArmObstacles-v0", scenario="paper-ex1")
+    env.reset(seed=0)
+    print(env.step(np.array([0.5, 0.5]))[1], numba.config.CACHE_DIR)
+    """
+)
+
+
+def test_kernels_compile_and_cache_where_the_installation_and_home_are_read_only(tmp_path):
+    copy = tmp_path / "site"
+    shutil.copytree(PACKAGE, copy / "arm_nav_env", ignore=shutil.ignore_patterns("__pycache__"))
+    home = tmp_path / "home"
+    home.mkdir()
+    environment = {
+        **os.environ,
+        "HOME": str(home),
+        "XDG_CACHE_HOME": str(home / ".cache"),
+        "PYTHONDONTWRITEBYTECODE": "1",
+    }
+    environment.pop("NUMBA_CACHE_DIR", None)
+    result = subprocess.run(
+        [sys.executable, "-c", READ_ONLY, str(copy), str(home), str(copy)],
+        capture_output=True,
+        text=True,
+        env=environment,
+        timeout=600,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    reward, cache = result.stdout.split()
+    here = TwoLinkArmObstaclesEnv("paper-ex1")
+    here.reset(seed=0)
+    assert float(reward) == here.step(np.array([0.5, 0.5]))[1]
+    assert not (copy / "arm_nav_env" / "__pycache__").exists() and not any(home.iterdir())  # nothing written
+    assert Path(cache).is_dir() and any(Path(cache).rglob("*.nbi"))
+
+
+PICKLED_STEPS = textwrap.dedent(
+    """
+    import pickle, sys
+    import numpy as np
+    env = pickle.loads(sys.stdin.buffer.read())
+    out = [env.step(np.array([0.5, 0.2], dtype=np.float32)) for _ in range(20)]
+    sys.stdout.buffer.write(pickle.dumps([(o[0], o[1], o[2], o[3]) for o in out]))
+    """
+)
+
+
+def test_an_env_pickled_mid_episode_continues_identically_in_a_fresh_process():
+    env = TwoLinkArmObstaclesEnv()
+    env.reset(seed=5)
+    for _ in range(7):
+        env.step(np.array([0.3, -0.4], dtype=np.float32))
+    result = subprocess.run(
+        [sys.executable, "-c", PICKLED_STEPS], input=pickle.dumps(env), capture_output=True, timeout=600
+    )
+    assert result.returncode == 0, result.stderr.decode()[-2000:]
+    there = pickle.loads(result.stdout)
+    here = [env.step(np.array([0.5, 0.2], dtype=np.float32)) for _ in range(20)]
+    assert len(there) == 20
+    for (obs_there, *rest_there), (obs_here, *rest_here) in zip(there, here, strict=True):
+        np.testing.assert_array_equal(obs_there, obs_here)
+        assert tuple(rest_there) == tuple(rest_here[:3])
