@@ -57,19 +57,30 @@ MAX_ADVANCES = 100_000_000
 
 @njit(cache=True)
 def arm_clearance_scalar(
-    theta1: float, x: float, y: float, obstacles: Array, count: int, l1: float, l2: float
+    theta1: float,
+    x: float,
+    y: float,
+    obstacles: Array,
+    row: int,
+    first: int,
+    count: int,
+    l1: float,
+    l2: float,
 ) -> float:
-    """Smallest clearance of either link to the first ``count`` obstacles ``(ox, oy, r)`` packed in ``obstacles``.
+    """Smallest clearance of either link to ``count`` obstacles ``(ox, oy, r)`` packed in a table's row.
 
-    ``obstacles`` is flat: ``ox, oy, r`` of obstacle k at ``3k, 3k + 1, 3k + 2``.
+    Obstacle k is ``obstacles[row, first + 3k : first + 3k + 3]`` (indexing a
+    2-D table directly is faster in the kernels than slicing it).
     Link 1 is checked too, since a user may lift Assumption 1; ``inf`` without obstacles.
     """
     elbow_x, elbow_y = elbow_position_scalar(theta1, l1)
     smallest = math.inf
     for k in range(count):
+        column = first + 3 * k
         link1, link2, _, _ = link_gaps_scalar(
-            elbow_x, elbow_y, x, y, obstacles[3 * k], obstacles[3 * k + 1], obstacles[3 * k + 2], l1, l2
-        )
+            elbow_x, elbow_y, x, y, obstacles[row, column], obstacles[row, column + 1], obstacles[row, column + 2],
+            l1, l2,
+        )  # fmt: skip
         smallest = min(smallest, link1, link2)
     return smallest
 
@@ -114,6 +125,8 @@ def first_contact_time_scalar(
     t_end: float,
     clearance: float,
     obstacles: Array,
+    row: int,
+    first: int,
     count: int,
     l1: float,
     l2: float,
@@ -122,8 +135,8 @@ def first_contact_time_scalar(
     """First time in ``[0, t_end)`` at which the arm's clearance reaches :data:`CONTACT_TOLERANCE`; ``inf`` if none.
 
     ``(θ1, x, y)`` is the arm's pose at ``t = 0``, with smallest clearance
-    ``clearance`` to the first ``count`` obstacles of ``obstacles`` (packed as in
-    :func:`arm_clearance_scalar`); it holds the
+    ``clearance`` to the ``count`` obstacles of ``obstacles``' row ``row`` (packed
+    from column ``first`` as in :func:`arm_clearance_scalar`); it holds the
     end-effector velocity ``u``. A contact exactly at ``t_end`` is left to the
     caller. ``sin_floor`` is the smallest ``|sin θ2|`` the step can reach (the
     singularity margin over ``l2``): with it a cheap bound first settles the
@@ -146,7 +159,7 @@ def first_contact_time_scalar(
         if t >= t_end:
             return math.inf
         pose_theta1, _, pose_x, pose_y = exact_flow_scalar(theta1, x, y, u1, u2, t, l1, l2)
-        gap = arm_clearance_scalar(pose_theta1, pose_x, pose_y, obstacles, count, l1, l2)
+        gap = arm_clearance_scalar(pose_theta1, pose_x, pose_y, obstacles, row, first, count, l1, l2)
         if gap <= CONTACT_TOLERANCE or (advances >= GRAZE_ADVANCES and gap <= GRAZE_TOLERANCE):
             return t
     raise RuntimeError("conservative advancement did not converge")  # pragma: no cover

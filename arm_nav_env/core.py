@@ -357,7 +357,7 @@ LINK2_CLEARANCE, AWAY_X, AWAY_Y = range(3)
 _ARM_SIZE = HEAD_SIZE - 5  # observation entries before the task fields (target, start, target radius)
 _SLOTS = len(ARM_COLUMNS)  # where the slots start in a state's row
 _OBSTACLES = len(TASK_COLUMNS)  # where the obstacles start in a table's row
-_EARNED = 8  # the reward and its 7 terms, after the next state in a transition kernel's rows
+_EARNED = 8  # the reward and its 7 terms
 
 # Codes of outcomes; index into TERMINATION_REASONS.
 TERMINATION_REASONS: tuple[str | None, ...] = (None, "success", "collision", "singularity")
@@ -506,13 +506,14 @@ PARALLEL_MIN_ROWS = 256
 
 @njit(cache=True)
 def _measure_pose_row(
-    theta1: float, x: float, y: float, table_row: Array, l1: float, l2: float, arm_row: Array
+    theta1: float, x: float, y: float, table: Array, i: int, l1: float, l2: float, out: Array, row: int
 ) -> float:
-    """Write link 2's clearance and ``X* − o`` per slot into ``arm_row``'s slots; the smallest clearance of both links."""
-    count = int(table_row[OBSTACLE_COUNT])
+    """Write link 2's clearance and ``X* − o`` per slot of ``table[i]``'s obstacles into ``out[row]``'s
+    slots; the smallest clearance of both links. (Kernels index 2-D arrays: row slices cost more.)"""
+    count = int(table[i, OBSTACLE_COUNT])
     elbow_x, elbow_y = elbow_position_scalar(theta1, l1)
     smallest = math.inf
-    for k in range((len(arm_row) - _SLOTS) // 3):
+    for k in range((out.shape[1] - _SLOTS) // 3):
         slot, obstacle = _SLOTS + 3 * k, _OBSTACLES + 3 * k
         if k < count:
             link1, link2, away_x, away_y = link_gaps_scalar(
@@ -520,20 +521,17 @@ def _measure_pose_row(
                 elbow_y,
                 x,
                 y,
-                table_row[obstacle],
-                table_row[obstacle + 1],
-                table_row[obstacle + 2],
+                table[i, obstacle],
+                table[i, obstacle + 1],
+                table[i, obstacle + 2],
                 l1,
                 l2,
             )
-            arm_row[slot + LINK2_CLEARANCE], arm_row[slot + AWAY_X], arm_row[slot + AWAY_Y] = (
-                link2,
-                away_x,
-                away_y,
-            )
+            out[row, slot + LINK2_CLEARANCE] = link2
+            out[row, slot + AWAY_X], out[row, slot + AWAY_Y] = away_x, away_y
             smallest = min(smallest, link1, link2)
         else:
-            arm_row[slot + LINK2_CLEARANCE], arm_row[slot + AWAY_X], arm_row[slot + AWAY_Y] = (
+            out[row, slot + LINK2_CLEARANCE], out[row, slot + AWAY_X], out[row, slot + AWAY_Y] = (
                 math.inf,
                 0.0,
                 0.0,
@@ -551,46 +549,53 @@ def _reward_row(
     reached: bool,
     collided: bool,
     singular: bool,
-    earned: Array,
-) -> None:
-    """Fill ``earned`` with the reward and then its weighted terms (order of :data:`REWARD_TERMS`)."""
-    w = constants[WEIGHTS:]
+    out: Array,
+    row: int,
+    first: int,
+) -> float:
+    """Write the weighted reward terms (order of :data:`REWARD_TERMS`) into ``out[row]`` from column
+    ``first + 1`` and the reward, their sum, at ``first``; the reward."""
     # The clearance never falls below zero (the step stops at the first contact), so this is at most 1.
     proximity = max(0.0, 1.0 - clearance / max(constants[SAFETY_MARGIN], 1e-12))
-    earned[1] = w[0] * (previous_distance - distance)
-    earned[2] = w[1] * reached
-    earned[3] = -w[2] * collided
-    earned[4] = -w[3] * singular
-    earned[5] = -w[4]
-    earned[6] = -w[5] * action_norm_squared
-    earned[7] = -w[6] * min(proximity, 1.0)
-    total = earned[1]
-    for j in range(2, 8):
-        total += earned[j]
-    earned[0] = total
+    terms = (
+        constants[WEIGHTS] * (previous_distance - distance),
+        constants[WEIGHTS + 1] * reached,
+        -constants[WEIGHTS + 2] * collided,
+        -constants[WEIGHTS + 3] * singular,
+        -constants[WEIGHTS + 4],
+        -constants[WEIGHTS + 5] * action_norm_squared,
+        -constants[WEIGHTS + 6] * min(proximity, 1.0),
+    )
+    total = 0.0
+    for j in range(7):
+        out[row, first + 1 + j] = terms[j]
+        total += terms[j]
+    out[row, first] = total
+    return total
 
 
 @njit(cache=True)
-def _transition_row(constants: Array, task: Array, arm: Array, action: Array, out: Array) -> bool:
-    """One row of :func:`transition`: clip the action, step, measure, earn. False for a non-finite action.
+def _transition_row(
+    constants: Array, table: Array, arm: Array, actions: Array, out: Array, earned: Array, i: int
+) -> bool:
+    """Row ``i`` of :func:`transition`: clip the action, step, measure, earn. False for a non-finite action.
 
-    ``task`` and ``arm`` are the row of the batch's table and of the state;
-    ``out`` receives the next state's row, then the 8 numbers of what the step earned.
+    ``out[i]`` receives the next state's row, ``earned[i]`` the reward and its terms.
     """
     l1, l2, dt, v_max = constants[L1], constants[L2], constants[DT], constants[V_MAX]
-    a1, a2 = action[0], action[1]
+    a1, a2 = actions[i, 0], actions[i, 1]
     if not (math.isfinite(a1) and math.isfinite(a2)):
         return False
     size = math.hypot(a1, a2)  # hypot does not overflow for huge finite actions
     scale = v_max / size if size > 1.0 else v_max
     u1, u2 = a1 * scale, a2 * scale
-    theta1, x, y = arm[THETA1], arm[X], arm[Y]
-    target_x, target_y, target_radius = task[TARGET_X], task[TARGET_Y], task[TARGET_RADIUS]
+    theta1, x, y = arm[i, THETA1], arm[i, X], arm[i, Y]
+    target_x, target_y, target_radius = table[i, TARGET_X], table[i, TARGET_Y], table[i, TARGET_RADIUS]
     speed = norm_scalar(u1, u2)
     reach = speed * dt  # length of the end-effector's segment
     # The exact event times are solved only where the segment can get there.
     t_goal = math.inf
-    if arm[DISTANCE] - reach <= target_radius:
+    if arm[i, DISTANCE] - reach <= target_radius:
         t_goal = disk_entry_time_scalar(x, y, u1, u2, target_x, target_y, target_radius, dt)
     radius = norm_scalar(x, y)
     t_singular = math.inf
@@ -598,97 +603,95 @@ def _transition_row(constants: Array, task: Array, arm: Array, action: Array, ou
         t_singular = annulus_exit_time_scalar(x, y, u1, u2, constants[R_LOW], constants[R_HIGH], dt)
     t_end = min(t_goal, t_singular, dt)
     t_contact = first_contact_time_scalar(
-        theta1, x, y, u1, u2, t_end, arm[CLEARANCE], task[_OBSTACLES:], int(task[OBSTACLE_COUNT]), l1, l2,
-        constants[SIN_FLOOR],
+        theta1, x, y, u1, u2, t_end, arm[i, CLEARANCE], table, i, _OBSTACLES, int(table[i, OBSTACLE_COUNT]),
+        l1, l2, constants[SIN_FLOOR],
     )  # fmt: skip
     t_stop = min(t_contact, t_end)
     theta1, theta2, x, y = exact_flow_scalar(theta1, x, y, u1, u2, t_stop, l1, l2)
-    width = len(arm)
-    clearance = _measure_pose_row(theta1, x, y, task, l1, l2, out[:width])
+    clearance = _measure_pose_row(theta1, x, y, table, i, l1, l2, out, i)
     collided = t_contact < math.inf or clearance <= CONTACT_TOLERANCE
     reached = not collided and t_goal <= t_stop
     singular = not collided and not reached and t_singular <= t_stop
     distance = norm_scalar(target_x - x, target_y - y)
     action_norm = speed / v_max
-    earned = out[width:]
-    _reward_row(
-        constants, action_norm * action_norm, arm[DISTANCE], distance, clearance, reached, collided, singular,
-        earned,
+    reward = _reward_row(
+        constants, action_norm * action_norm, arm[i, DISTANCE], distance, clearance, reached, collided, singular,
+        earned, i, 0,
     )  # fmt: skip
-    out[THETA1], out[THETA2], out[X], out[Y] = theta1, theta2, x, y
-    out[DISTANCE], out[CLEARANCE] = distance, clearance
-    out[OUTCOME] = SUCCESS if reached else COLLISION if collided else SINGULARITY if singular else 0
-    out[STEPS] = arm[STEPS] + 1.0
-    out[ELAPSED] = arm[ELAPSED] + t_stop
-    out[PATH_LENGTH] = arm[PATH_LENGTH] + speed * t_stop
-    out[MIN_CLEARANCE] = min(arm[MIN_CLEARANCE], clearance)
-    out[COST] = arm[COST] + (clearance < constants[SAFETY_MARGIN])
-    out[ACTION_NORM] = arm[ACTION_NORM] + action_norm
-    out[EPISODE_RETURN] = arm[EPISODE_RETURN] + earned[0]
+    out[i, THETA1], out[i, THETA2], out[i, X], out[i, Y] = theta1, theta2, x, y
+    out[i, DISTANCE], out[i, CLEARANCE] = distance, clearance
+    out[i, OUTCOME] = SUCCESS if reached else COLLISION if collided else SINGULARITY if singular else 0
+    out[i, STEPS] = arm[i, STEPS] + 1.0
+    out[i, ELAPSED] = arm[i, ELAPSED] + t_stop
+    out[i, PATH_LENGTH] = arm[i, PATH_LENGTH] + speed * t_stop
+    out[i, MIN_CLEARANCE] = min(arm[i, MIN_CLEARANCE], clearance)
+    out[i, COST] = arm[i, COST] + (clearance < constants[SAFETY_MARGIN])
+    out[i, ACTION_NORM] = arm[i, ACTION_NORM] + action_norm
+    out[i, EPISODE_RETURN] = arm[i, EPISODE_RETURN] + reward
     return True
 
 
 @njit(cache=True)
 def _transition_serial(constants, table, arm, actions):  # type: ignore[no-untyped-def]
-    out = np.empty((len(arm), arm.shape[1] + _EARNED))
+    out, earned = np.empty_like(arm), np.empty((len(arm), _EARNED))
     finite = True
     for i in range(len(arm)):
-        finite &= _transition_row(constants, table[i], arm[i], actions[i], out[i])
-    return finite, out
+        finite &= _transition_row(constants, table, arm, actions, out, earned, i)
+    return finite, out, earned
 
 
 @njit(cache=True, parallel=True)
 def _transition_parallel(constants, table, arm, actions):  # type: ignore[no-untyped-def]
-    out = np.empty((len(arm), arm.shape[1] + _EARNED))
+    out, earned = np.empty_like(arm), np.empty((len(arm), _EARNED))
     finite = np.empty(len(arm), dtype=np.bool_)
     for i in prange(len(arm)):
-        finite[i] = _transition_row(constants, table[i], arm[i], actions[i], out[i])
-    return finite.all(), out
+        finite[i] = _transition_row(constants, table, arm, actions, out, earned, i)
+    return finite.all(), out, earned
 
 
 @njit(cache=True)
 def _pose_rows(constants: Array, table: Array, arm: Array) -> None:
     """Measure ``CLEARANCE`` and the slots in each row of ``arm`` at its pose."""
     for i in range(len(arm)):
-        row = arm[i]
-        row[CLEARANCE] = _measure_pose_row(
-            row[THETA1], row[X], row[Y], table[i], constants[L1], constants[L2], row
+        arm[i, CLEARANCE] = _measure_pose_row(
+            arm[i, THETA1], arm[i, X], arm[i, Y], table, i, constants[L1], constants[L2], arm, i
         )
 
 
 @njit(cache=True)
-def _observation_row(constants: Array, task: Array, arm: Array, obs: Array) -> None:
-    """Fill ``obs`` from the batch's row ``task`` and the state's row ``arm``."""
-    theta1, theta2, x, y, distance = arm[THETA1], arm[THETA2], arm[X], arm[Y], arm[DISTANCE]
-    to_target_x, to_target_y = task[TARGET_X] - x, task[TARGET_Y] - y
+def _observation_row(constants: Array, table: Array, arm: Array, i: int, obs: Array, row: int) -> None:
+    """Fill ``obs[row]`` from the batch's ``table[i]`` and the state's ``arm[i]``."""
+    theta1, theta2, x, y, distance = arm[i, THETA1], arm[i, THETA2], arm[i, X], arm[i, Y], arm[i, DISTANCE]
+    to_target_x, to_target_y = table[i, TARGET_X] - x, table[i, TARGET_Y] - y
     elbow_x, elbow_y = elbow_position_scalar(theta1, constants[L1])
     inverse = 1.0 / max(distance, 1e-9)
-    obs[0], obs[1] = math.cos(theta1), math.sin(theta1)
-    obs[2], obs[3] = math.cos(theta2), math.sin(theta2)
-    obs[4], obs[5], obs[6], obs[7] = x, y, to_target_x, to_target_y
-    obs[8], obs[9], obs[10] = distance, to_target_x * inverse, to_target_y * inverse
-    obs[11] = singularity_distance_scalar(theta2, constants[L2])
-    obs[12], obs[13] = elbow_x, elbow_y
-    obs[_ARM_SIZE], obs[_ARM_SIZE + 1] = task[TARGET_X], task[TARGET_Y]
-    obs[_ARM_SIZE + 2], obs[_ARM_SIZE + 3] = task[START_X], task[START_Y]
-    obs[_ARM_SIZE + 4] = task[TARGET_RADIUS]
-    width, count = len(SLOT_FIELDS), int(task[OBSTACLE_COUNT])
-    for k in range((len(arm) - _SLOTS) // 3):
+    obs[row, 0], obs[row, 1] = math.cos(theta1), math.sin(theta1)
+    obs[row, 2], obs[row, 3] = math.cos(theta2), math.sin(theta2)
+    obs[row, 4], obs[row, 5], obs[row, 6], obs[row, 7] = x, y, to_target_x, to_target_y
+    obs[row, 8], obs[row, 9], obs[row, 10] = distance, to_target_x * inverse, to_target_y * inverse
+    obs[row, 11] = singularity_distance_scalar(theta2, constants[L2])
+    obs[row, 12], obs[row, 13] = elbow_x, elbow_y
+    obs[row, _ARM_SIZE], obs[row, _ARM_SIZE + 1] = table[i, TARGET_X], table[i, TARGET_Y]
+    obs[row, _ARM_SIZE + 2], obs[row, _ARM_SIZE + 3] = table[i, START_X], table[i, START_Y]
+    obs[row, _ARM_SIZE + 4] = table[i, TARGET_RADIUS]
+    width, count = len(SLOT_FIELDS), int(table[i, OBSTACLE_COUNT])
+    for k in range((arm.shape[1] - _SLOTS) // 3):
         base, slot, obstacle = HEAD_SIZE + width * k, _SLOTS + 3 * k, _OBSTACLES + 3 * k
-        obs[base + 4] = min(arm[slot + LINK2_CLEARANCE], constants[CLEARANCE_CAP])
+        obs[row, base + 4] = min(arm[i, slot + LINK2_CLEARANCE], constants[CLEARANCE_CAP])
         if k < count:  # an empty slot is zeros with the clearance at its cap
-            obs[base], obs[base + 1], obs[base + 2] = task[obstacle], task[obstacle + 1], task[obstacle + 2]
-            obs[base + 3] = 1.0
-            obs[base + 5], obs[base + 6] = arm[slot + AWAY_X], arm[slot + AWAY_Y]
+            obs[row, base], obs[row, base + 1] = table[i, obstacle], table[i, obstacle + 1]
+            obs[row, base + 2], obs[row, base + 3] = table[i, obstacle + 2], 1.0
+            obs[row, base + 5], obs[row, base + 6] = arm[i, slot + AWAY_X], arm[i, slot + AWAY_Y]
         else:
-            obs[base] = obs[base + 1] = obs[base + 2] = obs[base + 3] = obs[base + 5] = obs[base + 6] = 0.0
+            obs[row, base] = obs[row, base + 1] = obs[row, base + 2] = obs[row, base + 3] = 0.0
+            obs[row, base + 5] = obs[row, base + 6] = 0.0
 
 
 @njit(cache=True)
 def _observation_serial(constants, table, arm, size):  # type: ignore[no-untyped-def]
     obs = np.empty((len(arm), size), dtype=np.float32)
     for i in range(len(arm)):
-        _observation_row(constants, table[i], arm[i], obs[i])
+        _observation_row(constants, table, arm, i, obs, i)
     return obs
 
 
@@ -696,7 +699,7 @@ def _observation_serial(constants, table, arm, size):  # type: ignore[no-untyped
 def _observation_parallel(constants, table, arm, size):  # type: ignore[no-untyped-def]
     obs = np.empty((len(arm), size), dtype=np.float32)
     for i in prange(len(arm)):
-        _observation_row(constants, table[i], arm[i], obs[i])
+        _observation_row(constants, table, arm, i, obs, i)
     return obs
 
 
@@ -749,11 +752,11 @@ def _info_rows(constants: Array, arm: Array) -> Array:
 def _reward_rows(
     constants, action_norm_squared, previous_distance, distance, clearance, reached, collided, singular
 ):  # type: ignore[no-untyped-def]
-    earned = np.empty((len(distance), 8))
+    earned = np.empty((len(distance), _EARNED))
     for i in range(len(distance)):
         _reward_row(
             constants, action_norm_squared[i], previous_distance[i], distance[i], clearance[i],
-            reached[i], collided[i], singular[i], earned[i],
+            reached[i], collided[i], singular[i], earned, i, 0,
         )  # fmt: skip
     return earned
 
@@ -865,11 +868,10 @@ def transition(
     if actions.shape != (state.num_envs, 2):
         raise ValueError(f"{name} must have shape ({state.num_envs}, 2), got {actions.shape}")
     kernel = _transition_parallel if _use_threads(state.num_envs) else _transition_serial
-    finite, out = kernel(params.constants, state.batch.table, state.arm, actions)
+    finite, arm, earned = kernel(params.constants, state.batch.table, state.arm, actions)
     if not finite:
         clip_actions(actions, state.num_envs, name)  # raises, naming the rows
-    width = state.arm.shape[1]
-    return State(state.scenarios, state.batch, out[:, :width]), Transition(out[:, width:])
+    return State(state.scenarios, state.batch, arm), Transition(earned)
 
 
 def reward(
@@ -949,9 +951,9 @@ def observation(params: EnvParams, state: State) -> NDArray[np.float32]:
 
 @njit(cache=True)
 def _observe_row(constants, table, arm, size, i):  # type: ignore[no-untyped-def]
-    obs = np.empty(size, dtype=np.float32)
-    _observation_row(constants, table[i], arm[i], obs)
-    return obs, _info_row(constants, arm, i)
+    obs = np.empty((1, size), dtype=np.float32)
+    _observation_row(constants, table, arm, i, obs, 0)
+    return obs[0], _info_row(constants, arm, i)
 
 
 def observe_row(params: EnvParams, state: State, row: int = 0) -> tuple[NDArray[np.float32], dict[str, Any]]:
