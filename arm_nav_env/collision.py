@@ -37,7 +37,7 @@ from arm_nav_env.geometry import (
     sin_theta2_at_radius_scalar,
     smallest_sin_theta2_on_segment_scalar,
 )
-from arm_nav_env.kinematics import elbow_position_scalar, exact_flow_scalar
+from arm_nav_env.kinematics import elbow_of_cosine_sine_scalar, exact_flow_pose_scalar
 
 Array = NDArray[np.float64]
 
@@ -57,23 +57,17 @@ MAX_ADVANCES = 100_000_000
 
 @njit(cache=True)
 def arm_clearance_scalar(
-    theta1: float,
-    x: float,
-    y: float,
-    obstacles: Array,
-    row: int,
-    first: int,
-    count: int,
-    l1: float,
-    l2: float,
-) -> float:
+    cos_theta1: float, sin_theta1: float, x: float, y: float, obstacles: Array, row: int, first: int, count: int,
+    l1: float, l2: float,
+) -> float:  # fmt: skip
     """Smallest clearance of either link to ``count`` obstacles ``(ox, oy, r)`` packed in a table's row.
 
+    The arm's end-effector is at ``(x, y)`` and its elbow at ``l1 (cos θ1, sin θ1)``.
     Obstacle k is ``obstacles[row, first + 3k : first + 3k + 3]`` (indexing a
     2-D table directly is faster in the kernels than slicing it).
     Link 1 is checked too, since a user may lift Assumption 1; ``inf`` without obstacles.
     """
-    elbow_x, elbow_y = elbow_position_scalar(theta1, l1)
+    elbow_x, elbow_y = elbow_of_cosine_sine_scalar(cos_theta1, sin_theta1, l1)
     smallest = math.inf
     for k in range(count):
         column = first + 3 * k
@@ -144,6 +138,9 @@ def first_contact_time_scalar(
     """
     if clearance <= CONTACT_TOLERANCE:
         return 0.0
+    # |sin θ2| >= sin_floor on the whole step, so no point moves faster than |u| / sin_floor.
+    if clearance * sin_floor > norm_scalar(u1, u2) * t_end:
+        return math.inf
     if clearance > step_speed_bound_scalar(x, y, u1, u2, t_end, l1, l2, sin_floor) * t_end:
         return math.inf
     if clearance >= link_speed_bound_scalar(x, y, u1, u2, 0.0, t_end, l1, l2) * t_end:
@@ -158,8 +155,8 @@ def first_contact_time_scalar(
         t += gap / link_speed_bound_scalar(x, y, u1, u2, t, window_end, l1, l2)
         if t >= t_end:
             return math.inf
-        pose_theta1, _, pose_x, pose_y = exact_flow_scalar(theta1, x, y, u1, u2, t, l1, l2)
-        gap = arm_clearance_scalar(pose_theta1, pose_x, pose_y, obstacles, row, first, count, l1, l2)
+        _, _, pose_x, pose_y, cos1, sin1, _, _ = exact_flow_pose_scalar(theta1, x, y, u1, u2, t, l1, l2)
+        gap = arm_clearance_scalar(cos1, sin1, pose_x, pose_y, obstacles, row, first, count, l1, l2)
         if gap <= CONTACT_TOLERANCE or (advances >= GRAZE_ADVANCES and gap <= GRAZE_TOLERANCE):
             return t
     raise RuntimeError("conservative advancement did not converge")  # pragma: no cover

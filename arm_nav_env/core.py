@@ -34,10 +34,15 @@ from arm_nav_env.geometry import (
     link_gaps_scalar,
     norm,
     norm_scalar,
-    singularity_distance_scalar,
+    singularity_distance_of_sine_scalar,
     singularity_free_radii,
 )
-from arm_nav_env.kinematics import elbow_position_scalar, exact_flow_scalar, inverse_kinematics
+from arm_nav_env.kinematics import (
+    elbow_of_cosine_sine_scalar,
+    exact_flow_pose_scalar,
+    inverse_kinematics,
+    pose_scalar,
+)
 from arm_nav_env.observation import (
     CLEARANCE_BOUND,
     HEAD_SIZE,
@@ -476,8 +481,9 @@ _ARM_INDEX = {name: index for index, name in enumerate(ARM_COLUMNS)}
 def put(state: State, rows: NDArray[np.intp], part: State, *, owned: bool = False) -> State:
     """A new state: ``state`` with ``rows`` replaced by the rows of ``part``.
 
-    With ``owned`` the caller has just made ``state`` and nothing else holds
-    it, so its per-arm array is written into instead of copied.
+    With ``owned`` the caller holds the only reference to ``state`` and to
+    every earlier state sharing its scenario batch (as a vector env does), so
+    their arrays are written into instead of copied.
     """
 
     def merged(old: np.ndarray, new: np.ndarray, copy: bool = True) -> np.ndarray:
@@ -489,7 +495,7 @@ def put(state: State, rows: NDArray[np.intp], part: State, *, owned: bool = Fals
     for row, scenario in zip(rows, part.scenarios, strict=True):
         scenarios[row] = scenario
     old, new = state.batch, part.batch
-    batch = ScenarioBatch(merged(old.table, new.table))
+    batch = ScenarioBatch(merged(old.table, new.table, copy=not owned))
     return State(tuple(scenarios), batch, merged(state.arm, part.arm, copy=not owned))
 
 
@@ -506,12 +512,12 @@ PARALLEL_MIN_ROWS = 256
 
 @njit(cache=True)
 def _measure_pose_row(
-    theta1: float, x: float, y: float, table: Array, i: int, l1: float, l2: float, out: Array, row: int
-) -> float:
+    elbow_x: float, elbow_y: float, x: float, y: float, table: Array, i: int, l1: float, l2: float, out: Array,
+    row: int,
+) -> float:  # fmt: skip
     """Write link 2's clearance and ``X* − o`` per slot of ``table[i]``'s obstacles into ``out[row]``'s
     slots; the smallest clearance of both links. (Kernels index 2-D arrays: row slices cost more.)"""
     count = int(table[i, OBSTACLE_COUNT])
-    elbow_x, elbow_y = elbow_position_scalar(theta1, l1)
     smallest = math.inf
     for k in range((out.shape[1] - _SLOTS) // 3):
         slot, obstacle = _SLOTS + 3 * k, _OBSTACLES + 3 * k
@@ -549,12 +555,11 @@ def _reward_row(
     reached: bool,
     collided: bool,
     singular: bool,
-    out: Array,
-    row: int,
-    first: int,
+    earned: Array,
+    i: int,
 ) -> float:
-    """Write the weighted reward terms (order of :data:`REWARD_TERMS`) into ``out[row]`` from column
-    ``first + 1`` and the reward, their sum, at ``first``; the reward."""
+    """Write the reward into ``earned[0, i]`` and its weighted terms (order of :data:`REWARD_TERMS`)
+    below it; the reward."""
     # The clearance never falls below zero (the step stops at the first contact), so this is at most 1.
     proximity = max(0.0, 1.0 - clearance / max(constants[SAFETY_MARGIN], 1e-12))
     terms = (
@@ -568,24 +573,26 @@ def _reward_row(
     )
     total = 0.0
     for j in range(7):
-        out[row, first + 1 + j] = terms[j]
+        earned[1 + j, i] = terms[j]
         total += terms[j]
-    out[row, first] = total
+    earned[0, i] = total
     return total
 
 
 @njit(cache=True)
 def _transition_row(
     constants: Array, table: Array, arm: Array, actions: Array, out: Array, earned: Array, i: int
-) -> bool:
-    """Row ``i`` of :func:`transition`: clip the action, step, measure, earn. False for a non-finite action.
+) -> tuple[bool, float, float, float, float]:
+    """Row ``i`` of :func:`transition`: clip the action, step, measure, earn.
 
-    ``out[i]`` receives the next state's row, ``earned[i]`` the reward and its terms.
+    ``out[i]`` receives the next state's row, ``earned[:, i]`` the reward and its terms.
+    Returns whether the action was finite (nothing is written if not) and
+    ``cos θ1, sin θ1, cos θ2, sin θ2`` of the new pose, for the observation.
     """
     l1, l2, dt, v_max = constants[L1], constants[L2], constants[DT], constants[V_MAX]
     a1, a2 = actions[i, 0], actions[i, 1]
     if not (math.isfinite(a1) and math.isfinite(a2)):
-        return False
+        return False, 0.0, 0.0, 0.0, 0.0
     size = math.hypot(a1, a2)  # hypot does not overflow for huge finite actions
     scale = v_max / size if size > 1.0 else v_max
     u1, u2 = a1 * scale, a2 * scale
@@ -607,8 +614,11 @@ def _transition_row(
         l1, l2, constants[SIN_FLOOR],
     )  # fmt: skip
     t_stop = min(t_contact, t_end)
-    theta1, theta2, x, y = exact_flow_scalar(theta1, x, y, u1, u2, t_stop, l1, l2)
-    clearance = _measure_pose_row(theta1, x, y, table, i, l1, l2, out, i)
+    theta1, theta2, x, y, cos1, sin1, cos2, sin2 = exact_flow_pose_scalar(
+        theta1, x, y, u1, u2, t_stop, l1, l2
+    )
+    elbow_x, elbow_y = elbow_of_cosine_sine_scalar(cos1, sin1, l1)
+    clearance = _measure_pose_row(elbow_x, elbow_y, x, y, table, i, l1, l2, out, i)
     collided = t_contact < math.inf or clearance <= CONTACT_TOLERANCE
     reached = not collided and t_goal <= t_stop
     singular = not collided and not reached and t_singular <= t_stop
@@ -616,7 +626,7 @@ def _transition_row(
     action_norm = speed / v_max
     reward = _reward_row(
         constants, action_norm * action_norm, arm[i, DISTANCE], distance, clearance, reached, collided, singular,
-        earned, i, 0,
+        earned, i,
     )  # fmt: skip
     out[i, THETA1], out[i, THETA2], out[i, X], out[i, Y] = theta1, theta2, x, y
     out[i, DISTANCE], out[i, CLEARANCE] = distance, clearance
@@ -628,49 +638,87 @@ def _transition_row(
     out[i, COST] = arm[i, COST] + (clearance < constants[SAFETY_MARGIN])
     out[i, ACTION_NORM] = arm[i, ACTION_NORM] + action_norm
     out[i, EPISODE_RETURN] = arm[i, EPISODE_RETURN] + reward
-    return True
+    return True, cos1, sin1, cos2, sin2
 
 
 @njit(cache=True)
 def _transition_serial(constants, table, arm, actions):  # type: ignore[no-untyped-def]
-    out, earned = np.empty_like(arm), np.empty((len(arm), _EARNED))
+    out, earned = np.empty_like(arm), np.empty((_EARNED, len(arm)))
     finite = True
     for i in range(len(arm)):
-        finite &= _transition_row(constants, table, arm, actions, out, earned, i)
+        finite &= _transition_row(constants, table, arm, actions, out, earned, i)[0]
     return finite, out, earned
 
 
 @njit(cache=True, parallel=True)
 def _transition_parallel(constants, table, arm, actions):  # type: ignore[no-untyped-def]
-    out, earned = np.empty_like(arm), np.empty((len(arm), _EARNED))
+    out, earned = np.empty_like(arm), np.empty((_EARNED, len(arm)))
     finite = np.empty(len(arm), dtype=np.bool_)
     for i in prange(len(arm)):
-        finite[i] = _transition_row(constants, table, arm, actions, out, earned, i)
+        finite[i] = _transition_row(constants, table, arm, actions, out, earned, i)[0]
     return finite.all(), out, earned
+
+
+@njit(cache=True)
+def _step_serial(constants, table, arm, actions, size):  # type: ignore[no-untyped-def]
+    out, earned = np.empty_like(arm), np.empty((_EARNED, len(arm)))
+    obs = np.empty((len(arm), size), dtype=np.float32)
+    measured = np.empty((len(INFO_MEASUREMENTS), len(arm)))
+    finite = True
+    for i in range(len(arm)):
+        ok, cos1, sin1, cos2, sin2 = _transition_row(constants, table, arm, actions, out, earned, i)
+        finite &= ok
+        _observation_fill(constants, table, out, i, obs, i, cos1, sin1, cos2, sin2)
+        _info_into(constants, out, measured, i, sin2)
+    return finite, out, earned, obs, measured
+
+
+@njit(cache=True, parallel=True)
+def _step_parallel(constants, table, arm, actions, size):  # type: ignore[no-untyped-def]
+    out, earned = np.empty_like(arm), np.empty((_EARNED, len(arm)))
+    obs = np.empty((len(arm), size), dtype=np.float32)
+    measured = np.empty((len(INFO_MEASUREMENTS), len(arm)))
+    finite = np.empty(len(arm), dtype=np.bool_)
+    for i in prange(len(arm)):
+        ok, cos1, sin1, cos2, sin2 = _transition_row(constants, table, arm, actions, out, earned, i)
+        finite[i] = ok
+        _observation_fill(constants, table, out, i, obs, i, cos1, sin1, cos2, sin2)
+        _info_into(constants, out, measured, i, sin2)
+    return finite.all(), out, earned, obs, measured
 
 
 @njit(cache=True)
 def _pose_rows(constants: Array, table: Array, arm: Array) -> None:
     """Measure ``CLEARANCE`` and the slots in each row of ``arm`` at its pose."""
     for i in range(len(arm)):
+        _, _, cos1, sin1, _, _ = pose_scalar(arm[i, X], arm[i, Y], constants[L1], constants[L2], math.nan)
+        elbow_x, elbow_y = elbow_of_cosine_sine_scalar(cos1, sin1, constants[L1])
         arm[i, CLEARANCE] = _measure_pose_row(
-            arm[i, THETA1], arm[i, X], arm[i, Y], table, i, constants[L1], constants[L2], arm, i
+            elbow_x, elbow_y, arm[i, X], arm[i, Y], table, i, constants[L1], constants[L2], arm, i
         )
 
 
 @njit(cache=True)
 def _observation_row(constants: Array, table: Array, arm: Array, i: int, obs: Array, row: int) -> None:
     """Fill ``obs[row]`` from the batch's ``table[i]`` and the state's ``arm[i]``."""
-    theta1, theta2, x, y, distance = arm[i, THETA1], arm[i, THETA2], arm[i, X], arm[i, Y], arm[i, DISTANCE]
+    _, _, cos1, sin1, cos2, sin2 = pose_scalar(arm[i, X], arm[i, Y], constants[L1], constants[L2], math.nan)
+    _observation_fill(constants, table, arm, i, obs, row, cos1, sin1, cos2, sin2)
+
+
+@njit(cache=True)
+def _observation_fill(
+    constants: Array, table: Array, arm: Array, i: int, obs: Array, row: int, cos1: float, sin1: float,
+    cos2: float, sin2: float,
+) -> None:  # fmt: skip
+    """:func:`_observation_row` given ``cos θ1, sin θ1, cos θ2, sin θ2`` of ``arm[i]``'s pose."""
+    x, y, distance = arm[i, X], arm[i, Y], arm[i, DISTANCE]
     to_target_x, to_target_y = table[i, TARGET_X] - x, table[i, TARGET_Y] - y
-    elbow_x, elbow_y = elbow_position_scalar(theta1, constants[L1])
     inverse = 1.0 / max(distance, 1e-9)
-    obs[row, 0], obs[row, 1] = math.cos(theta1), math.sin(theta1)
-    obs[row, 2], obs[row, 3] = math.cos(theta2), math.sin(theta2)
+    obs[row, 0], obs[row, 1], obs[row, 2], obs[row, 3] = cos1, sin1, cos2, sin2
     obs[row, 4], obs[row, 5], obs[row, 6], obs[row, 7] = x, y, to_target_x, to_target_y
     obs[row, 8], obs[row, 9], obs[row, 10] = distance, to_target_x * inverse, to_target_y * inverse
-    obs[row, 11] = singularity_distance_scalar(theta2, constants[L2])
-    obs[row, 12], obs[row, 13] = elbow_x, elbow_y
+    obs[row, 11] = singularity_distance_of_sine_scalar(sin2, constants[L2])
+    obs[row, 12], obs[row, 13] = elbow_of_cosine_sine_scalar(cos1, sin1, constants[L1])
     obs[row, _ARM_SIZE], obs[row, _ARM_SIZE + 1] = table[i, TARGET_X], table[i, TARGET_Y]
     obs[row, _ARM_SIZE + 2], obs[row, _ARM_SIZE + 3] = table[i, START_X], table[i, START_Y]
     obs[row, _ARM_SIZE + 4] = table[i, TARGET_RADIUS]
@@ -720,12 +768,19 @@ INFO_MEASUREMENTS = (
 
 
 @njit(cache=True)
-def _info_row(constants: Array, arm: Array, i: int) -> tuple[float, ...]:
+def _sin_theta2(constants: Array, arm: Array, i: int) -> float:
+    """``sin θ2`` of ``arm[i]``'s pose as every kernel computes it (:func:`pose_scalar`)."""
+    return pose_scalar(arm[i, X], arm[i, Y], constants[L1], constants[L2], math.nan)[5]
+
+
+@njit(cache=True)
+def _info_row(constants: Array, arm: Array, i: int, sin2: float) -> tuple[float, ...]:
+    """The :data:`INFO_MEASUREMENTS` of ``arm[i]``, whose ``sin θ2`` is ``sin2``."""
     distance, clearance = arm[i, DISTANCE], arm[i, CLEARANCE]
     return (
         distance,
         clearance,
-        singularity_distance_scalar(arm[i, THETA2], constants[L2]),
+        singularity_distance_of_sine_scalar(sin2, constants[L2]),
         0.5 * distance * distance,
         1.0 if clearance < constants[SAFETY_MARGIN] else 0.0,
         arm[i, ELAPSED],
@@ -738,13 +793,26 @@ def _info_row(constants: Array, arm: Array, i: int) -> tuple[float, ...]:
 
 
 @njit(cache=True)
+def _info_into(constants: Array, arm: Array, out: Array, i: int, sin2: float) -> None:
+    values = _info_row(constants, arm, i, sin2)
+    for j in range(len(INFO_MEASUREMENTS)):
+        out[j, i] = values[j]
+
+
+@njit(cache=True)
 def _info_rows(constants: Array, arm: Array) -> Array:
     """(len(INFO_MEASUREMENTS), N) float entries of ``info``."""
     out = np.empty((len(INFO_MEASUREMENTS), len(arm)))
     for i in range(len(arm)):
-        values = _info_row(constants, arm, i)
-        for j in range(len(INFO_MEASUREMENTS)):
-            out[j, i] = values[j]
+        _info_into(constants, arm, out, i, _sin_theta2(constants, arm, i))
+    return out
+
+
+@njit(cache=True, parallel=True)
+def _info_rows_parallel(constants: Array, arm: Array) -> Array:
+    out = np.empty((len(INFO_MEASUREMENTS), len(arm)))
+    for i in prange(len(arm)):
+        _info_into(constants, arm, out, i, _sin_theta2(constants, arm, i))
     return out
 
 
@@ -752,11 +820,11 @@ def _info_rows(constants: Array, arm: Array) -> Array:
 def _reward_rows(
     constants, action_norm_squared, previous_distance, distance, clearance, reached, collided, singular
 ):  # type: ignore[no-untyped-def]
-    earned = np.empty((len(distance), _EARNED))
+    earned = np.empty((_EARNED, len(distance)))
     for i in range(len(distance)):
         _reward_row(
             constants, action_norm_squared[i], previous_distance[i], distance[i], clearance[i],
-            reached[i], collided[i], singular[i], earned, i, 0,
+            reached[i], collided[i], singular[i], earned, i,
         )  # fmt: skip
     return earned
 
@@ -835,17 +903,18 @@ class Transition:
     """What one step earned, per env (what it did is in the new state)."""
 
     earned: Array
-    """(N, 8) the reward, then the weighted reward terms in the order of :data:`REWARD_TERMS`."""
+    """(8, N) the reward, then the weighted reward terms in the order of :data:`REWARD_TERMS`; each step
+    makes a new one."""
 
     @property
     def reward(self) -> Array:
         """(N,) the sum of the terms (:func:`reward`)."""
-        return self.earned[:, 0]
+        return self.earned[0]
 
     @property
     def terms(self) -> dict[str, Array]:
-        """The reward terms by name, each a fresh ``(N,)`` array."""
-        return {name: self.earned[:, j + 1].copy() for j, name in enumerate(REWARD_TERMS)}
+        """The reward terms by name, each ``(N,)``: rows of :attr:`earned`, which no state holds."""
+        return {name: self.earned[j + 1] for j, name in enumerate(REWARD_TERMS)}
 
 
 def transition(
@@ -872,6 +941,26 @@ def transition(
     if not finite:
         clip_actions(actions, state.num_envs, name)  # raises, naming the rows
     return State(state.scenarios, state.batch, arm), Transition(earned)
+
+
+def step(
+    params: EnvParams, state: State, action: ArrayLike, name: str = "actions"
+) -> tuple[State, Transition, NDArray[np.float32], Array]:
+    """:func:`transition`, then the new state's :func:`observation` and :func:`info_measurements`, in one pass.
+
+    One kernel runs over the rows once (the vector env's step); the results
+    equal those of the separate functions.
+    """
+    actions = np.ascontiguousarray(action, dtype=np.float64)
+    if actions.shape != (state.num_envs, 2):
+        raise ValueError(f"{name} must have shape ({state.num_envs}, 2), got {actions.shape}")
+    kernel = _step_parallel if _use_threads(state.num_envs) else _step_serial
+    finite, arm, earned, obs, measured = kernel(
+        params.constants, state.batch.table, state.arm, actions, params.observation_size
+    )
+    if not finite:
+        clip_actions(actions, state.num_envs, name)  # raises, naming the rows
+    return State(state.scenarios, state.batch, arm), Transition(earned), obs, measured
 
 
 def reward(
@@ -915,11 +1004,18 @@ def truncated(params: EnvParams, state: State) -> NDArray[np.bool_]:
 _REASONS = np.array(TERMINATION_REASONS, dtype=object)
 
 
-def info(params: EnvParams, state: State) -> dict[str, np.ndarray]:
+def info_measurements(params: EnvParams, state: State) -> Array:
+    """The float entries of :func:`info`, rows in the order of :data:`INFO_MEASUREMENTS`: ``(11, N)``."""
+    kernel = _info_rows_parallel if _use_threads(state.num_envs) else _info_rows
+    return kernel(params.constants, state.arm)
+
+
+def info(params: EnvParams, state: State, measured: Array | None = None) -> dict[str, np.ndarray]:
     """The per-env measurements reported in ``info``, each a fresh ``(N,)`` array the caller may keep or change.
 
     The ``episode_*`` entries are the episode's metrics so far (the one
-    accumulator every episode runner reads).
+    accumulator every episode runner reads). ``measured``: the state's
+    :func:`info_measurements` if already at hand (from :func:`step`).
     """
     outcome = state.outcome
     values: dict[str, np.ndarray] = {
@@ -927,7 +1023,9 @@ def info(params: EnvParams, state: State) -> dict[str, np.ndarray]:
         "termination_reason": _REASONS[outcome],
         "episode_steps": state.steps,
     }
-    values.update(zip(INFO_MEASUREMENTS, _info_rows(params.constants, state.arm), strict=True))
+    if measured is None:
+        measured = info_measurements(params, state)
+    values.update(zip(INFO_MEASUREMENTS, measured, strict=True))
     return values
 
 
@@ -939,7 +1037,8 @@ def info_row(params: EnvParams, state: State, row: int = 0) -> dict[str, Any]:
         "termination_reason": TERMINATION_REASONS[outcome],
         "episode_steps": int(state.arm[row, STEPS]),
     }
-    values.update(zip(INFO_MEASUREMENTS, _info_row(params.constants, state.arm, row), strict=True))
+    measured = _info_row(params.constants, state.arm, row, _sin_theta2(params.constants, state.arm, row))
+    values.update(zip(INFO_MEASUREMENTS, measured, strict=True))
     return values
 
 
@@ -953,7 +1052,7 @@ def observation(params: EnvParams, state: State) -> NDArray[np.float32]:
 def _observe_row(constants, table, arm, size, i):  # type: ignore[no-untyped-def]
     obs = np.empty((1, size), dtype=np.float32)
     _observation_row(constants, table, arm, i, obs, 0)
-    return obs[0], _info_row(constants, arm, i)
+    return obs[0], _info_row(constants, arm, i, _sin_theta2(constants, arm, i))
 
 
 def observe_row(params: EnvParams, state: State, row: int = 0) -> tuple[NDArray[np.float32], dict[str, Any]]:

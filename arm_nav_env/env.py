@@ -207,7 +207,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"action must have shape (2,), got {action.shape}")
         state, step = core.transition(self.params, state, action.reshape(1, 2), name="action")
         self._set_state(state, restarted=_NONE)
-        earned = step.earned[0].tolist()
+        earned = step.earned[:, 0].tolist()
         obs, info = core.observe_row(self.params, state)
         info.update(zip(core.REWARD_TERMS, earned[1:], strict=True))
         if self.render_mode == "human":

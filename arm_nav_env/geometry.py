@@ -33,7 +33,13 @@ def singularity_distance_scalar(theta2: float, l2: float) -> float:
 
     The arm is singular (fully stretched or folded back) where ``R0 = 0``.
     """
-    return l2 * abs(math.sin(theta2))
+    return singularity_distance_of_sine_scalar(math.sin(theta2), l2)
+
+
+@njit(**_SCALAR)
+def singularity_distance_of_sine_scalar(sin_theta2: float, l2: float) -> float:
+    """``R0 = l2 |sin θ2|`` from ``sin θ2`` (where the caller has it already)."""
+    return l2 * abs(sin_theta2)
 
 
 @njit(**_SCALAR)

@@ -36,7 +36,13 @@ def forward_kinematics_scalar(theta1: float, theta2: float, l1: float, l2: float
 @njit(**_SCALAR)
 def elbow_position_scalar(theta1: float, l1: float) -> tuple[float, float]:
     """The elbow ``(l1 cos θ1, l1 sin θ1)``, where link 1 meets link 2."""
-    return l1 * math.cos(theta1), l1 * math.sin(theta1)
+    return elbow_of_cosine_sine_scalar(math.cos(theta1), math.sin(theta1), l1)
+
+
+@njit(**_SCALAR)
+def elbow_of_cosine_sine_scalar(cos_theta1: float, sin_theta1: float, l1: float) -> tuple[float, float]:
+    """The elbow from ``cos θ1, sin θ1`` (where the caller has them already)."""
+    return l1 * cos_theta1, l1 * sin_theta1
 
 
 @njit(**_SCALAR)
@@ -46,33 +52,52 @@ def _clip_unit(value: float) -> float:
 
 
 @njit(**_SCALAR)
-def inverse_kinematics_scalar(
+def pose_scalar(
     x: float, y: float, l1: float, l2: float, theta1_reference: float
-) -> tuple[float, float]:
-    """Joint angles ``(θ1, θ2)`` of the end-effector at ``(x, y)``: θ1(0), θ2(0) of system (1).
+) -> tuple[float, float, float, float, float, float]:
+    """``(θ1, θ2, cos θ1, sin θ1, cos θ2, sin θ2)`` of the end-effector at ``(x, y)``: θ1(0), θ2(0) of system (1).
 
     ``θ1 = atan2(y, x) + acos((x²+y²+l1²−l2²) / (2 l1 √(x²+y²)))`` (erratum E4:
     the printed ``tan²`` is ``atan2``) and ``θ2 = acos((l1²+l2²−x²−y²) / (2 l1 l2))``,
     the branch ``0 ≤ θ2 ≤ π``. θ1 is shifted by whole turns to the value nearest
     ``theta1_reference`` (unwrapped along a path); a NaN reference leaves it as is.
-    Positions outside the reachable annulus are clipped to its edge.
+    Positions outside the reachable annulus are clipped to its edge. The cosines
+    and sines come from the same quantities by the angle-sum identity (no
+    further trigonometric calls, which dominate a step's cost); every kernel
+    takes a pose's trigonometry from here.
     """
     d_squared = x * x + y * y
     d = math.sqrt(d_squared)
     # At d = 0 (only reachable with l1 = l2) any θ1 is valid; the max keeps it finite.
     cos_shoulder = _clip_unit((d_squared + l1 * l1 - l2 * l2) / (2.0 * l1 * max(d, 1e-300)))
+    cos_theta2 = _clip_unit((l1 * l1 + l2 * l2 - d_squared) / (2.0 * l1 * l2))
     theta1 = math.atan2(y, x) + math.acos(cos_shoulder)
-    theta2 = math.acos(_clip_unit((l1 * l1 + l2 * l2 - d_squared) / (2.0 * l1 * l2)))
+    theta2 = math.acos(cos_theta2)
     if not math.isnan(theta1_reference):
         theta1 += TWO_PI * np.round((theta1_reference - theta1) / TWO_PI)
-    return theta1, theta2
+    # θ1 = φ + α with cos φ = x/d, sin φ = y/d (atan2(0, 0) = 0) and cos α = cos_shoulder, sin α ≥ 0.
+    cos_phi, sin_phi = (x / d, y / d) if d > 0.0 else (1.0, 0.0)
+    sin_shoulder = math.sqrt(max((1.0 - cos_shoulder) * (1.0 + cos_shoulder), 0.0))
+    cos_theta1 = cos_phi * cos_shoulder - sin_phi * sin_shoulder
+    sin_theta1 = sin_phi * cos_shoulder + cos_phi * sin_shoulder
+    sin_theta2 = math.sqrt(max((1.0 - cos_theta2) * (1.0 + cos_theta2), 0.0))  # θ2 ∈ [0, π]
+    return theta1, theta2, cos_theta1, sin_theta1, cos_theta2, sin_theta2
 
 
 @njit(**_SCALAR)
-def exact_flow_scalar(
+def inverse_kinematics_scalar(
+    x: float, y: float, l1: float, l2: float, theta1_reference: float
+) -> tuple[float, float]:
+    """Joint angles ``(θ1, θ2)`` of the end-effector at ``(x, y)`` (:func:`pose_scalar`)."""
+    pose = pose_scalar(x, y, l1, l2, theta1_reference)
+    return pose[0], pose[1]
+
+
+@njit(**_SCALAR)
+def exact_flow_pose_scalar(
     theta1: float, x: float, y: float, u1: float, u2: float, t: float, l1: float, l2: float
-) -> tuple[float, float, float, float]:
-    """``(θ1, θ2, x, y)`` after holding the end-effector velocity ``u`` for ``t`` seconds.
+) -> tuple[float, float, float, float, float, float, float, float]:
+    """``(θ1, θ2, x, y, cos θ1, sin θ1, cos θ2, sin θ2)`` after holding the end-effector velocity ``u`` for ``t`` s.
 
     Under a zero-order hold system (1) moves the end-effector on the straight
     line ``P(t) = P(0) + u t``; the joint angles are the inverse kinematics of
@@ -82,8 +107,17 @@ def exact_flow_scalar(
     """
     x_t = x + u1 * t
     y_t = y + u2 * t
-    theta1_t, theta2_t = inverse_kinematics_scalar(x_t, y_t, l1, l2, theta1)
-    return theta1_t, theta2_t, x_t, y_t
+    theta1_t, theta2_t, cos1, sin1, cos2, sin2 = pose_scalar(x_t, y_t, l1, l2, theta1)
+    return theta1_t, theta2_t, x_t, y_t, cos1, sin1, cos2, sin2
+
+
+@njit(**_SCALAR)
+def exact_flow_scalar(
+    theta1: float, x: float, y: float, u1: float, u2: float, t: float, l1: float, l2: float
+) -> tuple[float, float, float, float]:
+    """``(θ1, θ2, x, y)`` of :func:`exact_flow_pose_scalar`."""
+    pose = exact_flow_pose_scalar(theta1, x, y, u1, u2, t, l1, l2)
+    return pose[0], pose[1], pose[2], pose[3]
 
 
 # -- the same functions, broadcasting over arrays ---------------------------------

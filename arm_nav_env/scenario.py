@@ -31,6 +31,22 @@ def _finite_point(field: str, value: Sequence[float]) -> Point:
     return x, y
 
 
+def _plain_obstacle(obstacle: Any) -> bool:
+    """Whether ``obstacle`` is already a tuple of three finite floats with a positive radius."""
+    if type(obstacle) is not tuple or len(obstacle) != 3:
+        return False
+    ox, oy, r = obstacle
+    return (
+        type(ox) is float
+        and type(oy) is float
+        and type(r) is float
+        and math.isfinite(ox)
+        and math.isfinite(oy)
+        and math.isfinite(r)
+        and r > 0.0
+    )
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One navigation task: the arm's end-effector goes from ``start`` into the target disk.
@@ -57,6 +73,9 @@ class Scenario:
         object.__setattr__(self, "target_radius", radius)
         obstacles = []
         for index, obstacle in enumerate(self.obstacles):
+            if _plain_obstacle(obstacle):  # the common case, checked fast (random scenarios make many)
+                obstacles.append(obstacle)
+                continue
             try:
                 ox, oy, r = (float(v) for v in obstacle)
             except (TypeError, ValueError):
@@ -339,13 +358,23 @@ def random_scenarios(
         other_fits = fits(ox, oy, r, start[:, None, :], target[:, None, :])
         needed = np.maximum(counts - 1, 0)
         ok &= other_fits.sum(axis=1) >= needed
-        for row in np.flatnonzero(ok):
-            obstacles = [tuple(float(v) for v in blocking[row])] if counts[row] > 0 else []
-            chosen = np.flatnonzero(other_fits[row])[: needed[row]]
-            obstacles += [(float(ox[row, j]), float(oy[row, j]), float(r[row, j])) for j in chosen]
+        found = np.flatnonzero(ok)
+        # The first fitting candidates of each row, in order (a stable sort puts them first).
+        first_fits = np.argsort(~other_fits[found], axis=1, kind="stable")[:, : max(needed.max(initial=0), 0)]
+        others_x = np.take_along_axis(ox[found], first_fits, axis=1).tolist()
+        others_y = np.take_along_axis(oy[found], first_fits, axis=1).tolist()
+        others_r = np.take_along_axis(r[found], first_fits, axis=1).tolist()
+        # Python floats through tolist(): one conversion per array, not per number.
+        starts_found, targets_found = start[found].tolist(), target[found].tolist()
+        blocking_found = blocking[found].tolist()
+        for j, (row, count, more) in enumerate(
+            zip(found.tolist(), counts[found].tolist(), needed[found].tolist(), strict=True)
+        ):
+            obstacles = [tuple(blocking_found[j])] if count > 0 else []
+            obstacles += zip(others_x[j][:more], others_y[j][:more], others_r[j][:more], strict=True)
             scenarios[pending[row]] = Scenario(
-                start=(float(start[row, 0]), float(start[row, 1])),
-                target=(float(target[row, 0]), float(target[row, 1])),
+                start=tuple(starts_found[j]),
+                target=tuple(targets_found[j]),
                 target_radius=config.target_radius,
                 obstacles=tuple(obstacles),
             )

@@ -142,11 +142,12 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
             return self._step_next_step(state, clipped)
         return self._step_same_step(state, clipped)
 
-    def _advance(self, state: State, clipped: np.ndarray) -> tuple[State, np.ndarray, dict[str, np.ndarray]]:
+    def _advance(
+        self, state: State, actions: np.ndarray
+    ) -> tuple[State, core.Transition, np.ndarray, np.ndarray]:
         if self.num_threads is not None:
             numba.set_num_threads(self.num_threads)
-        next_state, step = core.transition(self.params, state, clipped)
-        return next_state, step.reward, step.terms
+        return core.step(self.params, state, actions)
 
     def _fresh(self, count: int) -> State:
         """``count`` new episodes of the env's scenario; random ones come from a pool drawn in batches."""
@@ -158,13 +159,17 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         scenarios, self._pool = self._pool[:count], self._pool[count:]
         return core.initial_at(self.params, scenarios)
 
-    def _step_next_step(self, state: State, clipped: np.ndarray) -> tuple[Any, ...]:
+    def _step_next_step(self, state: State, actions: np.ndarray) -> tuple[Any, ...]:
         restarting = np.flatnonzero(self._needs_reset)
         # Every row steps (the ended ones from where they ended; cheaper than
         # splitting the batch), then the ended ones restart and earn nothing.
-        state, rewards, terms = self._advance(state, clipped)
+        state, step, obs, measured = self._advance(state, actions)
+        rewards, terms = step.reward.copy(), step.terms
         if len(restarting):
-            state = core.put(state, restarting, self._fresh(len(restarting)), owned=True)
+            fresh = self._fresh(len(restarting))
+            state = core.put(state, restarting, fresh, owned=True)
+            obs[restarting] = core.observation(self.params, fresh)
+            measured[:, restarting] = core.info_measurements(self.params, fresh)
             rewards[restarting] = 0.0
             for value in terms.values():
                 value[restarting] = 0.0
@@ -172,25 +177,29 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         truncated = core.truncated(self.params, state)
         self._set_state(state, restarted=restarting)
         self._needs_reset = terminated | truncated
-        info = self._masked({**core.info(self.params, state), **terms})
-        return core.observation(self.params, state), rewards, terminated, truncated, info
+        info = self._masked({**core.info(self.params, state, measured), **terms})
+        return obs, rewards, terminated, truncated, info
 
-    def _step_same_step(self, state: State, clipped: np.ndarray) -> tuple[Any, ...]:
-        state, rewards, terms = self._advance(state, clipped)
+    def _step_same_step(self, state: State, actions: np.ndarray) -> tuple[Any, ...]:
+        state, step, obs, measured = self._advance(state, actions)
+        rewards, terms = step.reward.copy(), step.terms
         terminated = core.terminal(self.params, state)
         truncated = core.truncated(self.params, state)
         done = terminated | truncated
-        obs = core.observation(self.params, state)
         ended = np.flatnonzero(done)
         extra: dict[str, Any] = {}
         if len(ended):
             final_obs = np.full(self.num_envs, None, dtype=object)
             final_obs[ended] = list(obs[ended])
-            final_info = {**core.info(self.params, state), **{k: v.copy() for k, v in terms.items()}}
+            final_info = {
+                **core.info(self.params, state, measured.copy()),
+                **{k: v.copy() for k, v in terms.items()},
+            }
             final_info.update({f"_{key}": done.copy() for key in list(final_info)})
             fresh = self._fresh(len(ended))
             state = core.put(state, ended, fresh, owned=True)
             obs[ended] = core.observation(self.params, fresh)
+            measured[:, ended] = core.info_measurements(self.params, fresh)
             extra = {
                 "final_obs": final_obs,
                 "_final_obs": done.copy(),
@@ -198,7 +207,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
                 "_final_info": done.copy(),
             }
         self._set_state(state, restarted=ended)
-        info = self._masked({**core.info(self.params, state), **terms})
+        info = self._masked({**core.info(self.params, state, measured), **terms})
         info.update(extra)
         return obs, rewards, terminated, truncated, info
 
@@ -215,10 +224,11 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         return specs
 
     def _masked(self, info: dict[str, np.ndarray]) -> dict[str, Any]:
-        """``info`` with a fresh all-true ``_key`` mask per key."""
+        """``info`` with an all-true ``_key`` mask per key, each its own array (rows of one block)."""
         masked: dict[str, Any] = dict(info)
-        for key in info:
-            masked[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
+        masks = np.ones((len(info), self.num_envs), dtype=bool)
+        for key, mask in zip(info, masks, strict=True):
+            masked[f"_{key}"] = mask
         return masked
 
     # -- read-only state -----------------------------------------------------
