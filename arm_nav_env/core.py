@@ -478,6 +478,12 @@ class State:
 _ARM_INDEX = {name: index for index, name in enumerate(ARM_COLUMNS)}
 
 
+def take(state: State, rows: slice | NDArray[np.intp]) -> State:
+    """A new state of ``rows`` of ``state``."""
+    scenarios = state.scenarios[rows] if isinstance(rows, slice) else tuple(state.scenarios[i] for i in rows)
+    return State(scenarios, ScenarioBatch(state.batch.table[rows].copy()), state.arm[rows].copy())
+
+
 def put(state: State, rows: NDArray[np.intp], part: State, *, owned: bool = False) -> State:
     """A new state: ``state`` with ``rows`` replaced by the rows of ``part``.
 
@@ -1018,9 +1024,12 @@ def info(params: EnvParams, state: State, measured: Array | None = None) -> dict
     :func:`info_measurements` if already at hand (from :func:`step`).
     """
     outcome = state.outcome
+    reasons = np.empty(len(outcome), dtype=object)  # all None
+    (ended,) = outcome.nonzero()  # few rows: cheaper than indexing an object array by every row
+    reasons[ended] = _REASONS[outcome[ended]]
     values: dict[str, np.ndarray] = {
         "is_success": outcome == SUCCESS,
-        "termination_reason": _REASONS[outcome],
+        "termination_reason": reasons,
         "episode_steps": state.steps,
     }
     if measured is None:

@@ -22,6 +22,10 @@ Obstacle = tuple[float, float, float]
 
 
 def _finite_point(field: str, value: Sequence[float]) -> Point:
+    if type(value) is tuple and len(value) == 2:  # the common case, checked fast
+        x, y = value
+        if type(x) is float and type(y) is float and math.isfinite(x) and math.isfinite(y):
+            return value
     try:
         x, y = (float(v) for v in value)
     except (TypeError, ValueError):

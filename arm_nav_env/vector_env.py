@@ -17,7 +17,7 @@ from arm_nav_env.shell import ArmNavShell
 
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 SCENARIO_POOL = 64
-"""Random scenarios drawn at a time for autoresets."""
+"""Random episodes drawn at a time for autoresets (the rest of a pool too small for a step is dropped)."""
 
 
 def autoreset_mode_of(value: Any) -> AutoresetMode:
@@ -107,7 +107,8 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
-        self._pool: list[Scenario] = []
+        self._pool: State | None = None
+        self._pool_next = 0
 
     # -- Gymnasium API -------------------------------------------------------
 
@@ -130,7 +131,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
             raise
         self._set_state(state)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
-        self._pool = []
+        self._pool = None
         return core.observation(self.params, state), self._masked(core.info(self.params, state))
 
     def step(
@@ -150,14 +151,15 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         return core.step(self.params, state, actions)
 
     def _fresh(self, count: int) -> State:
-        """``count`` new episodes of the env's scenario; random ones come from a pool drawn in batches."""
+        """``count`` new episodes of the env's scenario; random ones come from a pool of new episodes
+        drawn and measured in batches (a batch costs about as much as one)."""
         if self.params.scenario != "random":
             return core.initial(self.params, [self.params.scenario] * count, self.np_random)
-        if len(self._pool) < count:  # drawing many at once costs about as much as drawing one
-            more = max(count - len(self._pool), SCENARIO_POOL)
-            self._pool.extend(self.params.draw(["random"] * more, self.np_random))
-        scenarios, self._pool = self._pool[:count], self._pool[count:]
-        return core.initial_at(self.params, scenarios)
+        if self._pool is None or self._pool.num_envs - self._pool_next < count:
+            self._pool = core.initial(self.params, ["random"] * max(count, SCENARIO_POOL), self.np_random)
+            self._pool_next = 0
+        start, self._pool_next = self._pool_next, self._pool_next + count
+        return core.take(self._pool, slice(start, start + count))
 
     def _step_next_step(self, state: State, actions: np.ndarray) -> tuple[Any, ...]:
         restarting = np.flatnonzero(self._needs_reset)
