@@ -55,7 +55,7 @@ MAX_ADVANCES = 100_000_000
 """Guards against a bug, never reached: advancement steps are at least ``tolerance / V`` long."""
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def arm_clearance_scalar(
     cos_theta1: float, sin_theta1: float, x: float, y: float, obstacles: Array, row: int, first: int, count: int,
     l1: float, l2: float,
@@ -79,7 +79,7 @@ def arm_clearance_scalar(
     return smallest
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def link_speed_bound_scalar(
     x: float, y: float, u1: float, u2: float, t_from: float, t_to: float, l1: float, l2: float
 ) -> float:
@@ -90,7 +90,7 @@ def link_speed_bound_scalar(
     return norm_scalar(u1, u2) / max(sin_low, 1e-12)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def step_speed_bound_scalar(
     x: float, y: float, u1: float, u2: float, t_end: float, l1: float, l2: float, sin_floor: float
 ) -> float:
@@ -109,7 +109,7 @@ def step_speed_bound_scalar(
     return speed / max(sin_low, sin_floor)
 
 
-@njit(cache=True)
+@njit(cache=True)  # not inlined: its guard would stop prange loops from running in parallel
 def first_contact_time_scalar(
     theta1: float,
     x: float,

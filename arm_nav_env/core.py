@@ -516,7 +516,7 @@ PARALLEL_MIN_ROWS = 256
 """Batches smaller than this run on the calling thread."""
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _measure_pose_row(
     elbow_x: float, elbow_y: float, x: float, y: float, table: Array, i: int, l1: float, l2: float, out: Array,
     row: int,
@@ -551,7 +551,7 @@ def _measure_pose_row(
     return smallest
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _reward_row(
     constants: Array,
     action_norm_squared: float,
@@ -711,7 +711,7 @@ def _observation_row(constants: Array, table: Array, arm: Array, i: int, obs: Ar
     _observation_fill(constants, table, arm, i, obs, row, cos1, sin1, cos2, sin2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _observation_fill(
     constants: Array, table: Array, arm: Array, i: int, obs: Array, row: int, cos1: float, sin1: float,
     cos2: float, sin2: float,
@@ -779,7 +779,7 @@ def _sin_theta2(constants: Array, arm: Array, i: int) -> float:
     return pose_scalar(arm[i, X], arm[i, Y], constants[L1], constants[L2], math.nan)[5]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _info_row(constants: Array, arm: Array, i: int, sin2: float) -> tuple[float, ...]:
     """The :data:`INFO_MEASUREMENTS` of ``arm[i]``, whose ``sin θ2`` is ``sin2``."""
     distance, clearance = arm[i, DISTANCE], arm[i, CLEARANCE]
@@ -798,7 +798,7 @@ def _info_row(constants: Array, arm: Array, i: int, sin2: float) -> tuple[float,
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _info_into(constants: Array, arm: Array, out: Array, i: int, sin2: float) -> None:
     values = _info_row(constants, arm, i, sin2)
     for j in range(len(INFO_MEASUREMENTS)):
