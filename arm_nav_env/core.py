@@ -3,15 +3,22 @@
 Shaped like Gymnasium's ``FuncEnv``: :func:`initial` builds a :class:`State`
 for N scenarios, :func:`transition` advances it by one control step, and
 :func:`observation`, :func:`reward`, :func:`terminal` and :func:`info` read
-it. Every function returns new arrays and never writes into its arguments: a
-:class:`State` is a value. :class:`TwoLinkArmObstaclesEnv` is a batch of one
+it. Every function returns new arrays and never writes into its arguments
+(only :func:`put` with ``owned=True``, for a caller that holds the only
+reference): a :class:`State` is a value. :class:`TwoLinkArmObstaclesEnv` is a batch of one
 over these functions and :class:`TwoLinkArmObstaclesVectorEnv` a batch of N,
 so the two agree by construction. Episode metrics (path length, smallest
 clearance, cost, return) accumulate in the state, so everything that runs
 episodes reads them from ``info`` instead of keeping its own tally.
 
-State arrays have shape ``(N,)``; obstacle arrays ``(N, M)`` with
-``M = max_obstacles`` slots. Lengths in m, times in s.
+Each function is a thin Python layer over compiled kernels (numba): one
+scalar function per row (``_transition_row``, ``_observation_row``, ...) and
+a loop over the rows, serial for small batches and ``prange`` (threads) for
+:data:`PARALLEL_MIN_ROWS` rows or more; :func:`step` fuses the transition,
+observation and info into one pass for the vector env. A state is one
+``(N, 14 + 3M)`` array (:data:`ARM_COLUMNS`, then per-slot link-2 clearances)
+and a scenario batch one ``(N, 7 + 3M)`` table, ``M = max_obstacles``, so a
+kernel call takes few arrays. Lengths in m, times in s.
 """
 
 from __future__ import annotations

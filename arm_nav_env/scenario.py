@@ -1,6 +1,6 @@
 """Scenarios: start, target disk and circular obstacles; presets, random generation, validation.
 
-Numpy only. A :class:`Scenario` is plain data (positions in metres) and knows
+No gym or pygame. A :class:`Scenario` is plain data (positions in metres) and knows
 nothing of the arm; :func:`validate_scenario` checks it against an arm.
 """
 

@@ -99,3 +99,55 @@ def test_an_env_pickled_mid_episode_continues_identically_in_a_fresh_process():
     for (obs_there, *rest_there), (obs_here, *rest_here) in zip(there, here, strict=True):
         np.testing.assert_array_equal(obs_there, obs_here)
         assert tuple(rest_there) == tuple(rest_here[:3])
+
+
+def test_parallel_and_serial_kernels_agree_bit_for_bit():
+    from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
+
+    n = 300  # above core.PARALLEL_MIN_ROWS: the default env steps on threads, num_threads=1 never does
+    threaded = TwoLinkArmObstaclesVectorEnv(num_envs=n, max_random_obstacles=4)
+    serial = TwoLinkArmObstaclesVectorEnv(num_envs=n, max_random_obstacles=4, num_threads=1)
+    rng = np.random.default_rng(0)
+    # A steady heading per env, so that episodes end (and autoreset) within the run.
+    actions = rng.uniform(-1.5, 1.5, (1, n, 2)) + rng.uniform(-0.3, 0.3, (150, n, 2))
+    for env in (threaded, serial):
+        env.reset(seed=3)
+    ended = 0
+    for action in actions:
+        a, b = threaded.step(action), serial.step(action)
+        np.testing.assert_array_equal(a[0], b[0])
+        for x, y in zip(a[1:4], b[1:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+        for key in ("distance", "clearance", "episode_return", "reward_progress", "termination_reason"):
+            assert (a[4][key] == b[4][key]).all()
+        ended += int(a[2].sum())
+    assert ended > 100  # autoresets happened on both
+
+
+def test_the_fused_step_equals_transition_then_observation_and_info():
+    from arm_nav_env import core
+
+    params = core.EnvParams(max_random_obstacles=4)
+    state = core.initial(params, ["random"] * 64, np.random.default_rng(1))
+    actions = np.random.default_rng(2).uniform(-1, 1, (64, 2))
+    for _ in range(30):
+        fused, step, obs, measured = core.step(params, state, actions)
+        alone, alone_step = core.transition(params, state, actions)
+        np.testing.assert_array_equal(fused.arm, alone.arm)
+        np.testing.assert_array_equal(step.earned, alone_step.earned)
+        np.testing.assert_array_equal(obs, core.observation(params, alone))
+        np.testing.assert_array_equal(measured, core.info_measurements(params, alone))
+        state = fused
+
+
+def test_thread_count_is_validated():
+    import numba
+    import pytest
+
+    from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
+
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="num_threads"):
+            TwoLinkArmObstaclesVectorEnv(num_envs=2, num_threads=bad)
+    with pytest.raises(ValueError, match="NUMBA_NUM_THREADS"):
+        TwoLinkArmObstaclesVectorEnv(num_envs=2, num_threads=numba.config.NUMBA_NUM_THREADS + 1)

@@ -1,0 +1,55 @@
+"""Cold and warm start of the compiled kernels: fresh interpreters, an empty and then a filled numba cache.
+
+    python benchmarks/bench_compile.py
+
+Each run is a new Python process that imports the package, makes the single
+env with ``gym.make``, resets and steps it, then does the same for a vector
+env of 512 (whose batched kernels use threads). The first run compiles every
+kernel into an empty ``NUMBA_CACHE_DIR``; the second loads them from there.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+
+PROBE = """
+import time
+start = time.perf_counter()
+import gymnasium as gym
+import numpy as np
+import arm_nav_env
+imported = time.perf_counter()
+env = gym.make("TwoLinkArmObstacles-v0")
+env.reset(seed=0)
+env.step(np.zeros(2, dtype=np.float32))
+single = time.perf_counter()
+vector = gym.make_vec("TwoLinkArmObstacles-v0", num_envs=512, vectorization_mode="vector_entry_point")
+vector.reset(seed=0)
+vector.step(np.zeros((512, 2), dtype=np.float32))
+done = time.perf_counter()
+print(imported - start, single - imported, done - single)
+"""
+
+
+def main() -> None:
+    print("| run | import | first gym.make + reset + step | first vector env (512) step | total |")
+    print("|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as cache:
+        for run in ("cold (empty cache)", "warm (cached)"):
+            result = subprocess.run(
+                [sys.executable, "-c", PROBE],
+                env={**os.environ, "NUMBA_CACHE_DIR": cache},
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            imported, single, vector = (float(v) for v in result.stdout.split())
+            total = imported + single + vector
+            print(f"| {run} | {imported:.1f} s | {single:.2f} s | {vector:.2f} s | {total:.1f} s |")
+
+
+if __name__ == "__main__":
+    main()
