@@ -109,6 +109,21 @@ def step_speed_bound_scalar(
     return speed / max(sin_low, sin_floor)
 
 
+@njit(cache=True, inline="always")
+def safe_advance_scalar(
+    x: float, y: float, u1: float, u2: float, t: float, gap: float, t_end: float, l1: float, l2: float
+) -> float:
+    """The time up to which no point of either link can move ``gap`` metres from where it is at ``t``.
+
+    The arm holds the end-effector velocity ``u`` (``|u| > 0``) from ``(x, y)``
+    at time 0. No point moves slower than the end-effector, so none can cover
+    ``gap`` before ``t + gap / |u|``; the speed bound over that window alone
+    gives the (tight) advancement step ``t + gap / V``.
+    """
+    window_end = min(t + gap / norm_scalar(u1, u2), t_end)
+    return t + gap / link_speed_bound_scalar(x, y, u1, u2, t, window_end, l1, l2)
+
+
 @njit(cache=True)  # not inlined: its guard would stop prange loops from running in parallel
 def first_contact_time_scalar(
     theta1: float,
@@ -146,13 +161,9 @@ def first_contact_time_scalar(
     if clearance >= link_speed_bound_scalar(x, y, u1, u2, 0.0, t_end, l1, l2) * t_end:
         return math.inf
     # From here |u| > 0: a resting arm has a speed bound of zero and left above.
-    speed = norm_scalar(u1, u2)
     t, gap = 0.0, clearance
     for advances in range(MAX_ADVANCES):
-        # No point moves slower than the end-effector, so nothing touches before gap / |u|:
-        # the speed bound over that window alone gives the (tight) advancement step.
-        window_end = min(t + gap / speed, t_end)
-        t += gap / link_speed_bound_scalar(x, y, u1, u2, t, window_end, l1, l2)
+        t = safe_advance_scalar(x, y, u1, u2, t, gap, t_end, l1, l2)
         if t >= t_end:
             return math.inf
         _, _, pose_x, pose_y, cos1, sin1, _, _ = exact_flow_pose_scalar(theta1, x, y, u1, u2, t, l1, l2)
@@ -175,3 +186,9 @@ def link_speed_bound(x, y, u1, u2, t_from, t_to, l1, l2):  # type: ignore[no-unt
 def step_speed_bound(x, y, u1, u2, t_end, l1, l2, sin_floor):  # type: ignore[no-untyped-def]
     """:func:`step_speed_bound_scalar`; broadcasts."""
     return step_speed_bound_scalar(x, y, u1, u2, t_end, l1, l2, sin_floor)
+
+
+@vectorize(["f8(f8, f8, f8, f8, f8, f8, f8, f8, f8)"], cache=True)
+def safe_advance(x, y, u1, u2, t, gap, t_end, l1, l2):  # type: ignore[no-untyped-def]
+    """:func:`safe_advance_scalar`; broadcasts."""
+    return safe_advance_scalar(x, y, u1, u2, t, gap, t_end, l1, l2)

@@ -892,23 +892,12 @@ def moved_to(params: EnvParams, state: State, x: ArrayLike, y: ArrayLike) -> Sta
     return State(state.scenarios, state.batch, arm)
 
 
-def clip_actions(actions: Any, num_envs: int, name: str = "actions") -> Array:
-    """Normalised actions as ``(N, 2)`` float64 with norms clipped to 1.
-
-    Raises ``ValueError`` on a wrong shape or a non-finite entry, naming the rows.
-    :func:`transition` clips with the same rule itself.
-    """
-    array = np.asarray(actions, dtype=np.float64)
-    if array.shape != (num_envs, 2):
-        raise ValueError(f"{name} must have shape ({num_envs}, 2), got {array.shape}")
-    finite = np.isfinite(array).all(axis=1)
-    if not finite.all():
-        bad = np.flatnonzero(~finite)
-        shown = ", ".join(f"{name}[{row}] = {array[row].tolist()}" for row in bad[:5])
-        more = f" and {len(bad) - 5} more rows" if len(bad) > 5 else ""
-        raise ValueError(f"{name} must be finite: {shown}{more}")
-    size = np.hypot(array[:, 0], array[:, 1])
-    return array / np.maximum(size, 1.0)[:, None]
+def _refuse_non_finite(actions: Array, name: str) -> None:
+    """Raise ``ValueError`` naming the rows of ``actions`` with a non-finite entry (at most five shown)."""
+    bad = np.flatnonzero(~np.isfinite(actions).all(axis=1))
+    shown = ", ".join(f"{name}[{row}] = {actions[row].tolist()}" for row in bad[:5])
+    more = f" and {len(bad) - 5} more rows" if len(bad) > 5 else ""
+    raise ValueError(f"{name} must be finite: {shown}{more}")
 
 
 @dataclass(frozen=True)
@@ -952,7 +941,7 @@ def transition(
     kernel = _transition_parallel if _use_threads(state.num_envs) else _transition_serial
     finite, arm, earned = kernel(params.constants, state.batch.table, state.arm, actions)
     if not finite:
-        clip_actions(actions, state.num_envs, name)  # raises, naming the rows
+        _refuse_non_finite(actions, name)
     return State(state.scenarios, state.batch, arm), Transition(earned)
 
 
@@ -972,7 +961,7 @@ def step(
         params.constants, state.batch.table, state.arm, actions, params.observation_size
     )
     if not finite:
-        clip_actions(actions, state.num_envs, name)  # raises, naming the rows
+        _refuse_non_finite(actions, name)
     return State(state.scenarios, state.batch, arm), Transition(earned), obs, measured
 
 

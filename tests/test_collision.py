@@ -236,3 +236,38 @@ def test_the_speed_bounds_hold_for_every_point_of_both_links(radius, angle, head
     cheap = step_speed_bound(x * one, y * one, u1 * one, u2 * one, t[-1] * one, L1, L2, 0.25 / L2)[0]
     assert true_speed <= precise * (1 + 1e-6) + 1e-9
     assert precise <= cheap * (1 + 1e-9)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    radius=st.floats(R_LOW + 0.001, R_HIGH - 0.001),
+    angle=st.floats(-math.pi, math.pi),
+    heading=st.floats(-math.pi, math.pi),
+    speed=st.floats(0.01, 10.0),
+    gap=st.floats(1e-6, 3.0),
+    start_fraction=st.floats(0.0, 0.9),
+)
+def test_no_point_of_either_link_moves_farther_than_the_gap_within_one_advance(
+    radius, angle, heading, speed, gap, start_fraction
+):
+    from arm_nav_env.collision import safe_advance
+
+    x, y = radius * math.cos(angle), radius * math.sin(angle)
+    u1, u2 = speed * math.cos(heading), speed * math.sin(heading)
+    # The step ends where the end-effector reaches the singularity margin (as the env stops it), or at 3 s.
+    t = np.linspace(0.0, 3.0, 30001)
+    px, py = x + u1 * t, y + u2 * t
+    inside = (np.hypot(px, py) > R_LOW) & (np.hypot(px, py) < R_HIGH)
+    end = np.argmin(inside) if not inside.all() else len(t)
+    assume(end > 100)
+    t_end = float(t[end - 1])
+    t_from = start_fraction * t_end
+    t_to = float(safe_advance(x, y, u1, u2, t_from, gap, t_end, L1, L2))
+    assert t_to > t_from
+    # Independent kinematics: the path length of the elbow and of the end-effector over the advance.
+    s = np.linspace(t_from, min(t_to, t_end), 20001)
+    qx, qy = x + u1 * s, y + u2 * s
+    ex, ey = elbow_of(qx, qy)
+    elbow_path = float(np.hypot(np.diff(ex), np.diff(ey)).sum())
+    end_path = float(np.hypot(np.diff(qx), np.diff(qy)).sum())
+    assert max(elbow_path, end_path) <= gap * (1 + 1e-6) + 1e-12
