@@ -2,10 +2,11 @@
 
 import csv
 import json
+from pathlib import Path
 
 import pytest
 
-from arm_nav_env.cli import main
+from app.cli import main
 
 # compare always draws outcomes.png
 pytest.importorskip("matplotlib", reason="arm-nav compare needs the 'plot' extra")
@@ -74,3 +75,28 @@ def test_compare_on_a_users_scenario_file(tmp_path, capsys):
     )
     results = json.loads((out / "results.json").read_text())["results"]["lyapunov"]
     assert results["mine"]["episodes"] == 4
+
+
+def test_the_env_package_imports_neither_the_baselines_nor_training_nor_the_app():
+    import subprocess
+    import sys
+
+    probe = (
+        "import importlib, pkgutil, sys, arm_nav_env\n"
+        "for module in pkgutil.walk_packages(arm_nav_env.__path__, 'arm_nav_env.'):\n"
+        "    importlib.import_module(module.name)\n"
+        "print(sorted({name.split('.')[0] for name in sys.modules} & {'baselines', 'train', 'app'}))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.strip() == "[]"
+
+
+def test_the_shipped_model_is_found_through_the_installed_package():
+    from importlib.resources import files
+
+    from app.policies import shipped_model
+
+    folder = shipped_model()
+    assert folder == Path(str(files("train"))) / "models" / "ppo"
+    assert (folder / "model.zip").is_file() and (folder / "vecnormalize.pkl").is_file()

@@ -107,7 +107,7 @@ def test_missing_pygame_gives_the_install_hint():
 
 
 def test_rollout_command_writes_files_and_refuses_to_overwrite(tmp_path):
-    from arm_nav_env.cli import main
+    from app.cli import main
 
     video, plot = tmp_path / "out.mp4", tmp_path / "out.png"
     args = [
@@ -135,13 +135,14 @@ def test_rollout_command_writes_files_and_refuses_to_overwrite(tmp_path):
 
 
 def test_rollout_takes_a_saved_model(tmp_path, capsys):
-    from arm_nav_env.cli import SHIPPED_MODEL, main
+    from app.cli import main
+    from app.policies import shipped_model
 
     main(
         [
             "rollout",
             "--policy",
-            str(SHIPPED_MODEL),
+            str(shipped_model()),
             "--scenario",
             "paper-sim1",
             "--plot",

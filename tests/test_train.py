@@ -10,7 +10,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 import arm_nav_env  # noqa: F401
-from arm_nav_env.cli import SHIPPED_MODEL
+from app.policies import shipped_model
 from train.policy import load_policy
 from train.ppo import load_hyperparams, main
 
@@ -87,7 +87,7 @@ def test_same_seed_same_run(tmp_path):
 
 
 def test_shipped_model_acts_in_the_action_space_and_refuses_other_observation_sizes():
-    policy = load_policy(SHIPPED_MODEL)
+    policy = load_policy(shipped_model())
     env = gym.make_vec("TwoLinkArmObstacles-v0", num_envs=16, vectorization_mode="vector_entry_point")
     obs, _ = env.reset(seed=0)
     actions, _ = policy.predict(obs)

@@ -1,0 +1,1 @@
+"""The ``arm-nav`` app: commands, comparisons, reports and videos over the env, the baselines and training."""

@@ -1,0 +1,118 @@
+"""``arm-nav``: compare policies, roll out one episode, reproduce the paper, train PPO.
+
+This module only parses the command line and dispatches to the commands in
+:mod:`app`; the env package (``arm_nav_env``) knows nothing of them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from app.compare import RANDOM_SET_SEED
+from app.policies import shipped_model
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``arm-nav`` argument parser."""
+    parser = argparse.ArgumentParser(prog="arm-nav", description=__doc__.split("\n\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    c = commands.add_parser("compare", help="evaluate policies on the same scenarios (the main job)")
+    c.add_argument(
+        "--policy",
+        action="append",
+        default=None,
+        help="policy to evaluate: lyapunov, lyapunov-as-printed, random, or a model path; repeat for several (default: lyapunov and the shipped PPO model)",
+    )
+    c.add_argument("--episodes", type=int, default=500, help="size of the random scenario set (default: 500)")
+    c.add_argument(
+        "--seed",
+        type=int,
+        default=RANDOM_SET_SEED,
+        help=f"seed of the random scenario set (default: {RANDOM_SET_SEED})",
+    )
+    c.add_argument(
+        "--scenarios",
+        type=Path,
+        default=None,
+        help="JSON scenario file to use instead of the random set (see `arm-nav scenarios`)",
+    )
+    c.add_argument(
+        "--out", type=Path, default=Path("results/compare"), help="output folder (default: results/compare)"
+    )
+    c.add_argument("--force", action="store_true", help="overwrite an existing, non-empty output folder")
+    c.add_argument(
+        "--videos",
+        type=int,
+        default=2,
+        help="side-by-side videos to write: paper-ex2, then random scenarios (default: 2; 0 for none)",
+    )
+    c.add_argument("--batch-size", type=int, default=1024, help="envs stepped together (default: 1024)")
+    c.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+    r = commands.add_parser("rollout", help="run one episode; write a video and a trajectory figure")
+    r.add_argument(
+        "--policy",
+        default="lyapunov",
+        help="lyapunov, lyapunov-as-printed, random, or a saved SB3 model (.zip or run folder) (default: lyapunov)",
+    )
+    r.add_argument(
+        "--scenario",
+        default="paper-ex1",
+        help="random, paper-sim1, paper-ex1 or paper-ex2 (default: paper-ex1)",
+    )
+    r.add_argument("--seed", type=int, default=0, help="reset seed (default: 0)")
+    r.add_argument("--video", type=Path, default=None, help="mp4 file to write")
+    r.add_argument("--plot", type=Path, default=None, help="PNG trajectory figure to write")
+    r.add_argument("--force", action="store_true", help="overwrite existing files")
+
+    s = commands.add_parser("scenarios", help="write a seeded random scenario set as JSON")
+    s.add_argument("--count", type=int, default=100, help="number of scenarios (default: 100)")
+    s.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
+    s.add_argument("--out", type=Path, required=True, help="JSON file to write")
+    s.add_argument("--force", action="store_true", help="overwrite an existing file")
+
+    commands.add_parser(
+        "reproduce", help="reproduce the paper's simulations (python -m baselines.reproduce)", add_help=False
+    )
+    commands.add_parser("train", help="train PPO (python -m train.ppo)", add_help=False)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point of the ``arm-nav`` console script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["reproduce"]:
+        from baselines.reproduce import main as reproduce_main
+
+        return reproduce_main(argv[1:])
+    if argv[:1] == ["train"]:
+        from train.ppo import main as train_main
+
+        return train_main(argv[1:])
+    args = build_parser().parse_args(argv)
+    from arm_nav_env.files import OutputExistsError
+
+    try:
+        if args.command == "compare":
+            from app.compare import compare
+
+            args.policy = args.policy or ["lyapunov", str(shipped_model())]
+            compare(args)
+        elif args.command == "rollout":
+            from app.rollout import rollout
+
+            rollout(args)
+        elif args.command == "scenarios":
+            from app.scenarios import scenarios_command
+
+            scenarios_command(args)
+    except OutputExistsError as error:
+        raise SystemExit(f"arm-nav {args.command}: {error}") from None
+    return None
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,42 @@
+"""Policies by name for the ``arm-nav`` commands, and where the shipped PPO model is."""
+
+from __future__ import annotations
+
+from importlib.resources import files
+from pathlib import Path
+from typing import Any
+
+
+def shipped_model() -> Path:
+    """The PPO run folder shipped with the package (``train/models/ppo``, installed as package data)."""
+    return Path(str(files("train") / "models" / "ppo"))
+
+
+def make_policy(spec: str, env: Any) -> tuple[str, Any]:
+    """``(name, policy)`` for ``lyapunov``, ``lyapunov-as-printed``, ``random`` or a saved SB3 model's path."""
+    from arm_nav_env.evaluation import RandomPolicy
+    from baselines import LyapunovPolicy
+
+    if spec == "lyapunov":
+        return "lyapunov", LyapunovPolicy.from_env(env)
+    if spec == "lyapunov-as-printed":
+        return "lyapunov-as-printed", LyapunovPolicy.from_env(env, variant="as-printed")
+    if spec == "random":
+        return "random", RandomPolicy(seed=0)
+    path = Path(spec)
+    if not path.exists():
+        raise SystemExit(
+            f"--policy {spec!r}: not 'lyapunov', 'lyapunov-as-printed', 'random' or an existing model path"
+        )
+    from train.policy import load_policy
+
+    policy = load_policy(path)
+    expected = env.observation_space.shape[-1:]
+    if policy.observation_shape != expected:
+        raise SystemExit(
+            f"model {path} expects observations of shape {policy.observation_shape}, the env gives {expected}"
+        )
+    return (
+        "ppo" if path.resolve() == shipped_model().resolve() else path.stem if path.is_file() else path.name,
+        policy,
+    )

@@ -1,0 +1,58 @@
+"""``arm-nav rollout``: one episode, with a video and a trajectory figure."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import numpy as np
+
+from app.episodes import run_single_episode
+from app.policies import make_policy
+
+
+def rollout(args: argparse.Namespace) -> dict[str, Any]:
+    """One episode with frames, a trajectory figure and a summary."""
+    import gymnasium as gym
+
+    import arm_nav_env  # noqa: F401
+    from arm_nav_env.files import check_writable
+
+    for target in (args.video, args.plot):
+        if target is not None:
+            check_writable(target, args.force)
+    env = gym.make(
+        "TwoLinkArmObstacles-v0", scenario=args.scenario, render_mode="rgb_array" if args.video else None
+    )
+    name, policy = make_policy(args.policy, env)
+    episode = run_single_episode(env, policy, seed=args.seed, record=args.video is not None)
+    base = env.unwrapped
+    if args.video is not None:
+        from arm_nav_env.video import write_video
+
+        write_video(args.video, episode["frames"], fps=base.metadata["render_fps"], force=args.force)
+    if args.plot is not None:
+        from arm_nav_env.plotting import save_figure, trajectory_figure
+
+        theta1, theta2 = np.array(episode["angles"]).T
+        title = f"{name} on {args.scenario} (seed {args.seed}): {episode['outcome']}"
+        fig = trajectory_figure(
+            episode["scenario"],
+            [(name, theta1, theta2)],
+            l1=base.params.l1,
+            l2=base.params.l2,
+            d_max=getattr(policy, "d_max", None),
+            title=title,
+        )
+        save_figure(fig, args.plot, force=args.force)
+    summary = {key: episode[key] for key in ("outcome", "time", "path_length", "min_clearance", "steps")}
+    print(
+        f"{name} on {args.scenario} (seed {args.seed}): {summary['outcome']} after {summary['time']:.2f} s "
+        f"({summary['steps']} steps), path {summary['path_length']:.2f} m, "
+        f"smallest clearance {summary['min_clearance']:.3f} m"
+    )
+    for label, target in (("video", args.video), ("plot", args.plot)):
+        if target is not None:
+            print(f"{label}: {target}")
+    env.close()
+    return summary

@@ -1,0 +1,35 @@
+"""Side-by-side videos of two policies on the same scenarios."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from app.episodes import run_single_episode
+
+
+def write_videos(
+    policies: dict[str, Any], random_set: Sequence[Any], count: int, out: Path, sets: dict
+) -> None:
+    """Side-by-side videos of the first two policies on paper-ex2 and the first ``count − 1`` random scenarios."""
+    import gymnasium as gym
+
+    from arm_nav_env.rendering import caption_frame
+    from arm_nav_env.video import side_by_side, write_video
+
+    names = list(policies)[:2]
+    chosen = [
+        ("paper-ex2", sets["paper-ex2"][0]),
+        *((f"random-{i}", s) for i, s in enumerate(random_set[: count - 1])),
+    ]
+    for label, scenario in chosen:
+        clips = []
+        for name in names:
+            env = gym.make("TwoLinkArmObstacles-v0", scenario=scenario, render_mode="rgb_array")
+            episode = run_single_episode(env, policies[name], seed=0, record=True)
+            clips.append([caption_frame(f, f"{name}: {episode['outcome']}") for f in episode["frames"]])
+            fps = env.unwrapped.metadata["render_fps"]
+            env.close()
+        frames = side_by_side(*clips) if len(clips) == 2 else clips[0]
+        write_video(out / f"{label}.mp4", frames, fps=fps, force=True)
