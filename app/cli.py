@@ -8,10 +8,28 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from app.compare import RANDOM_SET_SEED
 from app.policies import shipped_model
+
+
+def _count(minimum: int, maximum: int | None = None) -> Callable[[str], int]:
+    """An argparse type: a whole number in ``[minimum, maximum]``, else a message naming the rule."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{value} is below the smallest allowed, {minimum}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"{value} is above the largest allowed, {maximum:,}")
+        return value
+
+    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -26,10 +44,15 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="policy to evaluate: lyapunov, lyapunov-as-printed, random, or a model path; repeat for several (default: lyapunov and the shipped PPO model)",
     )
-    c.add_argument("--episodes", type=int, default=500, help="size of the random scenario set (default: 500)")
+    c.add_argument(
+        "--episodes",
+        type=_count(1, 1_000_000),
+        default=500,
+        help="size of the random scenario set (default: 500)",
+    )
     c.add_argument(
         "--seed",
-        type=int,
+        type=_count(0),
         default=RANDOM_SET_SEED,
         help=f"seed of the random scenario set (default: {RANDOM_SET_SEED})",
     )
@@ -45,11 +68,11 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--force", action="store_true", help="overwrite an existing, non-empty output folder")
     c.add_argument(
         "--videos",
-        type=int,
+        type=_count(0),
         default=2,
         help="side-by-side videos to write: paper-ex2, then random scenarios (default: 2; 0 for none)",
     )
-    c.add_argument("--batch-size", type=int, default=1024, help="envs stepped together (default: 1024)")
+    c.add_argument("--batch-size", type=_count(1), default=1024, help="envs stepped together (default: 1024)")
     c.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
     r = commands.add_parser("rollout", help="run one episode; write a video and a trajectory figure")
@@ -63,14 +86,16 @@ def build_parser() -> argparse.ArgumentParser:
         default="paper-ex1",
         help="random, paper-sim1, paper-ex1 or paper-ex2 (default: paper-ex1)",
     )
-    r.add_argument("--seed", type=int, default=0, help="reset seed (default: 0)")
+    r.add_argument("--seed", type=_count(0), default=0, help="reset seed (default: 0)")
     r.add_argument("--video", type=Path, default=None, help="mp4 file to write")
     r.add_argument("--plot", type=Path, default=None, help="PNG trajectory figure to write")
     r.add_argument("--force", action="store_true", help="overwrite existing files")
 
     s = commands.add_parser("scenarios", help="write a seeded random scenario set as JSON")
-    s.add_argument("--count", type=int, default=100, help="number of scenarios (default: 100)")
-    s.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
+    s.add_argument(
+        "--count", type=_count(1, 1_000_000), default=100, help="number of scenarios (default: 100)"
+    )
+    s.add_argument("--seed", type=_count(0), default=0, help="seed (default: 0)")
     s.add_argument("--out", type=Path, required=True, help="JSON file to write")
     s.add_argument("--force", action="store_true", help="overwrite an existing file")
 
@@ -93,6 +118,7 @@ def main(argv: list[str] | None = None) -> None:
 
         return train_main(argv[1:])
     args = build_parser().parse_args(argv)
+    from app.outputs import OutputBusyError
     from arm_nav_env.files import OutputExistsError
 
     try:
@@ -100,7 +126,7 @@ def main(argv: list[str] | None = None) -> None:
             from app.compare import compare
 
             args.policy = args.policy or ["lyapunov", str(shipped_model())]
-            compare(args)
+            compare(args, argv)
         elif args.command == "rollout":
             from app.rollout import rollout
 
@@ -109,7 +135,7 @@ def main(argv: list[str] | None = None) -> None:
             from app.scenarios import scenarios_command
 
             scenarios_command(args)
-    except OutputExistsError as error:
+    except (OutputExistsError, OutputBusyError) as error:
         raise SystemExit(f"arm-nav {args.command}: {error}") from None
     return None
 

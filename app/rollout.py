@@ -18,6 +18,14 @@ def rollout(args: argparse.Namespace) -> dict[str, Any]:
     import arm_nav_env  # noqa: F401
     from arm_nav_env.files import check_writable
 
+    for flag, target, suffixes in (
+        ("--video", args.video, (".mp4",)),
+        ("--plot", args.plot, (".png", ".pdf", ".svg")),
+    ):
+        if target is not None and target.suffix.lower() not in suffixes:
+            raise SystemExit(f"arm-nav rollout: {flag} {target} must end in {' or '.join(suffixes)}")
+    if args.video is not None and args.plot is not None and args.video.absolute() == args.plot.absolute():
+        raise SystemExit(f"arm-nav rollout: --video and --plot are the same file {args.video}")
     for target in (args.video, args.plot):
         if target is not None:
             check_writable(target, args.force)

@@ -1,0 +1,179 @@
+"""The app's output folders: built aside, replaced whole, never mixed, never written by two runs at once.
+
+Subprocess runs of ``arm-nav`` (exit code, message, and the folder's files and
+their bytes before and after), including SIGINT and SIGTERM in the middle of
+a run and two runs on one ``--out`` at once.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("matplotlib", reason="arm-nav compare needs the 'plot' extra")
+
+QUICK = ["--policy", "lyapunov", "--episodes", "3", "--videos", "0", "--no-progress", "--batch-size", "8"]
+
+
+def arm_nav(*args: str, **kwargs) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=600, **kwargs
+    )
+
+
+def snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def strays(parent: Path) -> list[str]:
+    return sorted(p.name for p in parent.iterdir() if p.name.startswith("."))
+
+
+@pytest.fixture(scope="module")
+def previous(tmp_path_factory) -> tuple[Path, dict[str, bytes]]:
+    """A finished compare run with a stale extra file in it, as a user's earlier results."""
+    out = tmp_path_factory.mktemp("runs") / "out"
+    result = arm_nav("compare", "--out", str(out), *QUICK)
+    assert result.returncode == 0, result.stderr
+    (out / "random-1.mp4").write_bytes(b"a video of an older run")
+    return out, snapshot(out)
+
+
+def test_results_record_a_command_that_reruns(previous):
+    out, _ = previous
+    command = json.loads((out / "results.json").read_text())["meta"]["command"]
+    assert command.startswith("arm-nav compare --out ") and command.endswith(" ".join(QUICK))
+
+
+def test_an_existing_folder_is_refused_without_force_and_nothing_changes(previous):
+    out, before = previous
+    result = arm_nav("compare", "--out", str(out), *QUICK)
+    assert result.returncode != 0 and "already exists and is not empty; pass --force" in result.stderr
+    assert "Traceback" not in result.stderr
+    assert snapshot(out) == before and strays(out.parent) == []
+
+
+def test_force_replaces_the_whole_folder(tmp_path, previous):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "random-1.mp4").write_bytes(b"stale")
+    (out / "notes.txt").write_text("stale")
+    result = arm_nav("compare", "--out", str(out), "--force", *QUICK)
+    assert result.returncode == 0, result.stderr
+    assert sorted(snapshot(out)) == [
+        "episodes.csv",
+        "outcomes.png",
+        "results.csv",
+        "results.json",
+        "table.md",
+    ]
+    assert strays(tmp_path) == []
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_run_interrupted_while_writing_leaves_the_previous_results_byte_identical(
+    tmp_path, previous, signum
+):
+    pytest.importorskip("pygame", reason="videos need the 'render' extra")
+    pytest.importorskip("moviepy", reason="videos need the 'video' extra")
+    out = tmp_path / "out"
+    out.mkdir()
+    _, before = previous
+    for name, data in before.items():
+        (out / name).write_bytes(data)
+    # The tables are written first and the video last: interrupt between the two.
+    run = ["--policy", "lyapunov", "--episodes", "3", "--videos", "1", "--no-progress", "--batch-size", "8"]
+    process = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "compare", "--out", str(out), "--force", *run],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 300
+    while not list(tmp_path.glob(".out.building-*/results.json")):
+        assert process.poll() is None and time.monotonic() < deadline, process.stderr.read()
+        time.sleep(0.02)
+    process.send_signal(signum)
+    process.wait(timeout=120)
+    assert process.returncode != 0
+    assert snapshot(out) == before  # not one new table next to the old ones
+    assert strays(tmp_path) == []  # no building folder, no lock, no hidden temporary files
+
+
+def test_two_runs_on_one_folder_one_wins_and_the_other_is_refused(tmp_path):
+    out = tmp_path / "out"
+    slower = ["--policy", "lyapunov", "--episodes", "300", "--videos", "0", "--no-progress"]
+    first = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "compare", "--out", str(out), *slower],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 300
+    while not (tmp_path / ".out.lock").exists():
+        assert first.poll() is None and time.monotonic() < deadline, first.stderr.read()
+        time.sleep(0.05)
+    second = arm_nav("compare", "--out", str(out), "--force", *QUICK)
+    first.wait(timeout=600)
+    assert second.returncode != 0 and f"(pid {first.pid}) is writing" in second.stderr
+    assert first.returncode == 0, first.stderr.read()
+    results = json.loads((out / "results.json").read_text())
+    assert results["meta"]["random_set"]["episodes"] == 300
+    assert strays(tmp_path) == []
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["compare", "--episodes", "0"], "argument --episodes: 0 is below the smallest allowed, 1"),
+        (["compare", "--episodes", "-5"], "argument --episodes: -5 is below the smallest allowed, 1"),
+        (
+            ["compare", "--episodes", "100000000"],
+            "argument --episodes: 100000000 is above the largest allowed",
+        ),
+        (["compare", "--batch-size", "0"], "argument --batch-size: 0 is below the smallest allowed, 1"),
+        (["compare", "--seed", "-1"], "argument --seed: -1 is below the smallest allowed, 0"),
+        (["compare", "--videos", "x"], "argument --videos: 'x' is not a whole number"),
+        (["scenarios", "--count", "-3"], "argument --count: -3 is below the smallest allowed, 1"),
+        (["compare", "--policy", "lyapunov", "--policy", "lyapunov"], "two policies are named 'lyapunov'"),
+        (["rollout", "--video", "x.gif"], "--video x.gif must end in .mp4"),
+        (["rollout", "--video", "a.mp4", "--plot", "a.mp4"], "--plot a.mp4 must end in .png or .pdf or .svg"),
+    ],
+)
+def test_bad_flags_get_a_one_line_message_and_create_nothing(tmp_path, args, message):
+    out = ["--out", str(tmp_path / "target")] if args[0] in ("compare", "scenarios") else []
+    result = arm_nav(*args, *out, cwd=tmp_path)
+    assert result.returncode != 0
+    assert message in result.stderr and "Traceback" not in result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_stale_lock_of_a_killed_run_is_taken_over(tmp_path):
+    out = tmp_path / "out"
+    (tmp_path / ".out.lock").write_text("999999999")  # no such process
+    result = arm_nav("compare", "--out", str(out), *QUICK)
+    assert result.returncode == 0, result.stderr
+    assert strays(tmp_path) == [] and (out / "results.json").is_file()
+
+
+def test_a_file_in_place_of_the_folder_is_refused(tmp_path):
+    out = tmp_path / "out"
+    out.write_text("mine")
+    result = arm_nav("compare", "--out", str(out), "--force", *QUICK)
+    assert result.returncode != 0 and "is a file, not a folder" in result.stderr
+    assert out.read_text() == "mine"
+
+
+def test_the_process_keeps_the_usual_modes(tmp_path):
+    out = tmp_path / "out"
+    result = arm_nav("compare", "--out", str(out), *QUICK)
+    assert result.returncode == 0, result.stderr
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (out.stat().st_mode & 0o777) == 0o777 & ~umask
