@@ -112,11 +112,11 @@ def main(argv: list[str] | None = None) -> None:
     if argv[:1] == ["reproduce"]:
         from baselines.reproduce import main as reproduce_main
 
-        return reproduce_main(argv[1:])
+        return reproduce_main(argv[1:], prog="arm-nav reproduce")
     if argv[:1] == ["train"]:
         from train.ppo import main as train_main
 
-        return train_main(argv[1:])
+        return train_main(argv[1:], prog="arm-nav train")
     args = build_parser().parse_args(argv)
     from app.outputs import OutputBusyError
     from arm_nav_env.files import OutputExistsError
@@ -135,7 +135,7 @@ def main(argv: list[str] | None = None) -> None:
             from app.scenarios import scenarios_command
 
             scenarios_command(args)
-    except (OutputExistsError, OutputBusyError) as error:
+    except (OutputExistsError, OutputBusyError, ValueError) as error:  # our errors name the field and rule
         raise SystemExit(f"arm-nav {args.command}: {error}") from None
     return None
 

@@ -31,7 +31,7 @@ def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     import gymnasium as gym
 
     import arm_nav_env
-    from arm_nav_env.scenario import scenarios_from_json
+    from arm_nav_env.scenario import read_scenario_file
 
     check_output_folder(args.out, args.force)  # before anything is loaded or run
     env = gym.make("TwoLinkArmObstacles-v0")
@@ -45,9 +45,14 @@ def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         policies[name] = policy
     if args.scenarios is not None:
         random_name = Path(args.scenarios).stem
-        random_set = scenarios_from_json(Path(args.scenarios).read_text(encoding="utf-8"))
-        for scenario in random_set:
-            env.unwrapped.params.resolve(scenario)
+        try:
+            random_set = read_scenario_file(args.scenarios)
+            for index, scenario in enumerate(random_set):
+                env.unwrapped.params.resolve(
+                    scenario, where=f"scenario file {args.scenarios}: scenarios[{index}]"
+                )
+        except ValueError as error:
+            raise SystemExit(f"arm-nav compare: {error}") from None
     else:
         random_name = "random"
         random_set = env.unwrapped.params.draw(["random"] * args.episodes, np.random.default_rng(args.seed))

@@ -44,6 +44,14 @@ class ArmNavVecEnv(VecEnv):
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
 
+    def set_options(self, options: list[dict] | dict | None = None) -> None:
+        """SB3's ``set_options``; like the env's ``reset``, only the ``scenario`` key is accepted."""
+        for entry in options if isinstance(options, list) else [options]:
+            unknown = sorted(set(entry or {}) - {"scenario"})
+            if unknown:
+                raise ValueError(f"reset options has unknown keys {unknown}; only 'scenario' is accepted")
+        super().set_options(options)
+
     def reset(self) -> np.ndarray:
         seed = self._seeds[0]
         specs = [options.get("scenario") for options in self._options]

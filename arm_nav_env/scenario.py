@@ -10,6 +10,7 @@ import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -21,17 +22,31 @@ Point = tuple[float, float]
 Obstacle = tuple[float, float, float]
 
 
+def _is_real(value: Any) -> bool:
+    """A real number: an int or a float (numpy's too), not a bool or a string."""
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(
+        value, bool | np.bool_
+    )
+
+
+def _numbers(field: str, value: Any, count: int, what: str) -> tuple[float, ...]:
+    """``value`` as ``count`` finite floats, or a ``ValueError`` naming ``field``."""
+    if isinstance(value, str | bytes) or not isinstance(value, Sequence | np.ndarray) or len(value) != count:
+        raise ValueError(f"scenario.{field} must be {what}, got {value!r}")
+    if not all(_is_real(v) for v in value):
+        raise ValueError(f"scenario.{field} must be {what}, got {value!r}")
+    numbers = tuple(float(v) for v in value)
+    if not all(math.isfinite(v) for v in numbers):
+        raise ValueError(f"scenario.{field} must be finite, got {numbers}")
+    return numbers
+
+
 def _finite_point(field: str, value: Sequence[float]) -> Point:
     if type(value) is tuple and len(value) == 2:  # the common case, checked fast
         x, y = value
         if type(x) is float and type(y) is float and math.isfinite(x) and math.isfinite(y):
             return value
-    try:
-        x, y = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise ValueError(f"scenario.{field} must be a pair (x, y) of numbers, got {value!r}") from None
-    if not (math.isfinite(x) and math.isfinite(y)):
-        raise ValueError(f"scenario.{field} must be finite, got ({x}, {y})")
+    x, y = _numbers(field, value, 2, "a pair (x, y) of numbers")
     return x, y
 
 
@@ -71,6 +86,8 @@ class Scenario:
         # Normalise to floats and tuples so that scenarios compare, hash and pickle cleanly.
         object.__setattr__(self, "start", _finite_point("start", self.start))
         object.__setattr__(self, "target", _finite_point("target", self.target))
+        if not _is_real(self.target_radius):
+            raise ValueError(f"scenario.target_radius must be a number, got {self.target_radius!r}")
         radius = float(self.target_radius)
         if not math.isfinite(radius) or radius <= 0.0:
             raise ValueError(f"scenario.target_radius must be finite and > 0, got {self.target_radius}")
@@ -80,14 +97,7 @@ class Scenario:
             if _plain_obstacle(obstacle):  # the common case, checked fast (random scenarios make many)
                 obstacles.append(obstacle)
                 continue
-            try:
-                ox, oy, r = (float(v) for v in obstacle)
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f"scenario.obstacles[{index}] must be a triple (ox, oy, r), got {obstacle!r}"
-                ) from None
-            if not all(math.isfinite(v) for v in (ox, oy, r)):
-                raise ValueError(f"scenario.obstacles[{index}] must be finite, got ({ox}, {oy}, {r})")
+            ox, oy, r = _numbers(f"obstacles[{index}]", obstacle, 3, "a triple (ox, oy, r) of numbers")
             if r <= 0.0:
                 raise ValueError(f"scenario.obstacles[{index}] radius must be > 0, got {r}")
             obstacles.append((ox, oy, r))
@@ -111,17 +121,22 @@ class Scenario:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Scenario:
         """Inverse of :meth:`to_dict`; ``target_radius`` and ``obstacles`` are optional."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"scenario must be an object with start and target, got {data!r}")
         unknown = set(data) - {"start", "target", "target_radius", "obstacles"}
         if unknown:
             raise ValueError(f"scenario has unknown fields {sorted(unknown)}")
         for field in ("start", "target"):
             if field not in data:
                 raise ValueError(f"scenario.{field} is missing")
+        obstacles = data.get("obstacles", ())
+        if isinstance(obstacles, str | bytes) or not isinstance(obstacles, Sequence):
+            raise ValueError(f"scenario.obstacles must be a list of (ox, oy, r), got {obstacles!r}")
         return cls(
-            start=tuple(data["start"]),
-            target=tuple(data["target"]),
+            start=data["start"],
+            target=data["target"],
             target_radius=data.get("target_radius", 0.2),
-            obstacles=tuple(tuple(o) for o in data.get("obstacles", ())),
+            obstacles=tuple(obstacles),
         )
 
 
@@ -131,16 +146,46 @@ def scenarios_to_json(scenarios: Iterable[Scenario]) -> str:
     return json.dumps(body, indent=1)
 
 
-def scenarios_from_json(text: str) -> list[Scenario]:
-    """Parse the format written by :func:`scenarios_to_json`; a bare list of scenarios works too."""
-    body = json.loads(text)
+def scenarios_from_json(text: str, source: str = "scenario file") -> list[Scenario]:
+    """Parse the format written by :func:`scenarios_to_json`; a bare list of scenarios works too.
+
+    Errors are ``ValueError`` naming ``source``, the entry's index and the field.
+    """
+    try:
+        body = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{source} is not JSON: {error}") from None
     if isinstance(body, dict):
         if body.get("format") != SCENARIO_FORMAT:
-            raise ValueError(f"scenario file format must be {SCENARIO_FORMAT!r}, got {body.get('format')!r}")
+            raise ValueError(f"{source}: format must be {SCENARIO_FORMAT!r}, got {body.get('format')!r}")
         body = body.get("scenarios")
     if not isinstance(body, list):
-        raise ValueError("scenario file must hold a list of scenarios")
-    return [Scenario.from_dict(item) for item in body]
+        raise ValueError(f"{source} must hold a list of scenarios")
+    if not body:
+        raise ValueError(f"{source} holds no scenarios")
+    scenarios = []
+    for index, item in enumerate(body):
+        try:
+            scenarios.append(Scenario.from_dict(item))
+        except ValueError as error:
+            raise ValueError(f"{source}: scenarios[{index}]: {error}") from None
+    return scenarios
+
+
+def read_scenario_file(path: str | Path) -> list[Scenario]:
+    """The scenarios of a JSON file (:func:`scenarios_from_json`), or a ``ValueError`` naming the file."""
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"scenario file {path} does not exist")
+    if not path.is_file():
+        raise ValueError(f"scenario file {path} is not a file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"scenario file {path} is not text (UTF-8 JSON)") from None
+    if not text.strip():
+        raise ValueError(f"scenario file {path} is empty")
+    return scenarios_from_json(text, source=f"scenario file {path}")
 
 
 SCENARIO_FORMAT = "arm-nav-scenarios/1"

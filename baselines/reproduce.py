@@ -245,18 +245,21 @@ def reproduce(
     return runs
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Command-line entry point."""
-    parser = argparse.ArgumentParser(
-        prog="python -m baselines.reproduce", description=__doc__.split("\n\n")[0]
-    )
+def main(argv: list[str] | None = None, prog: str = "python -m baselines.reproduce") -> None:
+    """Command-line entry point (``arm-nav reproduce`` passes its own ``prog``)."""
+    from arm_nav_env.files import OutputExistsError
+
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--out", type=Path, default=Path("reproduction"), help="output folder for figures and table"
     )
     parser.add_argument("--force", action="store_true", help="reuse a non-empty output folder")
     parser.add_argument("--no-files", action="store_true", help="only print the table")
     args = parser.parse_args(argv)
-    reproduce(None if args.no_files else args.out, force=args.force)
+    try:
+        reproduce(None if args.no_files else args.out, force=args.force)
+    except OutputExistsError as error:
+        parser.error(str(error))
 
 
 if __name__ == "__main__":

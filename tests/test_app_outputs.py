@@ -177,3 +177,60 @@ def test_the_process_keeps_the_usual_modes(tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert (out.stat().st_mode & 0o777) == 0o777 & ~umask
+
+
+GOOD = {"start": [8.0, -5.0], "target": [5.0, 8.0]}
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (None, "does not exist"),
+        ("", "is empty"),
+        ("{not json", "is not JSON"),
+        (b"\x89PNG\x00\xff\xfe", "is not text"),
+        ("[]", "holds no scenarios"),
+        ('{"format": "other/2", "scenarios": []}', "format must be 'arm-nav-scenarios/1', got 'other/2'"),
+        (json.dumps([GOOD, {"start": [8.0, -5.0]}]), "scenarios[1]: scenario.target is missing"),
+        (
+            json.dumps([{**GOOD, "start": "85"}]),
+            "scenarios[0]: scenario.start must be a pair (x, y) of numbers, got '85'",
+        ),
+        (
+            json.dumps([{**GOOD, "target_radius": True}]),
+            "scenarios[0]: scenario.target_radius must be a number, got True",
+        ),
+        (
+            json.dumps([GOOD, GOOD, {**GOOD, "obstacles": [[8.0, -5.0, 0.3]]}]),
+            "scenarios[2].start=(8.0, -5.0) puts the arm in collision",
+        ),
+    ],
+)
+def test_a_bad_scenario_file_is_named_with_the_entry_and_the_field(tmp_path, content, message):
+    path = tmp_path / "mine.json"
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    elif content is not None:
+        path.write_text(content)
+    result = arm_nav("compare", "--scenarios", str(path), "--out", str(tmp_path / "out"), *QUICK)
+    assert result.returncode != 0 and "Traceback" not in result.stderr
+    assert f"scenario file {path}" in result.stderr and message in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_folder_given_as_the_scenario_file_is_named(tmp_path):
+    result = arm_nav("compare", "--scenarios", str(tmp_path), "--out", str(tmp_path / "out"), *QUICK)
+    assert result.returncode != 0 and f"scenario file {tmp_path} is not a file" in result.stderr
+
+
+def test_a_scenario_file_named_like_a_preset_keeps_the_presets_row(tmp_path):
+    path = tmp_path / "paper-ex1.json"
+    path.write_text(json.dumps([{"start": [6.0, 7.0], "target": [8.0, -6.0]}]))
+    out = tmp_path / "out"
+    result = arm_nav("compare", "--scenarios", str(path), "--out", str(out), *QUICK)
+    assert result.returncode == 0, result.stderr
+    results = json.loads((out / "results.json").read_text())["results"]["lyapunov"]
+    assert set(results) == {"paper-sim1", "paper-ex1", "paper-ex2", "paper-ex1 (file)"}
+    assert results["paper-ex1"]["smallest_clearance"] == pytest.approx(
+        0.411, abs=1e-3
+    )  # the preset's obstacle

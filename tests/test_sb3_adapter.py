@@ -128,3 +128,14 @@ def test_ppo_learns_the_opposite_when_progress_is_penalised(one_torch_thread):
     # The negative control: the probe follows the reward, it does not pass by itself.
     _, (cosine_after, covered_after) = train_briefly("native", progress=-1.0)
     assert cosine_after < -0.5 and covered_after < 0.0
+
+
+def test_unknown_reset_options_are_refused_as_by_the_env():
+    from arm_nav_env.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(2, seed=0)
+    with pytest.raises(ValueError, match=r"unknown keys \['scnario'\]; only 'scenario' is accepted"):
+        venv.set_options({"scnario": "paper-ex1"})
+    venv.set_options({"scenario": "paper-ex1"})
+    venv.reset()
+    assert [s.start for s in venv.venv.scenarios] == [(8.0, -5.0)] * 2

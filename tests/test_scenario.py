@@ -138,3 +138,19 @@ def test_json_round_trip():
         Scenario.from_dict({"start": [8, -5], "target": [5, 8], "speed": 3})
     with pytest.raises(ValueError, match="format"):
         scenarios_from_json('{"format": "other", "scenarios": []}')
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        ({"start": "85"}, r"scenario\.start must be a pair \(x, y\) of numbers, got '85'"),
+        ({"start": (8, True)}, r"scenario\.start must be a pair"),
+        ({"target_radius": True}, r"scenario\.target_radius must be a number, got True"),
+        ({"target_radius": "0.2"}, r"scenario\.target_radius must be a number"),
+        ({"obstacles": ((1.0, 2.0, "0.3"),)}, r"scenario\.obstacles\[0\] must be a triple"),
+        ({"obstacles": ((1.0, 2.0),)}, r"scenario\.obstacles\[0\] must be a triple"),
+    ],
+)
+def test_scenario_fields_are_strictly_typed(fields, message):
+    with pytest.raises(ValueError, match=message):
+        Scenario(**{"start": (8.0, -5.0), "target": (5.0, 8.0), **fields})

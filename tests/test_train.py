@@ -55,7 +55,7 @@ def test_smoke_training_writes_a_model_that_loads_and_resumes(tmp_path):
     action, _ = policy.predict(obs)
     assert env.action_space.contains(action.astype(np.float32))
     assert (out / "checkpoints" / "ppo_1024_steps.zip").exists()
-    with pytest.raises(FileExistsError, match="--force"):
+    with pytest.raises(SystemExit):  # refused with a message: see test_an_existing_run_folder_is_refused...
         main([*SMOKE, "--out", str(out)])
     # Resume from the first checkpoint to 3072 steps in all.
     resumed = tmp_path / "resumed"
@@ -78,7 +78,7 @@ def test_smoke_training_writes_a_model_that_loads_and_resumes(tmp_path):
 def test_same_seed_same_run(tmp_path):
     from stable_baselines3 import PPO
 
-    args = [*SMOKE, "--eval-freq", "0", "--checkpoint-freq", "0", "--seed", "5"]
+    args = [*SMOKE, "--eval-freq", "100000", "--checkpoint-freq", "0", "--seed", "5"]
     main([*args, "--out", str(tmp_path / "a")])
     main([*args, "--out", str(tmp_path / "b")])
     a = PPO.load(tmp_path / "a" / "model.zip").policy.state_dict()
@@ -124,3 +124,89 @@ def test_real_training_learns_to_reach_targets(tmp_path):
     with (out / "evaluations.csv").open() as handle:
         rates = [float(row["success_rate"]) for row in csv.DictReader(handle)]
     assert rates[-1] >= 0.4
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--n-envs", "0"], "--n-envs must be >= 1, got 0"),
+        (["--total-timesteps", "0"], "--total-timesteps must be >= 1, got 0"),
+        (["--total-timesteps", "-5"], "--total-timesteps must be >= 1, got -5"),
+        (["--eval-freq", "0"], "--eval-freq must be >= 1, got 0"),
+        (["--eval-episodes", "0"], "--eval-episodes must be >= 1, got 0"),
+        (["--resume", "missing.zip"], "--resume missing.zip: no such checkpoint file"),
+        (["--env-kwarg", "unknown=1"], "--env-kwarg unknown=...: not an env argument"),
+        (["--env-kwarg", "l1=abc"], "--env-kwarg: l1 must be a real number, got 'abc'"),
+    ],
+)
+def test_bad_training_options_exit_with_a_message_and_leave_nothing(tmp_path, capsys, args, message):
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit) as exit_:
+        main([*args, "--out", str(out)], prog="arm-nav train")
+    assert exit_.value.code == 2
+    error = capsys.readouterr().err
+    assert message in error and error.startswith("usage: arm-nav train")
+    assert not out.exists()
+
+
+def test_an_existing_run_folder_is_refused_before_anything_runs(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "model.zip").write_bytes(b"mine")
+    with pytest.raises(SystemExit):
+        main(["--out", str(out)])
+    assert "already exists and is not empty; pass --force" in capsys.readouterr().err
+    assert [p.name for p in out.iterdir()] == ["model.zip"]
+
+
+def test_training_help_names_the_command_and_has_no_markup(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"], prog="arm-nav train")
+    text = capsys.readouterr().out
+    assert text.startswith("usage: arm-nav train") and "``" not in text
+
+
+def test_a_short_run_evaluates_once_at_the_end_and_a_resume_keeps_the_better_best_model(tmp_path):
+    out = tmp_path / "run"
+    short = [*SMOKE, "--eval-freq", "100000", "--checkpoint-freq", "1024"]
+    main([*short, "--out", str(out)])
+    rows = (out / "evaluations.csv").read_text().splitlines()
+    assert len(rows) == 2 and "mean_reward" in rows[0]  # header and one evaluation, at 2048 steps
+    # An earlier perfect score: resuming into the same folder must not replace that best model.
+    with (out / "evaluations.csv").open("a") as handle:
+        handle.write("0,1.0,0.0,0.0,0.0,10.0,0.0\n")
+    best = (out / "best" / "model.zip").read_bytes()
+    main(
+        [
+            *short,
+            "--total-timesteps",
+            "3072",
+            "--out",
+            str(out),
+            "--force",
+            "--resume",
+            str(out / "checkpoints" / "ppo_1024_steps.zip"),
+        ]
+    )
+    assert (out / "best" / "model.zip").read_bytes() == best
+    assert (out / "config.json").exists() and (out / "config-resumed-1.json").exists()
+    first = json.loads((out / "config.json").read_text())
+    assert first["resolved"]["total_timesteps"] == 2048
+
+
+def test_a_model_without_its_normalisation_or_with_broken_files_is_named(tmp_path):
+    import shutil
+
+    run = tmp_path / "ppo"
+    shutil.copytree(shipped_model(), run, ignore=shutil.ignore_patterns("stage*"))
+    (run / "vecnormalize.pkl").unlink()
+    with pytest.raises(ValueError, match=r"was trained with VecNormalize, but .*vecnormalize.pkl is missing"):
+        load_policy(run)
+    shutil.copy(shipped_model() / "vecnormalize.pkl", run / "vecnormalize.pkl")
+    (run / "vecnormalize.pkl").write_bytes(b"not a pickle")
+    with pytest.raises(ValueError, match=r"vecnormalize.pkl is not readable VecNormalize statistics"):
+        load_policy(run)
+    data = (shipped_model() / "model.zip").read_bytes()
+    (run / "model.zip").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match=r"model.zip is not a readable SB3 model"):
+        load_policy(run)

@@ -53,22 +53,59 @@ class NormalizedPolicy:
 
 
 def load_policy(path: str | Path, device: str = "cpu") -> NormalizedPolicy:
-    """Load ``model.zip`` (a file, or a run folder holding it) and the ``vecnormalize.pkl`` beside it."""
+    """Load ``model.zip`` (a file, or a run folder holding it) and the ``vecnormalize.pkl`` beside it.
+
+    Raises ``ValueError`` naming the file if the model or the statistics
+    cannot be read, and if the run's ``config.json`` says it trained with
+    observation normalisation but no statistics lie beside the model (without
+    them the policy would see unscaled observations and fail silently).
+    """
     from stable_baselines3 import PPO
 
     path = Path(path)
     model_path = path / MODEL_FILE if path.is_dir() else path
     if not model_path.exists():
         raise FileNotFoundError(f"no trained model at {model_path}")
-    model = PPO.load(model_path, device=device)
+    try:
+        model = PPO.load(model_path, device=device)
+    except Exception as error:  # SB3 raises many kinds for a truncated or foreign zip
+        raise ValueError(
+            f"{model_path} is not a readable SB3 model ({type(error).__name__}: {error})"
+        ) from None
     stats_path = _normalization_beside(model_path)
     if stats_path is None:
+        if _trained_with_normalized_observations(model_path):
+            raise ValueError(
+                f"{model_path} was trained with VecNormalize, but {model_path.with_name(NORMALIZATION_FILE)} "
+                "is missing; copy it beside the model"
+            )
         return NormalizedPolicy(model)
-    with stats_path.open("rb") as handle:
-        vecnormalize = pickle.load(handle)
-    if not vecnormalize.norm_obs:
+    try:
+        with stats_path.open("rb") as handle:
+            vecnormalize = pickle.load(handle)
+        norm_obs = vecnormalize.norm_obs
+    except Exception as error:  # a corrupt or foreign pickle
+        raise ValueError(
+            f"{stats_path} is not readable VecNormalize statistics ({type(error).__name__}: {error})"
+        ) from None
+    if not norm_obs:
         return NormalizedPolicy(model)
     return NormalizedPolicy(model, vecnormalize.obs_rms, vecnormalize.clip_obs, vecnormalize.epsilon)
+
+
+def _trained_with_normalized_observations(model_path: Path) -> bool:
+    """Whether the run folder's ``config.json`` (beside the model, or one level up) records ``norm_obs``."""
+    import json
+
+    for folder in (model_path.parent, model_path.parent.parent):
+        config = folder / "config.json"
+        if config.is_file():
+            try:
+                normalize = json.loads(config.read_text(encoding="utf-8"))["resolved"]["normalize"]
+            except (ValueError, KeyError, TypeError):
+                return False
+            return bool(normalize.get("norm_obs", False)) if isinstance(normalize, dict) else bool(normalize)
+    return False
 
 
 def _normalization_beside(model_path: Path) -> Path | None:

@@ -58,7 +58,7 @@ class Args:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     """Keyword arguments of the env, given as ``--env-kwarg key=value`` (YAML values)."""
     eval_freq: int = 100_000
-    """Evaluate every this many timesteps (0: never)."""
+    """Evaluate every this many timesteps, and once more at the end if no evaluation ran."""
     eval_episodes: int = 200
     """Size of the fixed evaluation scenario set."""
     checkpoint_freq: int = 500_000
@@ -69,10 +69,14 @@ class Args:
     """Show a progress bar (tqdm and rich)."""
 
 
-def parse_args(argv: list[str] | None = None) -> Args:
-    """Build :class:`Args` from the command line; each option's help is its field docstring."""
+def parse_args(argv: list[str] | None = None, prog: str = "python -m train.ppo") -> Args:
+    """Build :class:`Args` from the command line and check it; each option's help is its field docstring.
+
+    Every value is checked here, before anything is created: a bad one exits
+    with a one-line message (argparse's ``error``).
+    """
     docs = _field_docs()
-    parser = argparse.ArgumentParser(prog="python -m train.ppo", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0].replace("``", ""))
     defaults = Args()
     for item in fields(Args):
         flag = "--" + item.name.replace("_", "-")
@@ -104,7 +108,52 @@ def parse_args(argv: list[str] | None = None) -> Args:
             parser.error(f"--env-kwarg needs KEY=VALUE, got {pair!r}")
         env_kwargs[key] = yaml.safe_load(text)
     values["env_kwargs"] = env_kwargs
-    return Args(**values)
+    args = Args(**values)
+    problem = _problem(args)
+    if problem:
+        parser.error(problem)
+    return args
+
+
+VECTOR_ENV_ONLY = ("num_threads",)
+"""``--env-kwarg`` keys of the vector env that are not :class:`arm_nav_env.EnvParams` fields."""
+
+
+def _problem(args: Args) -> str | None:
+    """What is wrong with ``args``, if anything, as a message naming the option."""
+    from dataclasses import fields as dataclass_fields
+
+    from arm_nav_env.core import EnvParams
+    from arm_nav_env.files import OutputExistsError
+
+    for name, value, minimum in (
+        ("--n-envs", args.n_envs, 1),
+        ("--total-timesteps", args.total_timesteps, 1),
+        ("--eval-freq", args.eval_freq, 1),
+        ("--eval-episodes", args.eval_episodes, 1),
+        ("--checkpoint-freq", args.checkpoint_freq, 0),
+        ("--torch-threads", args.torch_threads, 0),
+    ):
+        if value is not None and value < minimum:
+            return f"{name} must be >= {minimum}, got {value}"
+    if args.resume is not None and not args.resume.is_file():
+        return f"--resume {args.resume}: no such checkpoint file"
+    known = {item.name for item in dataclass_fields(EnvParams)} | set(VECTOR_ENV_ONLY)
+    for key in args.env_kwargs:
+        if key not in known:
+            return f"--env-kwarg {key}=...: not an env argument; known: {', '.join(sorted(known))}"
+    try:
+        EnvParams(**{k: v for k, v in args.env_kwargs.items() if k not in VECTOR_ENV_ONLY})
+    except ValueError as error:
+        return f"--env-kwarg: {error}"
+    out = Path(args.out)
+    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not args.force)):
+        return str(
+            OutputExistsError(
+                f"--out {out} already exists and is not empty; pass --force to reuse it (to resume)"
+            )
+        )
+    return None
 
 
 def _field_docs() -> dict[str, str]:
@@ -117,7 +166,8 @@ def _field_docs() -> dict[str, str]:
     docs: dict[str, str] = {}
     for node, following in itertools.pairwise(body):
         if isinstance(node, ast.AnnAssign) and isinstance(following, ast.Expr):
-            docs[node.target.id] = " ".join(str(following.value.value).split())  # type: ignore[attr-defined]
+            text = " ".join(str(following.value.value).split()).replace("``", "")  # type: ignore[attr-defined]
+            docs[node.target.id] = text
     return docs
 
 
@@ -204,7 +254,11 @@ def train(args: Args) -> Path:
         "hyperparams_entry": yaml.safe_load(args.hyperparams.read_text(encoding="utf-8"))[args.env_id],
         "versions": _versions(),
     }
-    write_text(out / "config.json", json.dumps(config, indent=2, default=str) + "\n", force=True)
+    # A resumed run into the same folder keeps the first stage's config and adds its own beside it.
+    config_name = "config.json"
+    if (out / config_name).exists():
+        config_name = f"config-resumed-{len(list(out.glob('config-resumed-*.json'))) + 1}.json"
+    write_text(out / config_name, json.dumps(config, indent=2, default=str) + "\n", force=True)
     write_text(
         out / "command.txt", shlex.join([sys.executable, "-m", "train.ppo", *sys.argv[1:]]) + "\n", force=True
     )
@@ -241,7 +295,8 @@ def train(args: Args) -> Path:
             self.next_eval = (
                 (model.num_timesteps // args.eval_freq + 1) * args.eval_freq if args.eval_freq else None
             )
-            self.best: tuple[float, float] | None = None
+            self.best: tuple[float, float] | None = _previous_best(out / "evaluations.csv")
+            self.evaluations = 0
 
         def _on_step(self) -> bool:
             if self.next_eval is not None and self.num_timesteps >= self.next_eval:
@@ -261,6 +316,9 @@ def train(args: Args) -> Path:
                 self.logger.record(f"eval/{name}_rate", row[f"{name}_rate"])
             row["time_to_target"] = summary["time_to_target"]["value"]
             self.logger.record("eval/time_to_target", row["time_to_target"])
+            row["mean_reward"] = summary["episode_return"]["value"]
+            self.logger.record("eval/mean_reward", row["mean_reward"])  # as SB3's EvalCallback names it
+            self.evaluations += 1
             # Keep the best model on the evaluation set (success, then fewer collisions).
             score = (row["success_rate"], -row["collision_rate"])
             if self.best is None or score > self.best:
@@ -278,7 +336,8 @@ def train(args: Args) -> Path:
                     writer.writeheader()
                 writer.writerow(row)
 
-    callbacks: list[Any] = [SuccessRateCallback()]
+    evaluation = SuccessRateCallback()
+    callbacks: list[Any] = [evaluation]
     if args.checkpoint_freq > 0:
         callbacks.append(
             CheckpointCallback(
@@ -297,12 +356,26 @@ def train(args: Args) -> Path:
             progress_bar=args.progress_bar,
             tb_log_name="ppo",
         )
+        if evaluation.evaluations == 0:  # a run shorter than --eval-freq still reports once
+            evaluation.evaluate()
+            model.logger.dump(model.num_timesteps)
     write_atomically(out / MODEL_FILE, lambda tmp: model.save(tmp), force=True)
     if isinstance(env, VecNormalize):
         write_atomically(out / NORMALIZATION_FILE, lambda tmp: env.save(str(tmp)), force=True)
     env.close()
     print(f"trained {model.num_timesteps} timesteps; model at {out / MODEL_FILE}")
     return out / MODEL_FILE
+
+
+def _previous_best(path: Path) -> tuple[float, float] | None:
+    """The best (success rate, −collision rate) in an earlier run's ``evaluations.csv``, if resuming into it."""
+    if not path.exists():
+        return None
+    with path.open(newline="", encoding="utf-8") as handle:
+        scores = [
+            (float(row["success_rate"]), -float(row["collision_rate"])) for row in csv.DictReader(handle)
+        ]
+    return max(scores, default=None)
 
 
 def _versions() -> dict[str, str]:
@@ -313,9 +386,9 @@ def _versions() -> dict[str, str]:
     }
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Command-line entry point."""
-    train(parse_args(argv))
+def main(argv: list[str] | None = None, prog: str = "python -m train.ppo") -> None:
+    """Command-line entry point (``arm-nav train`` passes its own ``prog``)."""
+    train(parse_args(argv, prog))
 
 
 if __name__ == "__main__":
