@@ -32,6 +32,22 @@ def _count(minimum: int, maximum: int | None = None) -> Callable[[str], int]:
     return parse
 
 
+MAX_EPISODES = 1_000_000
+SCENARIO_BYTES = 1_500
+"""About what one random scenario holds in memory (its Python objects and results), bytes."""
+
+
+def _episodes(text: str) -> int:
+    """``--episodes``: at least 1, and refused with the memory it would need above :data:`MAX_EPISODES`."""
+    value = _count(1)(text)
+    if value > MAX_EPISODES:
+        raise argparse.ArgumentTypeError(
+            f"{value:,} episodes would need about {value * SCENARIO_BYTES / 2**30:,.1f} GiB of memory for the "
+            f"scenarios and results; at most {MAX_EPISODES:,}"
+        )
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``arm-nav`` argument parser."""
     parser = argparse.ArgumentParser(prog="arm-nav", description=__doc__.split("\n\n")[0])
@@ -46,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument(
         "--episodes",
-        type=_count(1, 1_000_000),
+        type=_episodes,
         default=500,
         help="size of the random scenario set (default: 500)",
     )

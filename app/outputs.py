@@ -62,7 +62,8 @@ def _terminate(signum: int, frame: FrameType | None) -> None:
 
 
 def check_output_folder(path: str | os.PathLike[str], force: bool) -> Path:
-    """``path`` made absolute, or ``OutputExistsError`` if it is a file, or a non-empty folder without ``force``."""
+    """``path`` made absolute, or ``OutputExistsError`` if it is a file, a non-empty folder without
+    ``force``, or cannot be made (its nearest existing folder is not writable)."""
     target = Path(path).absolute()
     if target.exists() and not target.is_dir():
         raise OutputExistsError(f"{path} is a file, not a folder")
@@ -70,6 +71,11 @@ def check_output_folder(path: str | os.PathLike[str], force: bool) -> Path:
         raise OutputExistsError(
             f"output folder {path} already exists and is not empty; pass --force to replace it"
         )
+    existing = target.parent
+    while not existing.exists():  # the folder that the missing ones would be made in
+        existing = existing.parent
+    if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
+        raise OutputExistsError(f"cannot write {path}: {existing} is not a writable folder")
     return target
 
 
@@ -86,8 +92,6 @@ def output_folder(path: str | os.PathLike[str], force: bool) -> Iterator[Path]:
     target = check_output_folder(path, force)
     parent = target.parent
     parent.mkdir(parents=True, exist_ok=True)
-    if not os.access(parent, os.W_OK):
-        raise OutputExistsError(f"cannot write in {parent}: permission denied")
     lock = parent / f".{target.name}.lock"
     _take_lock(lock, target)
     in_main_thread = threading.current_thread() is threading.main_thread()  # only it may set handlers

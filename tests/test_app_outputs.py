@@ -135,7 +135,7 @@ def test_two_runs_on_one_folder_one_wins_and_the_other_is_refused(tmp_path):
         (["compare", "--episodes", "-5"], "argument --episodes: -5 is below the smallest allowed, 1"),
         (
             ["compare", "--episodes", "100000000"],
-            "argument --episodes: 100000000 is above the largest allowed",
+            "100,000,000 episodes would need about 139.7 GiB of memory",
         ),
         (["compare", "--batch-size", "0"], "argument --batch-size: 0 is below the smallest allowed, 1"),
         (["compare", "--seed", "-1"], "argument --seed: -1 is below the smallest allowed, 0"),
@@ -234,3 +234,47 @@ def test_a_scenario_file_named_like_a_preset_keeps_the_presets_row(tmp_path):
     assert results["paper-ex1"]["smallest_clearance"] == pytest.approx(
         0.411, abs=1e-3
     )  # the preset's obstacle
+
+
+def test_other_bad_input_gets_a_message_not_a_traceback(tmp_path):
+    result = arm_nav("rollout", "--scenario", "nope", cwd=tmp_path)
+    assert result.returncode != 0 and "Traceback" not in result.stderr
+    assert "scenario must be 'random', a preset name" in result.stderr
+    folder = tmp_path / "done"
+    folder.mkdir()
+    (folder / "table.md").write_text("mine")
+    result = arm_nav("reproduce", "--out", str(folder))
+    assert result.returncode != 0 and "Traceback" not in result.stderr
+    assert "already exists and is not empty; pass --force" in result.stderr
+    assert (folder / "table.md").read_text() == "mine" and [p.name for p in folder.iterdir()] == ["table.md"]
+
+
+def test_two_model_folders_of_one_name_are_refused_up_front(tmp_path):
+    import shutil
+
+    from app.policies import shipped_model
+
+    for parent in ("a", "b"):
+        shutil.copytree(shipped_model(), tmp_path / parent / "ppo", ignore=shutil.ignore_patterns("stage*"))
+    started = time.monotonic()
+    result = arm_nav(
+        "compare", "--policy", str(tmp_path / "a" / "ppo"), "--policy", str(tmp_path / "b" / "ppo"),
+        "--out", str(tmp_path / "out"), "--episodes", "3", "--videos", "0", "--no-progress",
+    )  # fmt: skip
+    assert result.returncode != 0 and "two policies are named 'ppo'" in result.stderr
+    assert not (tmp_path / "out").exists() and time.monotonic() - started < 120
+
+
+@pytest.mark.skipif(
+    os.geteuid() == 0, reason="root may write anywhere, so a read-only folder cannot be simulated"
+)
+def test_a_read_only_output_location_is_refused_before_any_episode(tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o555)
+    try:
+        result = arm_nav("compare", "--out", str(locked / "out"), *QUICK)
+    finally:
+        locked.chmod(0o755)
+    assert result.returncode != 0 and "is not a writable folder" in result.stderr
+    assert list(locked.iterdir()) == []
