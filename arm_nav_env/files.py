@@ -1,11 +1,23 @@
-"""Writing results safely: atomic replaces, and no overwriting unless asked."""
+"""Writing results safely: atomic files, output folders built aside, and no overwriting unless asked.
+
+:func:`output_folder` checks the target, takes a lock beside it, and yields a
+temporary folder beside it to build the results in; only when the build
+finishes does the complete folder replace the target. An exception,
+``SIGINT`` or ``SIGTERM`` before that leaves the previous results untouched and
+removes the temporary folder and the lock.
+"""
 
 from __future__ import annotations
 
 import os
+import shutil
+import signal
 import tempfile
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from types import FrameType
 
 
 class OutputExistsError(FileExistsError):
@@ -63,3 +75,95 @@ def prepare_output_dir(path: str | os.PathLike[str], force: bool) -> Path:
         )
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+class OutputBusyError(RuntimeError):
+    """Another run is writing the same output folder."""
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _take_lock(lock: Path, target: Path) -> None:
+    for _ in range(2):
+        try:
+            handle = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                holder = int(lock.read_text(encoding="utf-8").strip() or "0")
+            except (OSError, ValueError):
+                holder = 0
+            if holder and _pid_alive(holder):
+                raise OutputBusyError(
+                    f"another arm-nav run (pid {holder}) is writing {target}; wait for it or choose another --out"
+                ) from None
+            lock.unlink(missing_ok=True)  # left by a run that was killed hard: take it over
+            continue
+        with os.fdopen(handle, "w", encoding="utf-8") as file:
+            file.write(str(os.getpid()))
+        return
+    raise OutputBusyError(f"could not lock {target} (lock file {lock})")
+
+
+def _terminate(signum: int, frame: FrameType | None) -> None:
+    raise SystemExit(128 + signum)  # unwinds like an exception, so the cleanup below runs
+
+
+def check_output_folder(path: str | os.PathLike[str], force: bool) -> Path:
+    """``path`` made absolute, or ``OutputExistsError`` if it is a file, a non-empty folder without
+    ``force``, or cannot be made (its nearest existing folder is not writable)."""
+    target = Path(path).absolute()
+    if target.exists() and not target.is_dir():
+        raise OutputExistsError(f"{path} is a file, not a folder")
+    if target.is_dir() and any(target.iterdir()) and not force:
+        raise OutputExistsError(
+            f"output folder {path} already exists and is not empty; pass --force to replace it"
+        )
+    existing = target.parent
+    while not existing.exists():  # the folder that the missing ones would be made in
+        existing = existing.parent
+    if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
+        raise OutputExistsError(f"cannot write {path}: {existing} is not a writable folder")
+    return target
+
+
+@contextmanager
+def output_folder(path: str | os.PathLike[str], force: bool) -> Iterator[Path]:
+    """Yield a fresh temporary folder to build ``path`` in; move it into place when the block ends.
+
+    Refuses (``OutputExistsError``) an existing non-empty ``path`` unless
+    ``force`` (which then replaces its whole contents), a ``path`` that is a
+    file, and (``OutputBusyError``) a ``path`` that another run is writing.
+    Everything is checked before the block runs, so a refused run has
+    created nothing but the parent folder.
+    """
+    target = check_output_folder(path, force)
+    parent = target.parent
+    parent.mkdir(parents=True, exist_ok=True)
+    lock = parent / f".{target.name}.lock"
+    _take_lock(lock, target)
+    in_main_thread = threading.current_thread() is threading.main_thread()  # only it may set handlers
+    previous_handler = signal.signal(signal.SIGTERM, _terminate) if in_main_thread else None
+    building = Path(tempfile.mkdtemp(dir=parent, prefix=f".{target.name}.building-"))
+    try:
+        yield building
+        os.chmod(building, 0o777 & ~_umask())  # mkdtemp makes 0700; give the folder the usual mode
+        if target.exists():
+            retired = Path(tempfile.mkdtemp(dir=parent, prefix=f".{target.name}.old-"))
+            os.replace(target, retired / target.name)
+            os.replace(building, target)
+            shutil.rmtree(retired, ignore_errors=True)
+        else:
+            os.replace(building, target)
+    finally:
+        shutil.rmtree(building, ignore_errors=True)
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous_handler)
+        lock.unlink(missing_ok=True)

@@ -22,7 +22,7 @@ from scipy.integrate import solve_ivp
 
 import arm_nav_env  # noqa: F401  (registers the env)
 from arm_nav_env.core import EnvParams
-from arm_nav_env.files import prepare_output_dir, write_text
+from arm_nav_env.files import output_folder, write_text
 from arm_nav_env.geometry import link_clearances, singularity_distance
 from arm_nav_env.kinematics import (
     elbow_position,
@@ -218,11 +218,17 @@ def reproduce(
     out: Path | None, force: bool = False, variants: tuple[Variant, ...] = ("corrected", "as-printed")
 ) -> list[Run]:
     """Run every paper case; write the table and figures into ``out`` if given."""
-    from arm_nav_env.plotting import save_figure, trajectory_figure
 
     model, d_max = EnvParams(), LyapunovPolicy().d_max
-    if out is not None:
-        out = prepare_output_dir(out, force)
+    if out is None:
+        return _run_cases(None, model, d_max, variants)
+    with output_folder(out, force) as building:  # the folder is replaced only when complete
+        return _run_cases(building, model, d_max, variants)
+
+
+def _run_cases(out: Path | None, model: EnvParams, d_max: float, variants: tuple[Variant, ...]) -> list[Run]:
+    from arm_nav_env.plotting import save_figure, trajectory_figure
+
     runs: list[Run] = []
     for name, caption in PAPER_CASES.items():
         scenario = PRESETS[name]
@@ -247,7 +253,7 @@ def reproduce(
 
 def main(argv: list[str] | None = None, prog: str = "python -m baselines.reproduce") -> None:
     """Command-line entry point (``arm-nav reproduce`` passes its own ``prog``)."""
-    from arm_nav_env.files import OutputExistsError
+    from arm_nav_env.files import OutputBusyError, OutputExistsError
 
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     parser.add_argument(
@@ -258,7 +264,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m baselines.reprodu
     args = parser.parse_args(argv)
     try:
         reproduce(None if args.no_files else args.out, force=args.force)
-    except OutputExistsError as error:
+    except (OutputExistsError, OutputBusyError) as error:
         parser.error(str(error))
 
 

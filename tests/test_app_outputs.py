@@ -278,3 +278,13 @@ def test_a_read_only_output_location_is_refused_before_any_episode(tmp_path):
         locked.chmod(0o755)
     assert result.returncode != 0 and "is not a writable folder" in result.stderr
     assert list(locked.iterdir()) == []
+
+
+def test_reproduce_builds_its_folder_aside_and_force_replaces_it_whole(tmp_path):
+    out = tmp_path / "reproduction"
+    out.mkdir()
+    (out / "stale.png").write_bytes(b"old")
+    result = arm_nav("reproduce", "--out", str(out), "--force")
+    assert result.returncode == 0, result.stderr
+    assert sorted(snapshot(out)) == ["paper-ex1.png", "paper-ex2.png", "paper-sim1.png", "table.md"]
+    assert strays(tmp_path) == []
