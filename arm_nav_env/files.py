@@ -112,8 +112,30 @@ def _take_lock(lock: Path, target: Path) -> None:
     raise OutputBusyError(f"could not lock {target} (lock file {lock})")
 
 
-def _terminate(signum: int, frame: FrameType | None) -> None:
-    raise SystemExit(128 + signum)  # unwinds like an exception, so the cleanup below runs
+class _Interrupts:
+    """SIGINT and SIGTERM during a build: raise at once, and remember it in case a library swallows the exception."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self.active = threading.current_thread() is threading.main_thread()  # only it may set handlers
+        self.previous = {}
+        if self.active:
+            self.previous = {signum: signal.signal(signum, self.handle) for signum in self.SIGNALS}
+
+    def handle(self, signum: int, frame: FrameType | None) -> None:
+        self.received = signum
+        raise SystemExit(128 + signum)  # unwinds like an exception, so the cleanup runs
+
+    def check(self) -> None:
+        """Refuse to finish a build during which a signal arrived."""
+        if self.received is not None:
+            raise SystemExit(128 + self.received)
+
+    def restore(self) -> None:
+        for signum, handler in self.previous.items():
+            signal.signal(signum, handler)
 
 
 def check_output_folder(path: str | os.PathLike[str], force: bool) -> Path:
@@ -149,11 +171,11 @@ def output_folder(path: str | os.PathLike[str], force: bool) -> Iterator[Path]:
     parent.mkdir(parents=True, exist_ok=True)
     lock = parent / f".{target.name}.lock"
     _take_lock(lock, target)
-    in_main_thread = threading.current_thread() is threading.main_thread()  # only it may set handlers
-    previous_handler = signal.signal(signal.SIGTERM, _terminate) if in_main_thread else None
+    interrupts = _Interrupts()
     building = Path(tempfile.mkdtemp(dir=parent, prefix=f".{target.name}.building-"))
     try:
         yield building
+        interrupts.check()
         os.chmod(building, 0o777 & ~_umask())  # mkdtemp makes 0700; give the folder the usual mode
         if target.exists():
             retired = Path(tempfile.mkdtemp(dir=parent, prefix=f".{target.name}.old-"))
@@ -164,6 +186,5 @@ def output_folder(path: str | os.PathLike[str], force: bool) -> Iterator[Path]:
             os.replace(building, target)
     finally:
         shutil.rmtree(building, ignore_errors=True)
-        if in_main_thread:
-            signal.signal(signal.SIGTERM, previous_handler)
+        interrupts.restore()
         lock.unlink(missing_ok=True)
