@@ -133,6 +133,18 @@ class _Interrupts:
         if self.received is not None:
             raise SystemExit(128 + self.received)
 
+    @contextmanager
+    def deferred(self) -> Iterator[None]:
+        """Hold SIGINT and SIGTERM back while the block runs; they arrive after it."""
+        if not self.active:
+            yield
+            return
+        signal.pthread_sigmask(signal.SIG_BLOCK, self.SIGNALS)
+        try:
+            yield
+        finally:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, self.SIGNALS)
+
     def restore(self) -> None:
         for signum, handler in self.previous.items():
             signal.signal(signum, handler)
@@ -177,13 +189,16 @@ def output_folder(path: str | os.PathLike[str], force: bool) -> Iterator[Path]:
         yield building
         interrupts.check()
         os.chmod(building, 0o777 & ~_umask())  # mkdtemp makes 0700; give the folder the usual mode
-        if target.exists():
-            retired = Path(tempfile.mkdtemp(dir=parent, prefix=f".{target.name}.old-"))
-            os.replace(target, retired / target.name)
-            os.replace(building, target)
+        with interrupts.deferred():  # the two renames are not split by a signal
+            if target.exists():
+                retired = Path(tempfile.mkdtemp(dir=parent, prefix=f".{target.name}.old-"))
+                os.replace(target, retired / target.name)
+                os.replace(building, target)
+            else:
+                retired = None
+                os.replace(building, target)
+        if retired is not None:
             shutil.rmtree(retired, ignore_errors=True)
-        else:
-            os.replace(building, target)
     finally:
         shutil.rmtree(building, ignore_errors=True)
         interrupts.restore()
