@@ -109,7 +109,7 @@ def test_a_run_interrupted_while_writing_leaves_the_previous_results_byte_identi
 
 def test_two_runs_on_one_folder_one_wins_and_the_other_is_refused(tmp_path):
     out = tmp_path / "out"
-    slower = ["--policy", "lyapunov", "--episodes", "300", "--videos", "0", "--no-progress"]
+    slower = ["--policy", "lyapunov", "--episodes", "3000", "--videos", "0", "--no-progress"]
     first = subprocess.Popen(
         [sys.executable, "-m", "app.cli", "compare", "--out", str(out), *slower],
         stderr=subprocess.PIPE,
@@ -124,7 +124,7 @@ def test_two_runs_on_one_folder_one_wins_and_the_other_is_refused(tmp_path):
     assert second.returncode != 0 and f"(pid {first.pid}) is writing" in second.stderr
     assert first.returncode == 0, first.stderr.read()
     results = json.loads((out / "results.json").read_text())
-    assert results["meta"]["random_set"]["episodes"] == 300
+    assert results["meta"]["random_set"]["episodes"] == 3000
     assert strays(tmp_path) == []
 
 
