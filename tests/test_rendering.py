@@ -174,3 +174,23 @@ def test_vector_human_mode_shows_env_0_in_a_window_and_returns_none():
     assert vector.render() is None
     assert pygame.display.get_surface() is not None
     vector.close()
+
+
+def test_pygame_is_pygame_ce_alone_and_gymnasiums_renderers_share_it():
+    from importlib.metadata import PackageNotFoundError, distribution, distributions
+
+    owners = sorted(
+        d.metadata["Name"]
+        for d in distributions()
+        if any(str(f) == "pygame/__init__.py" for f in d.files or ())
+    )
+    assert owners == ["pygame-ce"]  # one distribution owns the pygame/ folder: Gymnasium's extras' choice
+    with pytest.raises(PackageNotFoundError):
+        distribution("pygame")
+    ours = TwoLinkArmObstaclesEnv(scenario="paper-ex1", render_mode="rgb_array")
+    ours.reset(seed=0)
+    theirs = gym.make("CartPole-v1", render_mode="rgb_array")
+    theirs.reset(seed=0)
+    assert ours.render().shape == (600, 600, 3) and theirs.render().shape == (400, 600, 3)
+    ours.close()
+    theirs.close()
