@@ -1036,13 +1036,19 @@ def info(params: EnvParams, state: State, measured: Array | None = None) -> dict
 
 def info_row(params: EnvParams, state: State, row: int = 0) -> dict[str, Any]:
     """Row ``row`` of :func:`info` as Python scalars (what a single env returns)."""
+    return _info_scalars(
+        state, row, _info_row(params.constants, state.arm, row, _sin_theta2(params.constants, state.arm, row))
+    )
+
+
+def _info_scalars(state: State, row: int, measured: tuple[float, ...]) -> dict[str, Any]:
+    """The info of ``state``'s row ``row`` as Python scalars, given its :data:`INFO_MEASUREMENTS`."""
     outcome = int(state.arm[row, OUTCOME])
     values: dict[str, Any] = {
         "is_success": outcome == SUCCESS,
         "termination_reason": TERMINATION_REASONS[outcome],
         "episode_steps": int(state.arm[row, STEPS]),
     }
-    measured = _info_row(params.constants, state.arm, row, _sin_theta2(params.constants, state.arm, row))
     values.update(zip(INFO_MEASUREMENTS, measured, strict=True))
     return values
 
@@ -1056,18 +1062,12 @@ def observation(params: EnvParams, state: State) -> NDArray[np.float32]:
 @njit(cache=True)
 def _observe_row(constants, table, arm, size, i):  # type: ignore[no-untyped-def]
     obs = np.empty((1, size), dtype=np.float32)
-    _observation_row(constants, table, arm, i, obs, 0)
-    return obs[0], _info_row(constants, arm, i, _sin_theta2(constants, arm, i))
+    _, _, cos1, sin1, cos2, sin2 = pose_scalar(arm[i, X], arm[i, Y], constants[L1], constants[L2], math.nan)
+    _observation_fill(constants, table, arm, i, obs, 0, cos1, sin1, cos2, sin2)  # the pose's trig once
+    return obs[0], _info_row(constants, arm, i, sin2)
 
 
 def observe_row(params: EnvParams, state: State, row: int = 0) -> tuple[NDArray[np.float32], dict[str, Any]]:
     """Row ``row`` of :func:`observation` and of :func:`info` (as Python scalars), in one kernel call."""
     obs, measured = _observe_row(params.constants, state.batch.table, state.arm, params.observation_size, row)
-    outcome = int(state.arm[row, OUTCOME])
-    values: dict[str, Any] = {
-        "is_success": outcome == SUCCESS,
-        "termination_reason": TERMINATION_REASONS[outcome],
-        "episode_steps": int(state.arm[row, STEPS]),
-    }
-    values.update(zip(INFO_MEASUREMENTS, measured, strict=True))
-    return obs, values
+    return obs, _info_scalars(state, row, measured)

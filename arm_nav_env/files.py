@@ -67,12 +67,8 @@ def write_text(path: str | os.PathLike[str], text: str, force: bool = False) -> 
 
 
 def prepare_output_dir(path: str | os.PathLike[str], force: bool) -> Path:
-    """Create an output folder; refuse a non-empty existing one unless ``force``."""
-    path = Path(path)
-    if path.exists() and any(path.iterdir()) and not force:
-        raise OutputExistsError(
-            f"output folder {path} already exists and is not empty; pass --force to reuse it"
-        )
+    """Create an output folder that is written into as a run goes (:func:`check_output_folder`'s rules)."""
+    path = check_output_folder(path, force)
     path.mkdir(parents=True, exist_ok=True)
     return path
 
