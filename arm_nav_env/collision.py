@@ -15,7 +15,7 @@ end-effector, so it moves no faster than the faster of the two, and a point of
 link 1 no faster than the elbow. The end-effector moves at ``|u|``; the elbow at
 ``l1 |θ̇1| ≤ |u| / |sin θ2|`` (from ``θ̇ = J⁻¹ u`` with ``det J = −l1 l2 sin θ2``),
 and ``|sin θ2|`` is bounded below on the rest of the segment by
-:func:`arm_nav_env.geometry.smallest_sin_theta2_on_segment`. So
+:func:`arm_nav_env.geometry.smallest_sin_theta2_on_segment_scalar`. So
 ``V = |u| / min |sin θ2|``, taken only over the window ``[t, t + c / |u|]``
 that the next advance can at most cover (``V ≥ |u|``).
 

@@ -257,18 +257,6 @@ def annulus_exit_time(x, y, u1, u2, r_low, r_high, t_max):  # type: ignore[no-un
     return annulus_exit_time_scalar(x, y, u1, u2, r_low, r_high, t_max)
 
 
-@vectorize(["f8(f8, f8, f8)"], **_UFUNC)
-def sin_theta2_at_radius(radius, l1, l2):  # type: ignore[no-untyped-def]
-    """:func:`sin_theta2_at_radius_scalar`; broadcasts."""
-    return sin_theta2_at_radius_scalar(radius, l1, l2)
-
-
-@vectorize(["f8(f8, f8, f8, f8, f8, f8)"], **_UFUNC)
-def smallest_sin_theta2_on_segment(ax, ay, bx, by, l1, l2):  # type: ignore[no-untyped-def]
-    """:func:`smallest_sin_theta2_on_segment_scalar`; broadcasts."""
-    return smallest_sin_theta2_on_segment_scalar(ax, ay, bx, by, l1, l2)
-
-
 @guvectorize(["void(f8, f8, f8, f8, f8, f8, f8[:], f8[:], f8[:])"], "(),(),(),(),(),()->(),(),()", **_UFUNC)
 def closest_point_on_segment(ax, ay, bx, by, px, py, x, y, lam):  # type: ignore[no-untyped-def]
     """``(x, y, λ)`` of :func:`closest_point_on_segment_scalar` (segment length measured); broadcasts."""
