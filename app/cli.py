@@ -13,6 +13,7 @@ from pathlib import Path
 
 from app.compare import RANDOM_SET_SEED
 from app.policies import shipped_model
+from arm_nav_env.scenario import FAMILIES
 
 
 def _count(minimum: int, maximum: int | None = None) -> Callable[[str], int]:
@@ -58,25 +59,34 @@ def build_parser() -> argparse.ArgumentParser:
         "--policy",
         action="append",
         default=None,
-        help="policy to evaluate: lyapunov, lyapunov-as-printed, random, or a model path; repeat for several (default: lyapunov and the shipped PPO model)",
+        help="policy to evaluate: lyapunov, lyapunov-as-printed, planner, random or a model path, each optionally "
+        "followed by +filter (the safety filter); repeat for several (default: lyapunov, the shipped PPO model, "
+        "planner, lyapunov+filter and the shipped model +filter)",
+    )
+    c.add_argument(
+        "--family",
+        action="append",
+        default=None,
+        choices=sorted(FAMILIES),
+        help="scenario family to draw a set from; repeat for several (default: all of them, or none with --scenarios)",
     )
     c.add_argument(
         "--episodes",
         type=_episodes,
         default=500,
-        help="size of the random scenario set (default: 500)",
+        help="scenarios drawn per family (default: 500)",
     )
     c.add_argument(
         "--seed",
         type=_count(0),
         default=RANDOM_SET_SEED,
-        help=f"seed of the random scenario set (default: {RANDOM_SET_SEED})",
+        help=f"seed of the families' scenario sets (default: {RANDOM_SET_SEED})",
     )
     c.add_argument(
         "--scenarios",
         type=Path,
         default=None,
-        help="JSON scenario file to use instead of the random set (see `arm-nav scenarios`)",
+        help="JSON scenario file to evaluate (see arm-nav scenarios); replaces the default families",
     )
     c.add_argument(
         "--out", type=Path, default=Path("results/compare"), help="output folder (default: results/compare)"
@@ -86,7 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--videos",
         type=_count(0),
         default=2,
-        help="side-by-side videos to write: paper-ex2, then random scenarios (default: 2; 0 for none)",
+        help="side-by-side videos of the first two policies: paper-ex2, then scenarios of the first family (default: 2; 0 for none)",
     )
     c.add_argument("--batch-size", type=_count(1), default=1024, help="envs stepped together (default: 1024)")
     c.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -107,7 +117,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--plot", type=Path, default=None, help="PNG trajectory figure to write")
     r.add_argument("--force", action="store_true", help="overwrite existing files")
 
-    s = commands.add_parser("scenarios", help="write a seeded random scenario set as JSON")
+    s = commands.add_parser("scenarios", help="write a seeded scenario set of a family as JSON")
+    s.add_argument(
+        "--family",
+        default="random",
+        choices=sorted(FAMILIES),
+        help="scenario family (default: random)",
+    )
     s.add_argument(
         "--count", type=_count(1, 1_000_000), default=100, help="number of scenarios (default: 100)"
     )
@@ -141,7 +157,9 @@ def main(argv: list[str] | None = None) -> None:
         if args.command == "compare":
             from app.compare import compare
 
-            args.policy = args.policy or ["lyapunov", str(shipped_model())]
+            ppo = str(shipped_model())
+            args.policy = args.policy or ["lyapunov", ppo, "planner", "lyapunov+filter", ppo + "+filter"]
+            args.family = args.family or ([] if args.scenarios is not None else list(FAMILIES))
             compare(args, argv)
         elif args.command == "rollout":
             from app.rollout import rollout

@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import math
 import shlex
 import sys
+import time
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -17,24 +21,33 @@ from app.reports import bar_chart, csv_text, json_default, markdown_table, summa
 from app.videos import write_videos
 
 RANDOM_SET_SEED = 2026
-"""Seed of the default random scenario set of ``arm-nav compare``."""
+"""Seed of the default scenario sets of ``arm-nav compare`` (each family's own stream, see :func:`family_rng`)."""
+PRESET_SETS = ("paper-sim1", "paper-ex1", "paper-ex2")
+
+
+def family_rng(seed: int, name: str) -> np.random.Generator:
+    """The generator of family ``name``'s set: ``random`` draws from ``seed`` itself (the set it has always
+    been), the others from ``(seed, crc32(name))``, so a family's set does not depend on which others run."""
+    return np.random.default_rng(seed if name == "random" else [seed, zlib.crc32(name.encode())])
 
 
 def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
-    """Evaluate policies on the paper's presets and a random (or user) scenario set.
+    """Evaluate policies on the paper's presets and the scenario families (or a user's scenario file).
 
     ``argv`` is the command line after ``arm-nav`` (recorded so that the
     results say how to make them again). Policies, scenarios and the output
     folder are checked before any episode runs; the folder is built aside and
-    moved into place complete (:func:`app.outputs.output_folder`).
+    moved into place complete (:func:`app.outputs.output_folder`). The planner
+    plans every scenario once: whether it is solvable and its optimal time.
     """
     import gymnasium as gym
 
     import arm_nav_env
-    from arm_nav_env.scenario import read_scenario_file
+    from arm_nav_env.scenario import family, read_scenario_file
 
     check_output_folder(args.out, args.force)  # before anything is loaded or run
     env = gym.make("TwoLinkArmObstacles-v0")
+    params = env.unwrapped.params
     policies: dict[str, Any] = {}
     for spec in args.policy:
         name, policy = make_policy(spec, env)
@@ -43,26 +56,43 @@ def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
                 f"arm-nav compare: two policies are named {name!r} (--policy {spec}); give each a distinct one"
             )
         policies[name] = policy
+    sets: dict[str, list[Any]] = {name: [arm_nav_env.PRESETS[name]] for name in PRESET_SETS}
+    env_kwargs: dict[str, dict[str, Any]] = {}
+    for name in args.family:
+        chosen = family(name)
+        rng = family_rng(args.seed, name)
+        if name == "random":  # the env's own random rules, as reset() draws them
+            sets[name] = params.draw(["random"] * args.episodes, rng)
+        else:
+            sets[name] = chosen.draw(
+                rng, args.episodes, l1=params.l1, l2=params.l2, singularity_margin=params.singularity_margin
+            )
+        if not chosen.assumption_1:
+            env_kwargs[name] = {"enforce_assumption_1": False}
+    file_set = None
     if args.scenarios is not None:
-        random_name = Path(args.scenarios).stem
+        file_set = Path(args.scenarios).stem
+        if file_set in sets:  # a file named like a preset or a family must not replace its row
+            file_set = f"{file_set} (file)"
         try:
-            random_set = read_scenario_file(args.scenarios)
-            for index, scenario in enumerate(random_set):
-                env.unwrapped.params.resolve(
-                    scenario, where=f"scenario file {args.scenarios}: scenarios[{index}]"
-                )
+            sets[file_set] = read_scenario_file(args.scenarios)
+            # A file of scenarios beyond Assumption 1 (arm-nav scenarios --family unassumed) runs with it lifted.
+            lifted = any(
+                math.hypot(ox, oy) <= params.l1 + r for s in sets[file_set] for ox, oy, r in s.obstacles
+            )
+            checker = dataclasses.replace(params, enforce_assumption_1=False) if lifted else params
+            for index, scenario in enumerate(sets[file_set]):
+                checker.resolve(scenario, where=f"scenario file {args.scenarios}: scenarios[{index}]")
         except ValueError as error:
             raise SystemExit(f"arm-nav compare: {error}") from None
-    else:
-        random_name = "random"
-        random_set = env.unwrapped.params.draw(["random"] * args.episodes, np.random.default_rng(args.seed))
-    sets = {name: [arm_nav_env.PRESETS[name]] for name in ("paper-sim1", "paper-ex1", "paper-ex2")}
-    if random_name in sets:  # a file named like a preset must not replace the preset's row
-        random_name = f"{random_name} (file)"
-    sets[random_name] = random_set
+        if lifted:
+            env_kwargs[file_set] = {"enforce_assumption_1": False}
+            print(
+                f"{args.scenarios}: obstacles within link 1's reach; this set runs with Assumption 1 lifted"
+            )
 
     with output_folder(args.out, args.force) as out:
-        results = _run_and_write(args, argv, env, policies, sets, random_name, random_set, out)
+        results = _run_and_write(args, argv, env, policies, sets, env_kwargs, file_set, out)
     print(
         f"\nwrote {args.out}/: results.json, results.csv, episodes.csv, table.md, outcomes.png"
         + (", videos" if args.videos else "")
@@ -76,12 +106,34 @@ def _run_and_write(
     env: Any,
     policies: dict[str, Any],
     sets: dict[str, list[Any]],
-    random_name: str,
-    random_set: list[Any],
+    env_kwargs: dict[str, dict[str, Any]],
+    file_set: str | None,
     out: Path,
 ) -> dict[str, Any]:
     from arm_nav_env.evaluation import results_as_dicts, run_episodes, summarize
     from arm_nav_env.files import write_text
+    from baselines import Planner, PlannerPolicy
+
+    planner = Planner.from_env(env)
+    ceiling: dict[str, dict[str, Any]] = {}
+    optimal: dict[str, list[float]] = {}
+    for set_name, scenarios in sets.items():
+        began = time.perf_counter()
+        plans = planner.plan_all(scenarios)
+        seconds = time.perf_counter() - began
+        optimal[set_name] = [plan.optimal_time for plan in plans]
+        for policy in policies.values():
+            for inner in (policy, getattr(policy, "policy", None)):  # a filtered planner too
+                if isinstance(inner, PlannerPolicy):
+                    inner.add_plans(scenarios, plans)
+        solvable = [plan.optimal_time for plan in plans if plan.solvable]
+        ceiling[set_name] = {
+            "scenarios": len(plans),
+            "solvable": len(solvable),
+            "planning_seconds_per_scenario": seconds / len(plans),
+            "optimal_time_median": float(np.median(solvable)) if solvable else math.nan,
+            "optimal_time_p90": float(np.quantile(solvable, 0.9)) if solvable else math.nan,
+        }
 
     total = len(policies) * sum(len(s) for s in sets.values())
     progress = _progress_bar(total, enabled=not args.no_progress)
@@ -90,37 +142,58 @@ def _run_and_write(
     for policy_name, policy in policies.items():
         results[policy_name] = {}
         for set_name, scenarios in sets.items():
-            runs = run_episodes(policy, scenarios, batch_size=args.batch_size, progress=progress.update)
-            results[policy_name][set_name] = summarize(runs)
+            runs = run_episodes(
+                policy,
+                scenarios,
+                env_kwargs=env_kwargs.get(set_name),
+                batch_size=args.batch_size,
+                progress=progress.update,
+            )
+            results[policy_name][set_name] = summarize(runs, optimal[set_name])
             for index, row in enumerate(results_as_dicts(runs)):
-                episodes.append({"policy": policy_name, "set": set_name, "index": index, **row})
+                best = optimal[set_name][index]
+                episodes.append(
+                    {
+                        "policy": policy_name,
+                        "set": set_name,
+                        "index": index,
+                        **row,
+                        "solvable": math.isfinite(best),
+                        "optimal_time": best,
+                    }
+                )
     progress.close()
 
-    table = markdown_table(results)
+    table = markdown_table(results, ceiling)
     print(table)
     meta = {
-        "random_set": {
-            "name": random_name,
-            "episodes": len(random_set),
-            "seed": None if args.scenarios else args.seed,
+        "sets": {
+            name: {
+                "episodes": len(scenarios),
+                "family": name if name in args.family else None,
+                "seed": args.seed if name in args.family else None,
+                "file": str(args.scenarios) if name == file_set else None,
+                "enforce_assumption_1": name not in env_kwargs,
+            }
+            for name, scenarios in sets.items()
         },
         "policies": {
-            name: repr(policy) if name.startswith("lyapunov") else str(spec)
+            name: str(spec) if Path(spec.removesuffix("+filter")).exists() else repr(policy)
             for (name, policy), spec in zip(policies.items(), args.policy, strict=True)
         },
+        "planner": repr(planner),
         "command": shlex.join(["arm-nav", *argv]),
     }
-    write_text(
-        out / "results.json",
-        json.dumps({"meta": meta, "results": results}, indent=1, default=json_default) + "\n",
-        force=True,
-    )
+    body = {"meta": meta, "ceiling": ceiling, "results": results}
+    write_text(out / "results.json", json.dumps(body, indent=1, default=json_default) + "\n", force=True)
     write_text(out / "results.csv", summary_csv(results), force=True)
     write_text(out / "episodes.csv", csv_text(episodes), force=True)
     write_text(out / "table.md", table + "\n", force=True)
-    bar_chart(results, random_name, out / "outcomes.png")
+    chart_sets = [name for name in sets if name not in PRESET_SETS]
+    bar_chart(results, chart_sets or list(sets), out / "outcomes.png")
     if args.videos > 0:
-        write_videos(policies, random_set, args.videos, out, sets)
+        video_set = args.family[0] if args.family else file_set
+        write_videos(policies, sets.get(video_set, []), args.videos, out, sets, video_set or "")
     return results
 
 

@@ -12,21 +12,35 @@ def shipped_model() -> Path:
     return Path(str(files("train") / "models" / "ppo"))
 
 
+FILTER_SUFFIX = "+filter"
+
+
 def make_policy(spec: str, env: Any) -> tuple[str, Any]:
-    """``(name, policy)`` for ``lyapunov``, ``lyapunov-as-printed``, ``random`` or a saved SB3 model's path."""
+    """``(name, policy)`` for ``lyapunov``, ``lyapunov-as-printed``, ``planner``, ``random``, a saved SB3
+    model's path, or any of those followed by ``+filter`` (wrapped in :class:`baselines.SafetyFilter`)."""
+    if spec.endswith(FILTER_SUFFIX) and len(spec) > len(FILTER_SUFFIX):
+        from baselines import SafetyFilter
+
+        name, policy = make_policy(spec[: -len(FILTER_SUFFIX)], env)
+        if isinstance(policy, SafetyFilter):
+            raise SystemExit(f"--policy {spec!r}: the policy is already filtered")
+        return name + FILTER_SUFFIX, SafetyFilter.from_env(policy, env)
     from arm_nav_env.evaluation import RandomPolicy
-    from baselines import LyapunovPolicy
+    from baselines import LyapunovPolicy, PlannerPolicy
 
     if spec == "lyapunov":
         return "lyapunov", LyapunovPolicy.from_env(env)
     if spec == "lyapunov-as-printed":
         return "lyapunov-as-printed", LyapunovPolicy.from_env(env, variant="as-printed")
+    if spec == "planner":
+        return "planner", PlannerPolicy.from_env(env)
     if spec == "random":
         return "random", RandomPolicy(seed=0)
     path = Path(spec)
     if not path.exists():
         raise SystemExit(
-            f"--policy {spec!r}: not 'lyapunov', 'lyapunov-as-printed', 'random' or an existing model path"
+            f"--policy {spec!r}: not 'lyapunov', 'lyapunov-as-printed', 'planner', 'random' or an existing "
+            f"model path (any of them may end in {FILTER_SUFFIX!r})"
         )
     from train.policy import load_policy
 

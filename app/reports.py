@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-RATE_KEYS = ("success", "collision", "singularity", "timeout")
+RATE_KEYS = ("success", "collision", "singularity", "stalled", "timeout")
 
 
 def json_default(value: Any) -> Any:
@@ -35,12 +35,21 @@ def _fmt_mean(metric: dict[str, float], digits: int = 1) -> str:
     return f"{metric['value']:.{digits}f} ± {(metric['high'] - metric['low']) / 2:.{digits}f}"
 
 
-def markdown_table(results: dict[str, dict[str, Any]]) -> str:
-    """One row per scenario set and policy; rates in % with 95% Wilson intervals."""
+def _fmt_quantile(metric: dict[str, float] | None) -> str:
+    if metric is None or not math.isfinite(metric["value"]):
+        return "—"
+    return f"{metric['value']:.2f} [{metric['low']:.2f}, {metric['high']:.2f}]"
+
+
+def markdown_table(
+    results: dict[str, dict[str, Any]], ceiling: dict[str, dict[str, Any]] | None = None
+) -> str:
+    """The outcome table (one row per scenario set and policy; rates in % with 95% Wilson intervals),
+    then, with ``ceiling`` (the planner's per set), the table against the optimum."""
     header = (
-        "| scenarios | policy | episodes | success % | collision % | singularity % | timeout % | "
+        "| scenarios | policy | episodes | success % | collision % | singularity % | stalled % | timeout % | "
         "time to target (s) | path length (m) | smallest clearance (m) | cost (steps) | mean ‖a‖ |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     )
     rows = [header]
     set_names = list(next(iter(results.values())))
@@ -54,6 +63,31 @@ def markdown_table(results: dict[str, dict[str, Any]]) -> str:
                 + f" | {_fmt_mean(s['time_to_target'])} | {_fmt_mean(s['path_length'])} | "
                 f"{'—' if not math.isfinite(smallest) else f'{smallest:.3f}'} | {s['total_cost']:.0f} | "
                 f"{_fmt_mean(s['mean_action_norm'], 2)} |"
+            )
+    if ceiling is None:
+        return "\n".join(rows)
+    rows += [
+        "",
+        "Against the ceiling: the planner's share of solvable scenarios and median optimal time per set; per "
+        "policy the success among solvable scenarios, successes on scenarios the planner calls unsolvable, "
+        "the time to target over the optimal time (median and 90th percentile over successes, with 95% "
+        "order-statistic intervals), and the share of steps a safety filter changed the action.",
+        "",
+        "| scenarios | solvable | optimal time median (s) | policy | success among solvable % | "
+        "successes on unsolvable | time / optimal, median | time / optimal, p90 | filter interventions % |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for set_name in set_names:
+        c = ceiling[set_name]
+        for policy_name, per_set in results.items():
+            s = per_set[set_name]
+            interventions = f"{100 * s['intervention_rate']['value']:.1f}" if s["interventions"] else "—"
+            rows.append(
+                f"| {set_name} | {c['solvable']}/{c['scenarios']} | {c['optimal_time_median']:.1f} | {policy_name} | "
+                f"{_fmt_rate(s['success_among_solvable_rate']) if c['solvable'] else '—'} | "
+                f"{s['success_on_unsolvable_count']} | {_fmt_quantile(s.get('time_ratio_median'))} | "
+                f"{_fmt_quantile(s.get('time_ratio_p90'))} | "
+                f"{interventions} |"
             )
     return "\n".join(rows)
 
@@ -89,31 +123,36 @@ def csv_text(rows: Sequence[dict[str, Any]]) -> str:
     return buffer.getvalue()
 
 
-def bar_chart(results: dict[str, dict[str, Any]], set_name: str, path: Path) -> None:
-    """Outcome rates per policy on ``set_name`` with their intervals, as a PNG at ``path``."""
+def bar_chart(results: dict[str, dict[str, Any]], set_names: Sequence[str], path: Path) -> None:
+    """Outcome rates per policy on each of ``set_names`` with their intervals, as a PNG at ``path``."""
     from arm_nav_env.plotting import plt, save_figure
 
-    fig, ax = plt.subplots(figsize=(7, 3.6), dpi=110)
+    columns = min(len(set_names), 3)
+    lines = math.ceil(len(set_names) / columns)
+    fig, axes = plt.subplots(lines, columns, figsize=(6.2 * columns, 3.4 * lines), dpi=100, squeeze=False)
     width = 0.8 / len(results)
     x = np.arange(len(RATE_KEYS))
-    for index, (policy_name, per_set) in enumerate(results.items()):
-        s = per_set[set_name]
-        values = np.array([s[f"{k}_rate"]["value"] for k in RATE_KEYS]) * 100
-        low = np.array([s[f"{k}_rate"]["low"] for k in RATE_KEYS]) * 100
-        high = np.array([s[f"{k}_rate"]["high"] for k in RATE_KEYS]) * 100
-        ax.bar(
-            x + index * width - 0.4 + width / 2,
-            values,
-            width,
-            yerr=[np.maximum(values - low, 0.0), np.maximum(high - values, 0.0)],
-            capsize=3,
-            label=policy_name,
-        )
-    ax.set_xticks(x, RATE_KEYS)
-    ax.set_ylabel("% of episodes (95% Wilson CI)")
-    ax.set_title(f"Outcomes on {set_name} ({s['episodes']} scenarios)", fontsize=10)
-    ax.set_ylim(0, 100)
-    ax.legend(fontsize=8)
-    ax.grid(axis="y", alpha=0.3)
+    for ax, set_name in zip(axes.flat, set_names, strict=False):
+        for index, (policy_name, per_set) in enumerate(results.items()):
+            s = per_set[set_name]
+            values = np.array([s[f"{k}_rate"]["value"] for k in RATE_KEYS]) * 100
+            low = np.array([s[f"{k}_rate"]["low"] for k in RATE_KEYS]) * 100
+            high = np.array([s[f"{k}_rate"]["high"] for k in RATE_KEYS]) * 100
+            ax.bar(
+                x + index * width - 0.4 + width / 2,
+                values,
+                width,
+                yerr=[np.maximum(values - low, 0.0), np.maximum(high - values, 0.0)],
+                capsize=2,
+                label=policy_name,
+            )
+        ax.set_xticks(x, RATE_KEYS, fontsize=8)
+        ax.set_ylabel("% of episodes (95% CI)", fontsize=8)
+        ax.set_title(f"{set_name} ({s['episodes']} scenarios)", fontsize=9)
+        ax.set_ylim(0, 100)
+        ax.grid(axis="y", alpha=0.3)
+    for ax in list(axes.flat)[len(set_names) :]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7)
     fig.tight_layout()
     save_figure(fig, path, force=True)

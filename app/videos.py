@@ -10,9 +10,15 @@ from app.episodes import run_single_episode
 
 
 def write_videos(
-    policies: dict[str, Any], random_set: Sequence[Any], count: int, out: Path, sets: dict
+    policies: dict[str, Any],
+    scenarios: Sequence[Any],
+    count: int,
+    out: Path,
+    sets: dict,
+    set_name: str = "random",
 ) -> None:
-    """Side-by-side videos of the first two policies on paper-ex2 and the first ``count − 1`` random scenarios."""
+    """Side-by-side videos of the first two policies on paper-ex2 and the first ``count − 1`` of
+    ``scenarios`` (from the set ``set_name``, which names the files)."""
     import gymnasium as gym
 
     from arm_nav_env.rendering import caption_frame
@@ -21,12 +27,17 @@ def write_videos(
     names = list(policies)[:2]
     chosen = [
         ("paper-ex2", sets["paper-ex2"][0]),
-        *((f"random-{i}", s) for i, s in enumerate(random_set[: count - 1])),
+        *((f"{set_name}-{i}", s) for i, s in enumerate(scenarios[: count - 1])),
     ]
     for label, scenario in chosen:
         clips = []
         for name in names:
-            env = gym.make("TwoLinkArmObstacles-v0", scenario=scenario, render_mode="rgb_array")
+            env = gym.make(
+                "TwoLinkArmObstacles-v0",
+                scenario=scenario,
+                render_mode="rgb_array",
+                enforce_assumption_1=False,  # the comparison has validated its sets (unassumed lifts it)
+            )
             episode = run_single_episode(env, policies[name], seed=0, record=True)
             clips.append([caption_frame(f, f"{name}: {episode['outcome']}") for f in episode["frames"]])
             fps = env.unwrapped.metadata["render_fps"]

@@ -32,12 +32,13 @@ from numba import njit, vectorize
 from numpy.typing import NDArray
 
 from arm_nav_env.geometry import (
+    annulus_exit_time_scalar,
     link_gaps_scalar,
     norm_scalar,
     sin_theta2_at_radius_scalar,
     smallest_sin_theta2_on_segment_scalar,
 )
-from arm_nav_env.kinematics import elbow_of_cosine_sine_scalar, exact_flow_pose_scalar
+from arm_nav_env.kinematics import elbow_of_cosine_sine_scalar, exact_flow_pose_scalar, pose_scalar
 
 Array = NDArray[np.float64]
 
@@ -171,6 +172,45 @@ def first_contact_time_scalar(
         if gap <= CONTACT_TOLERANCE or (advances >= GRAZE_ADVANCES and gap <= GRAZE_TOLERANCE):
             return t
     raise RuntimeError("conservative advancement did not converge")  # pragma: no cover
+
+
+@njit(cache=True)
+def sweep_is_clear_scalar(
+    x: float, y: float, u1: float, u2: float, t_end: float, obstacles: Array, row: int, first: int, count: int,
+    margin: float, r_low: float, r_high: float, l1: float, l2: float,
+) -> bool:  # fmt: skip
+    """Whether the arm's whole sweep keeps more than ``margin`` from every obstacle and stays off the singularities.
+
+    The end-effector starts at ``(x, y)`` and holds the velocity ``u`` for
+    ``t_end`` s (for a segment A→B: ``u = B − A``, ``t_end = 1``). Clear means:
+    the end-effector stays strictly inside the annulus ``r_low < |P| < r_high``
+    (which must lie inside the reachable one, where ``sin θ2 > 0``), and both
+    links keep a clearance above ``margin`` to the ``count`` obstacles of
+    ``obstacles``' row (packed as in :func:`arm_clearance_scalar`) at every
+    instant, found by the same conservative advancement as a step's first
+    contact, against the obstacles grown by ``margin``.
+    """
+    if annulus_exit_time_scalar(x, y, u1, u2, r_low, r_high, t_end) <= t_end:
+        return False
+    grown = np.empty((1, 3 * count))
+    for k in range(count):
+        column = first + 3 * k
+        grown[0, 3 * k] = obstacles[row, column]
+        grown[0, 3 * k + 1] = obstacles[row, column + 1]
+        grown[0, 3 * k + 2] = obstacles[row, column + 2] + margin
+    theta1, _, cos1, sin1, _, _ = pose_scalar(x, y, l1, l2, math.nan)
+    clearance = arm_clearance_scalar(cos1, sin1, x, y, grown, 0, 0, count, l1, l2)
+    if clearance <= CONTACT_TOLERANCE:
+        return False
+    sin_floor = min(sin_theta2_at_radius_scalar(r_low, l1, l2), sin_theta2_at_radius_scalar(r_high, l1, l2))
+    t_contact = first_contact_time_scalar(
+        theta1, x, y, u1, u2, t_end, clearance, grown, 0, 0, count, l1, l2, sin_floor
+    )
+    if t_contact < math.inf:
+        return False
+    # A contact exactly at the end is left to the caller by the search: measure the end pose.
+    _, _, end_x, end_y, cos1, sin1, _, _ = exact_flow_pose_scalar(theta1, x, y, u1, u2, t_end, l1, l2)
+    return arm_clearance_scalar(cos1, sin1, end_x, end_y, grown, 0, 0, count, l1, l2) > CONTACT_TOLERANCE
 
 
 # -- broadcasting versions ---------------------------------------------------------

@@ -15,10 +15,19 @@ from typing import Any, Protocol
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
+from arm_nav_env.observation import ARM_FIELDS
 from arm_nav_env.scenario import Scenario
 from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
 
-OUTCOMES = ("success", "collision", "singularity", "timeout")
+OUTCOMES = ("success", "collision", "singularity", "stalled", "timeout")
+"""Outcomes of an episode: ``stalled`` is a timeout with the arm at rest (see :data:`STALL_WINDOW`)."""
+STALL_WINDOW = 5.0
+"""Seconds over which a timed-out episode's end-effector must have moved less than :data:`STALL_DISTANCE`
+to count as stalled rather than as another timeout."""
+STALL_DISTANCE = 0.05
+"""Metres; see :data:`STALL_WINDOW`."""
+INTERVENTION_THRESHOLD = 1e-6
+"""A policy's action changed by more than this (units of ``v_max``) by a safety filter is an intervention."""
 # The episode metrics the core accumulates, read from each episode's last info.
 EPISODE_METRICS = (
     "time",
@@ -29,6 +38,9 @@ EPISODE_METRICS = (
     "episode_mean_action_norm",
     "episode_return",
 )
+
+
+END_EFFECTOR = [ARM_FIELDS.index("end_effector_x"), ARM_FIELDS.index("end_effector_y")]
 
 
 class Policy(Protocol):
@@ -75,6 +87,10 @@ class EpisodeResult:
     """Summed ``info["cost"]``: steps within the safety margin of an obstacle."""
     mean_action_norm: float
     episode_return: float
+    interventions: int = 0
+    """Steps at which a safety filter changed the policy's action (policies with ``last_correction``)."""
+    correction: float = 0.0
+    """Summed size of those changes, in units of ``v_max``."""
 
 
 def run_episodes(
@@ -108,23 +124,43 @@ def _run_batch(
         num_envs=n, autoreset_mode=AutoresetMode.SAME_STEP, **{**env_kwargs, **limit}
     )
     obs, _ = env.reset(seed=0, options={"scenario": scenarios})
+    window = max(1, round(STALL_WINDOW / env.params.dt))
+    # End-effector positions of the last `window` steps, a ring buffer indexed by step.
+    positions = np.empty((window + 1, n, 2))
+    positions[0] = obs[:, END_EFFECTOR]
     active = np.ones(n, dtype=bool)
     ended: dict[str, np.ndarray] = {}
+    interventions, correction = np.zeros(n, dtype=np.int64), np.zeros(n)
+    steps = 0
     while active.any():
         actions, _ = policy.predict(obs, deterministic=True)
+        changed = getattr(policy, "last_correction", None)
+        if changed is not None:
+            changed = np.where(active, np.asarray(changed, dtype=np.float64).reshape(n), 0.0)
+            interventions += changed > INTERVENTION_THRESHOLD
+            correction += changed
         obs, _, terminated, truncated, info = env.step(np.asarray(actions, dtype=np.float32).reshape(n, 2))
+        steps += 1
         done = terminated | truncated
+        now = obs[:, END_EFFECTOR].astype(np.float64)
         # Only first episodes count: rows already finished run autoreset episodes.
         first = np.flatnonzero(done & active)
         if len(first):
             final = info["final_info"]
             for key in ("termination_reason", *EPISODE_METRICS):
                 ended.setdefault(key, np.empty(n, dtype=final[key].dtype))[first] = final[key][first]
+            now[first] = np.stack([info["final_obs"][i][END_EFFECTOR] for i in first])
+            moved = np.full(n, np.inf)
+            if steps >= window:
+                moved[first] = np.hypot(*(now[first] - positions[(steps - window) % (window + 1), first]).T)
+            ended.setdefault("moved", np.full(n, np.inf))[first] = moved[first]
+        positions[steps % (window + 1)] = now
         active &= ~done
     env.close()
     return [
         EpisodeResult(
-            outcome=ended["termination_reason"][i] or "timeout",
+            outcome=ended["termination_reason"][i]
+            or ("stalled" if ended["moved"][i] < STALL_DISTANCE else "timeout"),
             time=float(ended["time"][i]),
             steps=int(ended["episode_steps"][i]),
             path_length=float(ended["episode_path_length"][i]),
@@ -132,6 +168,8 @@ def _run_batch(
             cost=float(ended["episode_cost"][i]),
             mean_action_norm=float(ended["episode_mean_action_norm"][i]),
             episode_return=float(ended["episode_return"][i]),
+            interventions=int(interventions[i]),
+            correction=float(correction[i]),
         )
         for i in range(n)
     ]
@@ -158,8 +196,32 @@ def mean_interval(values: Sequence[float], z: float = 1.959963984540054) -> tupl
     return (mean, mean - half, mean + half)
 
 
-def summarize(results: Sequence[EpisodeResult]) -> dict[str, Any]:
-    """Rates with Wilson intervals, and means with intervals; times and paths over successes."""
+def quantile_interval(values: Sequence[float], q: float, z: float = 1.959963984540054) -> dict[str, float]:
+    """The ``q`` quantile of ``values`` and a distribution-free 95% interval from order statistics.
+
+    The interval's ends are the sorted values at ranks ``n q ∓ z √(n q (1 − q))``
+    (the normal approximation of the binomial count below the quantile); NaNs if empty.
+    """
+    data = np.sort(np.asarray(values, dtype=np.float64))
+    n = len(data)
+    if n == 0:
+        return {"value": math.nan, "low": math.nan, "high": math.nan}
+    spread = z * math.sqrt(n * q * (1.0 - q))
+    low = min(max(math.floor(n * q - spread), 0), n - 1)
+    high = min(max(math.ceil(n * q + spread), 1), n) - 1
+    return {"value": float(np.quantile(data, q)), "low": float(data[low]), "high": float(data[high])}
+
+
+def summarize(
+    results: Sequence[EpisodeResult], optimal_times: Sequence[float] | None = None
+) -> dict[str, Any]:
+    """Rates with Wilson intervals, and means with intervals; times and paths over successes.
+
+    With ``optimal_times`` (the planner's, one per episode; ``inf`` where no
+    path exists) also: the number of solvable scenarios, the success rate among
+    them, and the median and 90th percentile of the time to target over the
+    optimal time, over successes on solvable scenarios.
+    """
     n = len(results)
     summary: dict[str, Any] = {"episodes": n}
     for name in OUTCOMES:
@@ -175,12 +237,36 @@ def summarize(results: Sequence[EpisodeResult]) -> dict[str, Any]:
         ("cost", [r.cost for r in results]),
         ("mean_action_norm", [r.mean_action_norm for r in results]),
         ("episode_return", [r.episode_return for r in results]),
+        ("intervention_rate", [r.interventions / max(r.steps, 1) for r in results]),
     ):
         mean, low, high = mean_interval(values)
         summary[key] = {"value": mean, "low": low, "high": high}
     finite = [r.min_clearance for r in results if math.isfinite(r.min_clearance)]
     summary["smallest_clearance"] = min(finite) if finite else math.inf
     summary["total_cost"] = float(sum(r.cost for r in results))
+    summary["interventions"] = int(sum(r.interventions for r in results))
+    summary["mean_correction"] = (
+        sum(r.correction for r in results) / summary["interventions"] if summary["interventions"] else 0.0
+    )
+    if optimal_times is not None:
+        if len(optimal_times) != n:
+            raise ValueError(f"optimal_times has {len(optimal_times)} entries for {n} episodes")
+        solvable = [(r, t) for r, t in zip(results, optimal_times, strict=True) if math.isfinite(t)]
+        won = [r.time / t for r, t in solvable if r.outcome == "success" and t > 0]
+        low, high = wilson_interval(len(won), len(solvable))
+        summary["solvable_count"] = len(solvable)
+        summary["success_among_solvable_rate"] = {
+            "value": len(won) / len(solvable) if solvable else math.nan,
+            "low": low,
+            "high": high,
+        }
+        summary["success_on_unsolvable_count"] = sum(
+            r.outcome == "success"
+            for r, t in zip(results, optimal_times, strict=True)
+            if not math.isfinite(t)
+        )
+        summary["time_ratio_median"] = quantile_interval(won, 0.5)
+        summary["time_ratio_p90"] = quantile_interval(won, 0.9)
     return summary
 
 

@@ -286,7 +286,13 @@ class RandomScenarioConfig:
     """The first obstacle's centre lies within this fraction of its radius of the straight path."""
     target_radius: float = 0.2
     assumption_1_spare: float = 0.05
-    """Obstacle centres satisfy ``|o| > l1 + r + assumption_1_spare``."""
+    """Obstacle centres satisfy ``|o| > l1 + r + assumption_1_spare`` (with ``assumption_1``)."""
+    assumption_1: bool = True
+    """Keep every obstacle out of link 1's reach (the paper's Assumption 1); false lifts it."""
+    inner_obstacles: int = 0
+    """Extra obstacles with their centre within link 1's reach, ``|o| ≤ l1 + r`` (needs ``assumption_1=False``)."""
+    near_start_clearance: tuple[float, float] | None = None
+    """If set, one extra obstacle whose clearance to the arm at the start lies in this range."""
 
     @classmethod
     def for_arm(cls, l1: float, l2: float, **changes: Any) -> RandomScenarioConfig:
@@ -301,6 +307,10 @@ class RandomScenarioConfig:
             "target_radius": base.target_radius * scale,
             "assumption_1_spare": base.assumption_1_spare * scale,
         }
+        for key in ("obstacle_radius", "near_start_clearance"):  # lengths given for the 12 m arm
+            if changes.get(key) is not None:
+                low, high = changes.pop(key)
+                scaled[key] = (low * scale, high * scale)
         return cls(**{**scaled, **changes})
 
     def __post_init__(self) -> None:
@@ -314,6 +324,80 @@ class RandomScenarioConfig:
             raise ValueError(
                 f"obstacle_radius range must satisfy 0 < low <= high, got {self.obstacle_radius}"
             )
+        if self.inner_obstacles < 0 or (self.inner_obstacles and self.assumption_1):
+            raise ValueError(
+                f"inner_obstacles={self.inner_obstacles} must be >= 0, and > 0 only with assumption_1=False"
+            )
+        if self.near_start_clearance is not None:
+            low, high = self.near_start_clearance
+            if not 0 < low <= high:
+                raise ValueError(
+                    f"near_start_clearance range must satisfy 0 < low <= high, got {self.near_start_clearance}"
+                )
+
+
+@dataclass(frozen=True)
+class ScenarioFamily:
+    """A named, seeded distribution of scenarios: :func:`random_scenarios` under its own rules."""
+
+    name: str
+    description: str
+    changes: Mapping[str, Any]
+    """Fields of :class:`RandomScenarioConfig` that differ from the random family's, lengths for the 12 m arm."""
+
+    def config(self, l1: float, l2: float) -> RandomScenarioConfig:
+        """The family's rules scaled to an arm of reach ``l1 + l2``."""
+        return RandomScenarioConfig.for_arm(l1, l2, **dict(self.changes))
+
+    @property
+    def assumption_1(self) -> bool:
+        """Whether the family honours Assumption 1 (an env must set ``enforce_assumption_1=False`` if not)."""
+        return bool(self.changes.get("assumption_1", True))
+
+    def draw(
+        self, rng: np.random.Generator, count: int, *, l1: float, l2: float, singularity_margin: float
+    ) -> list[Scenario]:
+        """``count`` scenarios of the family from ``rng``."""
+        return random_scenarios(
+            rng, count, l1=l1, l2=l2, singularity_margin=singularity_margin, config=self.config(l1, l2)
+        )
+
+
+FAMILIES: dict[str, ScenarioFamily] = {
+    family.name: family
+    for family in (
+        ScenarioFamily(
+            "random",
+            "1–4 obstacles of radius 0.4–1 m honouring Assumption 1, one blocking the straight path",
+            {},
+        ),
+        ScenarioFamily("clutter", "as random, with 5–8 obstacles", {"min_obstacles": 5, "max_obstacles": 8}),
+        ScenarioFamily(
+            "near-start",
+            "random's obstacles plus one whose clearance to the arm at the start is 0.1–0.5 m",
+            {"near_start_clearance": (0.1, 0.5)},
+        ),
+        ScenarioFamily(
+            "tiny",
+            "1–8 obstacles of radius 0.01–0.2 m (smaller than a step of 0.1 m)",
+            {"min_obstacles": 1, "max_obstacles": 8, "obstacle_radius": (0.01, 0.2)},
+        ),
+        ScenarioFamily(
+            "unassumed",
+            "Assumption 1 lifted: random's obstacles anywhere in the workspace plus one centred within "
+            "link 1's reach (|o| <= l1 + r)",
+            {"assumption_1": False, "inner_obstacles": 1},
+        ),
+    )
+}
+"""The scenario families of ``arm-nav scenarios --family`` and ``arm-nav compare --family``."""
+
+
+def family(name: str) -> ScenarioFamily:
+    """The family called ``name``, or a ``ValueError`` listing the known ones."""
+    if name not in FAMILIES:
+        raise ValueError(f"scenario family must be one of {sorted(FAMILIES)}, got {name!r}")
+    return FAMILIES[name]
 
 
 def _arm_clearance_batch(
@@ -324,6 +408,49 @@ def _arm_clearance_batch(
     elbow_x, elbow_y = elbow_position(theta1, l1)
     link1, link2 = link_clearances(elbow_x, elbow_y, px, py, ox, oy, r)
     return np.minimum(link1, link2)
+
+
+def _extra_obstacles(
+    rng: np.random.Generator,
+    rows: int,
+    candidates: int,
+    config: RandomScenarioConfig,
+    l1: float,
+    l2: float,
+    start: np.ndarray,
+    target: np.ndarray,
+    fits: Any,
+    *,
+    inner: bool,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Candidates ``(rows, candidates, 3)`` for the inner (within link 1's reach) or the near-start
+    obstacles of ``config``, and which of them fit; ``None`` if ``config`` asks for none."""
+    if (config.inner_obstacles == 0) if inner else (config.near_start_clearance is None):
+        return None
+    r_min, r_max = config.obstacle_radius
+    r = rng.uniform(r_min, r_max, size=(rows, candidates))
+    if inner:
+        centre_radius = rng.uniform(r + config.assumption_1_spare, l1 + r)
+        angle = rng.uniform(-np.pi, np.pi, size=(rows, candidates))
+        ox, oy = centre_radius * np.cos(angle), centre_radius * np.sin(angle)
+        good = fits(ox, oy, r, start[:, None, :], target[:, None, :])
+    else:
+        # Beside link 2 at the start, at a clearance drawn from the range, then measured for both links.
+        low, high = config.near_start_clearance  # type: ignore[misc]
+        theta1, _ = inverse_kinematics(start[:, 0], start[:, 1], l1, l2)
+        elbow_x, elbow_y = elbow_position(theta1, l1)
+        link_x, link_y = start[:, 0] - elbow_x, start[:, 1] - elbow_y
+        length = np.hypot(link_x, link_y)
+        along = rng.uniform(0.2, 1.0, size=(rows, candidates))
+        side = rng.choice((-1.0, 1.0), size=(rows, candidates))
+        gap = rng.uniform(low, high, size=(rows, candidates))
+        offset = side * (r + gap) / length[:, None]
+        ox = elbow_x[:, None] + along * link_x[:, None] - offset * link_y[:, None]
+        oy = elbow_y[:, None] + along * link_y[:, None] + offset * link_x[:, None]
+        near = _arm_clearance_batch(start[:, None, 0], start[:, None, 1], ox, oy, r, l1, l2)
+        far_at_target = fits(ox, oy, r, target[:, None, :], target[:, None, :])
+        good = (near >= low) & (near <= high) & far_at_target
+    return np.stack((ox, oy, r), axis=-1), good
 
 
 def random_scenarios(
@@ -367,7 +494,10 @@ def random_scenarios(
         ox: np.ndarray, oy: np.ndarray, r: np.ndarray, start: np.ndarray, target: np.ndarray
     ) -> np.ndarray:
         """Assumption 1 with ``assumption_1_spare`` and the arm clear at both ends; broadcasts."""
-        assumption_1 = norm(ox, oy) > l1 + r + config.assumption_1_spare
+        if config.assumption_1:
+            assumption_1 = norm(ox, oy) > l1 + r + config.assumption_1_spare
+        else:
+            assumption_1 = np.ones(np.broadcast_shapes(np.shape(ox), np.shape(r)), dtype=bool)
         clear_start = _arm_clearance_batch(start[..., 0], start[..., 1], ox, oy, r, l1, l2)
         clear_target = _arm_clearance_batch(target[..., 0], target[..., 1], ox, oy, r, l1, l2)
         return assumption_1 & (clear_start >= config.arm_clearance) & (clear_target >= config.arm_clearance)
@@ -401,12 +531,18 @@ def random_scenarios(
         # The others, anywhere Assumption 1 allows near the reachable disk.
         others = candidates * max(config.max_obstacles, 1)
         r = rng.uniform(r_min, r_max, size=(k, others))
-        centre_radius = rng.uniform(l1 + r + config.assumption_1_spare, l1 + l2 + r)
+        centre_low = l1 + r if config.assumption_1 else r
+        centre_radius = rng.uniform(centre_low + config.assumption_1_spare, l1 + l2 + r)
         angle = rng.uniform(-np.pi, np.pi, size=(k, others))
         ox, oy = centre_radius * np.cos(angle), centre_radius * np.sin(angle)
         other_fits = fits(ox, oy, r, start[:, None, :], target[:, None, :])
         needed = np.maximum(counts - 1, 0)
         ok &= other_fits.sum(axis=1) >= needed
+        inner = _extra_obstacles(rng, k, candidates, config, l1, l2, start, target, fits, inner=True)
+        near = _extra_obstacles(rng, k, candidates, config, l1, l2, start, target, fits, inner=False)
+        for extra, wanted in ((inner, config.inner_obstacles), (near, 1)):
+            if extra is not None:
+                ok &= extra[1].sum(axis=1) >= wanted
         found = np.flatnonzero(ok)
         # The first fitting candidates of each row, in order (a stable sort puts them first).
         first_fits = np.argsort(~other_fits[found], axis=1, kind="stable")[:, : max(needed.max(initial=0), 0)]
@@ -421,6 +557,11 @@ def random_scenarios(
         ):
             obstacles = [tuple(blocking_found[j])] if count > 0 else []
             obstacles += zip(others_x[j][:more], others_y[j][:more], others_r[j][:more], strict=True)
+            for extra, wanted in ((inner, config.inner_obstacles), (near, 1)):
+                if extra is not None:
+                    candidates_xyr, extra_fits = extra
+                    picks = np.flatnonzero(extra_fits[row])[:wanted]
+                    obstacles += [tuple(candidates_xyr[row, pick].tolist()) for pick in picks]
             scenarios[pending[row]] = Scenario(
                 start=tuple(starts_found[j]),
                 target=tuple(targets_found[j]),

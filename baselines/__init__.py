@@ -1,5 +1,11 @@
-"""Analytic policies for ``TwoLinkArmObstacles-v0`` with Stable-Baselines3's ``predict`` interface."""
+"""Policies for ``TwoLinkArmObstacles-v0`` with Stable-Baselines3's ``predict`` interface.
+
+``LyapunovPolicy`` (the paper's law), ``PlannerPolicy`` (the optimal planner, the
+ceiling) and ``SafetyFilter`` (any policy made collision-free).
+"""
 
 from baselines.lyapunov import LyapunovPolicy, lyapunov_velocity
+from baselines.planner import Plan, Planner, PlannerPolicy
+from baselines.safety_filter import SafetyFilter
 
-__all__ = ["LyapunovPolicy", "lyapunov_velocity"]
+__all__ = ["LyapunovPolicy", "Plan", "Planner", "PlannerPolicy", "SafetyFilter", "lyapunov_velocity"]

@@ -1,0 +1,298 @@
+"""A safety filter for any action: the closest action whose exact next step keeps a discrete-time barrier.
+
+For an arm at end-effector ``P`` and a wanted velocity ``u_d``, the barrier
+functions are ``h = clearance − margin`` for each link and each obstacle, and
+``h = R0 − (singularity_margin + singularity_spare)`` for the singular
+configurations. An action is **safe** when its exact next step (the env's
+zero-order hold, ``P + u t`` for ``t ∈ [0, dt]``):
+
+- sweeps both links without touching an obstacle and stays inside the env's
+  singularity-free annulus (the core's conservative advancement,
+  :func:`arm_nav_env.collision.sweep_is_clear_scalar`, not only the end pose), and
+- ends where every barrier satisfies ``h(next) ≥ (1 − γ) h(now)`` if
+  ``h(now) ≥ 0``, and ``h(next) ≥ h(now)`` where the arm is already inside the
+  margin.
+
+The filter linearises each barrier through the arm's kinematics (central
+differences in ``P``: ``h(P + u dt) ≈ h(P) + dt ∇h·u``), which turns the
+conditions into half-planes ``∇h·u ≥ −γ h / dt`` (or ``≥ 0``); with
+``|u| ≤ v_max`` the closest ``u`` to ``u_d`` is a 2-D problem solved exactly
+by enumerating its candidate optima (``u_d``, projections on each line and on
+the circle, pairwise intersections). The exact check then accepts it or halves
+it, and after :data:`SHRINKS` halvings the filter returns ``u = 0``. Under
+kinematic control ``u = 0`` keeps every ``h`` unchanged, which meets both
+conditions: the filter is safe by construction.
+
+Compiled (numba); :func:`filter_actions` is the batched entry point used by
+the policy wrapper :class:`baselines.SafetyFilter` and the env wrapper
+:class:`arm_nav_env.wrappers.SafetyFilterWrapper`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+from numpy.typing import NDArray
+
+from arm_nav_env.collision import sweep_is_clear_scalar
+from arm_nav_env.core import OBSTACLE_COUNT, PARALLEL_MIN_ROWS, TASK_COLUMNS, EnvParams, real_number
+from arm_nav_env.geometry import link_gaps_scalar, singularity_free_radii
+from arm_nav_env.kinematics import elbow_of_cosine_sine_scalar, pose_scalar
+
+Array = NDArray[np.float64]
+
+SHRINKS = 20
+"""Halvings of a rejected action before the filter stops the arm (``u = 0``)."""
+DIFFERENCE_STEP = 1e-6
+"""End-effector displacement (m) of the central differences of the barriers."""
+SWEEP_MARGIN = 1e-5
+"""Clearance (m) the exact sweep keeps, for the float32 rounding of poses read from observations."""
+_FIRST = len(TASK_COLUMNS)  # where a table row's obstacles start
+# The filter's numbers, in one array: see FilterParams.constants.
+L1, L2, DT, V_MAX, GAMMA, MARGIN, SINGULAR_LEVEL, R_LOW, R_HIGH = range(9)
+
+
+@dataclass(frozen=True)
+class FilterParams:
+    """The arm and step the filter protects, and its barrier parameters.
+
+    ``gamma`` is the barrier's rate ``γ ∈ (0, 1]`` (the fraction of the way to
+    the margin one step may close); ``margin`` the clearance (m) kept to every
+    obstacle; ``singularity_spare`` the ``R0`` kept beyond the env's
+    singularity margin (m).
+    """
+
+    l1: float = 6.0
+    l2: float = 6.0
+    dt: float = 0.1
+    v_max: float = 1.0
+    singularity_margin: float = 0.25
+    gamma: float = 0.3
+    margin: float = 0.05
+    singularity_spare: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("l1", "l2", "dt", "v_max", "singularity_margin"):
+            object.__setattr__(self, name, real_number(name, getattr(self, name), above=0.0))
+        for name in ("margin", "singularity_spare"):
+            object.__setattr__(self, name, real_number(name, getattr(self, name), minimum=0.0))
+        gamma = real_number("gamma", self.gamma, above=0.0)
+        if gamma > 1.0:
+            raise ValueError(f"gamma must lie in (0, 1], got {gamma}")
+        object.__setattr__(self, "gamma", gamma)
+        singularity_free_radii(self.l1, self.l2, self.singularity_margin + self.singularity_spare)
+
+    @classmethod
+    def of_env(cls, params: EnvParams, **changes: float) -> FilterParams:
+        """The filter for an env's arm, step, speed and singularity margin."""
+        base = {
+            "l1": params.l1,
+            "l2": params.l2,
+            "dt": params.dt,
+            "v_max": params.v_max,
+            "singularity_margin": params.singularity_margin,
+        }
+        return cls(**{**base, **changes})
+
+    def constants(self) -> Array:
+        """The numbers the kernels read."""
+        r_low, r_high = singularity_free_radii(self.l1, self.l2, self.singularity_margin)
+        return np.array(
+            [
+                self.l1, self.l2, self.dt, self.v_max, self.gamma, self.margin,
+                self.singularity_margin + self.singularity_spare, r_low, r_high,
+            ]
+        )  # fmt: skip
+
+
+@njit(cache=True)
+def barriers_scalar(x: float, y: float, table: Array, row: int, constants: Array, out: Array) -> int:
+    """Write the barrier values at end-effector ``(x, y)`` into ``out``; their number.
+
+    Order: link 1 and link 2 of each of the row's obstacles, then the singularity.
+    """
+    l1, l2, margin = constants[L1], constants[L2], constants[MARGIN]
+    _, _, cos1, sin1, _, sin2 = pose_scalar(x, y, l1, l2, math.nan)
+    elbow_x, elbow_y = elbow_of_cosine_sine_scalar(cos1, sin1, l1)
+    count = int(table[row, OBSTACLE_COUNT])
+    for k in range(count):
+        column = _FIRST + 3 * k
+        link1, link2, _, _ = link_gaps_scalar(
+            elbow_x, elbow_y, x, y, table[row, column], table[row, column + 1], table[row, column + 2], l1, l2
+        )
+        out[2 * k], out[2 * k + 1] = link1 - margin, link2 - margin
+    out[2 * count] = l2 * sin2 - constants[SINGULAR_LEVEL]
+    return 2 * count + 1
+
+
+@njit(cache=True, inline="always")
+def _feasible(u1: float, u2: float, gradients: Array, bounds: Array, count: int, v_max: float) -> bool:
+    if u1 * u1 + u2 * u2 > v_max * v_max * (1.0 + 1e-12):
+        return False
+    for k in range(count):
+        if gradients[k, 0] * u1 + gradients[k, 1] * u2 < bounds[k] - 1e-12 * (1.0 + abs(bounds[k])):
+            return False
+    return True
+
+
+@njit(cache=True)
+def closest_feasible_scalar(
+    want1: float, want2: float, gradients: Array, bounds: Array, count: int, v_max: float
+) -> tuple[float, float]:
+    """The ``u`` nearest ``want`` with ``gradients[k]·u ≥ bounds[k]`` for all ``k < count`` and ``|u| ≤ v_max``.
+
+    Exact for this convex 2-D problem: the optimum is ``want`` itself, a
+    projection onto one constraint's boundary (a line or the circle) or a
+    vertex where two boundaries meet, so the nearest feasible candidate among
+    those is it. ``u = 0`` is a candidate, so a problem whose bounds are all
+    ``≤ 0`` always has an answer; otherwise ``(nan, nan)`` if none is feasible.
+    """
+    best, best1, best2 = math.inf, math.nan, math.nan
+    size = math.hypot(want1, want2)
+    scale = v_max / size if size > v_max else 1.0
+    candidates = [(want1, want2), (want1 * scale, want2 * scale), (0.0, 0.0)]
+    for k in range(count):
+        g1, g2, c = gradients[k, 0], gradients[k, 1], bounds[k]
+        g_squared = g1 * g1 + g2 * g2
+        if g_squared == 0.0:
+            continue
+        shift = (c - g1 * want1 - g2 * want2) / g_squared
+        candidates.append((want1 + shift * g1, want2 + shift * g2))
+        # The line g·u = c meets the circle |u| = v_max where its foot c g/|g|² is near enough.
+        foot1, foot2 = c * g1 / g_squared, c * g2 / g_squared
+        along_squared = v_max * v_max - (foot1 * foot1 + foot2 * foot2)
+        if along_squared >= 0.0:
+            along = math.sqrt(along_squared / g_squared)
+            candidates.append((foot1 - along * g2, foot2 + along * g1))
+            candidates.append((foot1 + along * g2, foot2 - along * g1))
+        for j in range(k):
+            h1, h2, d = gradients[j, 0], gradients[j, 1], bounds[j]
+            determinant = g1 * h2 - g2 * h1
+            if abs(determinant) > 1e-14 * (g_squared + h1 * h1 + h2 * h2):
+                candidates.append(((c * h2 - d * g2) / determinant, (g1 * d - h1 * c) / determinant))
+    for u1, u2 in candidates:
+        distance = (u1 - want1) ** 2 + (u2 - want2) ** 2
+        if distance < best and _feasible(u1, u2, gradients, bounds, count, v_max):
+            best, best1, best2 = distance, u1, u2
+    return best1, best2
+
+
+@njit(cache=True)
+def step_is_safe_scalar(
+    x: float, y: float, u1: float, u2: float, table: Array, row: int, constants: Array, now: Array, count: int,
+    after: Array,
+) -> bool:  # fmt: skip
+    """Whether holding ``u`` for ``dt`` from ``(x, y)`` sweeps clear and keeps every barrier (``now``: their values)."""
+    dt = constants[DT]
+    smallest = math.inf
+    for k in range(count - 1):
+        smallest = min(smallest, now[k] + constants[MARGIN])
+    sweep_margin = min(SWEEP_MARGIN, 0.5 * smallest)
+    if not sweep_is_clear_scalar(
+        x, y, u1, u2, dt, table, row, _FIRST, int(table[row, OBSTACLE_COUNT]), sweep_margin,
+        constants[R_LOW], constants[R_HIGH], constants[L1], constants[L2],
+    ):  # fmt: skip
+        return False
+    barriers_scalar(x + u1 * dt, y + u2 * dt, table, row, constants, after)
+    gamma = constants[GAMMA]
+    for k in range(count):
+        floor = (1.0 - gamma) * now[k] if now[k] >= 0.0 else now[k]
+        if after[k] < floor:
+            return False
+    return True
+
+
+@njit(cache=True)
+def filter_row(
+    constants: Array, table: Array, row: int, x: float, y: float, a1: float, a2: float
+) -> tuple[float, float]:
+    """The filtered action (in units of ``v_max``) for the arm at ``(x, y)`` with the scenario ``table[row]``."""
+    if not (math.isfinite(a1) and math.isfinite(a2)):
+        return a1, a2  # the env refuses it with its own message
+    v_max, dt, gamma = constants[V_MAX], constants[DT], constants[GAMMA]
+    size = math.hypot(a1, a2)
+    scale = v_max / size if size > 1.0 else v_max
+    want1, want2 = a1 * scale, a2 * scale
+    slots = 2 * int(table[row, OBSTACLE_COUNT]) + 1
+    now, after = np.empty(slots), np.empty(slots)
+    count = barriers_scalar(x, y, table, row, constants, now)
+    if step_is_safe_scalar(x, y, want1, want2, table, row, constants, now, count, after):
+        return want1 / v_max, want2 / v_max
+    # Half-planes ∇h·u ≥ −γ h / dt (≥ 0 inside the margin) from central differences of the barriers.
+    gradients, bounds = np.empty((count, 2)), np.empty(count)
+    plus, minus = np.empty(slots), np.empty(slots)
+    for axis in range(2):
+        ex, ey = (DIFFERENCE_STEP, 0.0) if axis == 0 else (0.0, DIFFERENCE_STEP)
+        barriers_scalar(x + ex, y + ey, table, row, constants, plus)
+        barriers_scalar(x - ex, y - ey, table, row, constants, minus)
+        for k in range(count):
+            gradients[k, axis] = (plus[k] - minus[k]) / (2.0 * DIFFERENCE_STEP)
+    for k in range(count):
+        bounds[k] = -gamma * now[k] / dt if now[k] >= 0.0 else 0.0
+    u1, u2 = closest_feasible_scalar(want1, want2, gradients, bounds, count, v_max)
+    for _ in range(SHRINKS):
+        if step_is_safe_scalar(x, y, u1, u2, table, row, constants, now, count, after):
+            return u1 / v_max, u2 / v_max
+        u1, u2 = 0.5 * u1, 0.5 * u2
+    return 0.0, 0.0
+
+
+@njit(cache=True)
+def _filter_serial(constants: Array, table: Array, positions: Array, actions: Array) -> Array:
+    out = np.empty((len(actions), 2))
+    for i in range(len(actions)):
+        out[i, 0], out[i, 1] = filter_row(
+            constants, table, i, positions[i, 0], positions[i, 1], actions[i, 0], actions[i, 1]
+        )
+    return out
+
+
+@njit(cache=True, parallel=True)
+def _filter_parallel(constants: Array, table: Array, positions: Array, actions: Array) -> Array:
+    out = np.empty((len(actions), 2))
+    for i in prange(len(actions)):
+        out[i, 0], out[i, 1] = filter_row(
+            constants, table, i, positions[i, 0], positions[i, 1], actions[i, 0], actions[i, 1]
+        )
+    return out
+
+
+def filter_actions(
+    params: FilterParams, table: Array, positions: Array, actions: Array
+) -> tuple[NDArray[np.float32], Array]:
+    """Filtered actions ``(N, 2)`` (float32, units of ``v_max``) and how far each moved from its input.
+
+    ``table`` is a :class:`arm_nav_env.core.ScenarioBatch` table ``(N, 7 + 3M)``
+    (only the obstacle count and the obstacles are read), ``positions`` the
+    end-effectors ``(N, 2)`` in m and ``actions`` the wanted actions ``(N, 2)``.
+    The distance is ``|a_filtered − min(1, 1/|a|) a|``, zero where the action
+    was already safe.
+    """
+    table = np.ascontiguousarray(table, dtype=np.float64)
+    positions = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
+    wanted = np.ascontiguousarray(actions, dtype=np.float64).reshape(-1, 2)
+    kernel = _filter_parallel if len(wanted) >= PARALLEL_MIN_ROWS else _filter_serial
+    filtered = kernel(params.constants(), table, positions, wanted)
+    clipped = wanted / np.maximum(np.hypot(wanted[:, 0], wanted[:, 1]), 1.0)[:, None]
+    return filtered.astype(np.float32), np.hypot(*(filtered - clipped).T)
+
+
+def scenario_table_of_observations(observation: np.ndarray, max_obstacles: int) -> tuple[Array, Array]:
+    """``(table, positions)`` for :func:`filter_actions` from observations ``(N, D)``: the present obstacle
+    slots packed first in a :class:`arm_nav_env.core.ScenarioBatch`-shaped table, and the end-effectors."""
+    from arm_nav_env.observation import unpack_observation
+
+    fields = unpack_observation(np.asarray(observation).reshape(-1, observation.shape[-1]), max_obstacles)
+    present = fields.obstacle_present > 0.5
+    # A stable sort by absence packs each row's present slots first, in their order.
+    order = np.argsort(~present, axis=1, kind="stable")
+    table = np.zeros((len(present), _FIRST + 3 * max_obstacles))
+    obstacles = table[:, _FIRST:].reshape(len(present), max_obstacles, 3)
+    for column, values in enumerate((fields.obstacle_x, fields.obstacle_y, fields.obstacle_radius)):
+        obstacles[:, :, column] = np.take_along_axis(np.where(present, values, 0.0), order, axis=1)
+    table[:, OBSTACLE_COUNT] = present.sum(axis=1)
+    positions = np.stack((fields.end_effector_x, fields.end_effector_y), axis=-1).astype(np.float64)
+    return table, positions

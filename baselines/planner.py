@@ -1,0 +1,560 @@
+"""The ceiling: a shortest collision-free path for the end-effector, and a policy that follows it.
+
+On the branch ``0 < θ2 < π`` the arm's whole pose is a function of the
+end-effector point, so the configuration space is the end-effector annulus
+itself. :func:`plan` searches it:
+
+1. **Occupancy grid** of the end-effector plane at resolution ``h``. A cell is
+   free when its whole square is: it lies inside the annulus where
+   ``R0 > singularity_margin + singularity_spare``, and the arm's clearance
+   (both links, every obstacle) at its centre exceeds
+   ``margin + (h/√2) / min sin θ2`` — no point of either link moves more than
+   ``|ΔP| / sin θ2`` when the end-effector moves ``|ΔP|`` (the bound of
+   :mod:`arm_nav_env.collision`), so every pose in the cell keeps ``margin``.
+   Cells are classified lazily, as the search reaches them.
+2. **A\\*** over 16 neighbours (the knight moves too, which cross two more cells
+   that must be free), from the start to the target's centre; the start and the
+   target join the grid through segments checked exactly (below).
+3. **String pulling**: from each kept vertex, the farthest later vertex that a
+   straight segment reaches with the exact check.
+4. **Verification**: every segment of the returned path has passed
+   :func:`arm_nav_env.collision.sweep_is_clear_scalar` — the core's conservative
+   advancement over the whole sweep of both links, against the obstacles grown by
+   ``margin``, and the singularity annulus.
+
+A scenario is **solvable** when a path exists at resolution ``h`` (refined to
+``h/2`` when none does); the optimal time is the path's length to the target
+disk over ``v_max``. Grid paths are straight-line segments between cell centres,
+so the length is optimal up to the grid's angular resolution (16 neighbours:
+within about 1% of the continuous shortest path before string pulling, which
+shortens it further).
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numba
+import numpy as np
+from numba import njit, prange
+from numpy.typing import NDArray
+
+from arm_nav_env.collision import arm_clearance_scalar, sweep_is_clear_scalar
+from arm_nav_env.geometry import (
+    disk_entry_time_scalar,
+    norm_scalar,
+    sin_theta2_at_radius_scalar,
+    singularity_free_radii,
+)
+from arm_nav_env.kinematics import pose_scalar
+from arm_nav_env.observation import HEAD_SIZE, TASK_FIELDS, observation_size, unpack_observation
+from arm_nav_env.scenario import Scenario
+
+Array = NDArray[np.float64]
+
+UNKNOWN, FREE, BLOCKED = 0, 1, 2
+# The 16 neighbours and, for knight moves, the two cells the segment crosses (else repeats of the target).
+_MOVES = np.array(
+    [
+        (1, 0, 0, 0, 0, 0), (-1, 0, 0, 0, 0, 0), (0, 1, 0, 0, 0, 0), (0, -1, 0, 0, 0, 0),
+        (1, 1, 0, 0, 0, 0), (1, -1, 0, 0, 0, 0), (-1, 1, 0, 0, 0, 0), (-1, -1, 0, 0, 0, 0),
+        (2, 1, 1, 0, 1, 1), (2, -1, 1, 0, 1, -1), (-2, 1, -1, 0, -1, 1), (-2, -1, -1, 0, -1, -1),
+        (1, 2, 0, 1, 1, 1), (1, -2, 0, -1, 1, -1), (-1, 2, 0, 1, -1, 1), (-1, -2, 0, -1, -1, -1),
+    ],
+    dtype=np.int64,
+)  # fmt: skip
+CONNECT_CELLS = 3.0
+"""The start and the target join grid cells within this many cell widths, by exactly checked segments."""
+
+
+@njit(cache=True)
+def _cell_status(
+    i: int, j: int, offset: int, h: float, table: Array, count: int, margin: float, r_low: float, r_high: float,
+    l1: float, l2: float,
+) -> int:  # fmt: skip
+    """FREE if every end-effector point of cell ``(i, j)`` keeps ``margin`` and the singularity annulus."""
+    x, y = (i - offset) * h, (j - offset) * h
+    radius, half = norm_scalar(x, y), h * math.sqrt(0.5)
+    if radius - half <= r_low or radius + half >= r_high:
+        return BLOCKED
+    sin_low = min(
+        sin_theta2_at_radius_scalar(radius - half, l1, l2), sin_theta2_at_radius_scalar(radius + half, l1, l2)
+    )
+    _, _, cos1, sin1, _, _ = pose_scalar(x, y, l1, l2, math.nan)
+    clearance = arm_clearance_scalar(cos1, sin1, x, y, table, 0, 0, count, l1, l2)
+    return FREE if clearance > margin + half / sin_low else BLOCKED
+
+
+@njit(cache=True)
+def _segment_clear(
+    ax: float, ay: float, bx: float, by: float, table: Array, count: int, margin: float, r_low: float,
+    r_high: float, l1: float, l2: float,
+) -> bool:  # fmt: skip
+    return sweep_is_clear_scalar(
+        ax, ay, bx - ax, by - ay, 1.0, table, 0, 0, count, margin, r_low, r_high, l1, l2
+    )
+
+
+@njit(cache=True)
+def _plan_kernel(
+    start_x: float, start_y: float, target_x: float, target_y: float, table: Array, count: int, h: float,
+    margin: float, r_low: float, r_high: float, end_low: float, end_high: float, l1: float, l2: float,
+) -> Array:  # fmt: skip
+    """The path's vertices ``(K, 2)`` from the start to the target's centre; ``(0, 2)`` if none is found.
+
+    ``r_low``/``r_high`` bound the grid's end-effector radius; segments that
+    touch the start or the target may use the wider ``end_low``/``end_high``
+    and a margin no larger than half the arm's clearance there.
+    """
+    _, _, c1, s1, _, _ = pose_scalar(start_x, start_y, l1, l2, math.nan)
+    start_margin = min(
+        margin, 0.5 * arm_clearance_scalar(c1, s1, start_x, start_y, table, 0, 0, count, l1, l2)
+    )
+    _, _, c1, s1, _, _ = pose_scalar(target_x, target_y, l1, l2, math.nan)
+    target_margin = min(
+        margin, 0.5 * arm_clearance_scalar(c1, s1, target_x, target_y, table, 0, 0, count, l1, l2)
+    )
+    both = min(start_margin, target_margin)
+    if _segment_clear(start_x, start_y, target_x, target_y, table, count, both, end_low, end_high, l1, l2):
+        path = np.empty((2, 2))
+        path[0, 0], path[0, 1], path[1, 0], path[1, 1] = start_x, start_y, target_x, target_y
+        return path
+
+    offset = math.ceil(r_high / h) + 1
+    n = 2 * offset + 1
+    status = np.zeros(n * n, dtype=np.int8)
+    cost = np.full(n * n, np.inf)
+    parent = np.full(n * n, -1, dtype=np.int64)
+    to_target = np.full(n * n, np.inf)  # the last leg's length where a cell joins the target
+    done = np.zeros(n * n, dtype=np.bool_)
+    heap = [(0.0, np.int64(0))]
+    heap.pop()
+    reach = math.ceil(CONNECT_CELLS)
+    for end in range(2):
+        px, py = (start_x, start_y) if end == 0 else (target_x, target_y)
+        ci, cj = round(px / h) + offset, round(py / h) + offset
+        for i in range(max(ci - reach, 0), min(ci + reach + 1, n)):
+            for j in range(max(cj - reach, 0), min(cj + reach + 1, n)):
+                x, y = (i - offset) * h, (j - offset) * h
+                gap = norm_scalar(x - px, y - py)
+                if gap > CONNECT_CELLS * h:
+                    continue
+                node = i * n + j
+                if status[node] == UNKNOWN:
+                    status[node] = _cell_status(i, j, offset, h, table, count, margin, r_low, r_high, l1, l2)
+                if status[node] != FREE:
+                    continue
+                if end == 0:
+                    if gap < cost[node] and _segment_clear(
+                        px, py, x, y, table, count, start_margin, end_low, end_high, l1, l2
+                    ):
+                        cost[node] = gap
+                        heapq.heappush(heap, (gap + norm_scalar(x - target_x, y - target_y), np.int64(node)))
+                elif _segment_clear(x, y, px, py, table, count, target_margin, end_low, end_high, l1, l2):
+                    to_target[node] = gap
+    best, best_node = np.inf, -1
+    while heap:
+        estimate, node = heapq.heappop(heap)
+        if estimate >= best:
+            break
+        if done[node]:
+            continue
+        done[node] = True
+        if cost[node] + to_target[node] < best:
+            best, best_node = cost[node] + to_target[node], node
+        i, j = node // n, node % n
+        for move in range(16):
+            di, dj = _MOVES[move, 0], _MOVES[move, 1]
+            a, b = i + di, j + dj
+            if a < 0 or b < 0 or a >= n or b >= n:
+                continue
+            neighbour = a * n + b
+            if done[neighbour]:
+                continue
+            blocked = False
+            for k in range(3):  # the neighbour, then the cells a knight move crosses
+                ca = a if k == 0 else i + _MOVES[move, 2 * k]
+                cb = b if k == 0 else j + _MOVES[move, 2 * k + 1]
+                cell = ca * n + cb
+                if status[cell] == UNKNOWN:
+                    status[cell] = _cell_status(
+                        ca, cb, offset, h, table, count, margin, r_low, r_high, l1, l2
+                    )
+                if status[cell] != FREE:
+                    blocked = True
+                    break
+            if blocked:
+                continue
+            step = h * math.sqrt(di * di + dj * dj)
+            if cost[node] + step < cost[neighbour]:
+                cost[neighbour] = cost[node] + step
+                parent[neighbour] = node
+                x, y = (a - offset) * h, (b - offset) * h
+                heapq.heappush(
+                    heap, (cost[neighbour] + norm_scalar(x - target_x, y - target_y), np.int64(neighbour))
+                )
+    if best_node < 0:
+        return np.empty((0, 2))
+
+    cells = 0
+    node = best_node
+    while node >= 0:
+        cells += 1
+        node = parent[node]
+    points = np.empty((cells + 2, 2))
+    points[0, 0], points[0, 1] = start_x, start_y
+    points[cells + 1, 0], points[cells + 1, 1] = target_x, target_y
+    node = best_node
+    for k in range(cells, 0, -1):
+        points[k, 0], points[k, 1] = (node // n - offset) * h, (node % n - offset) * h
+        node = parent[node]
+
+    # String pulling: from each kept vertex, the farthest later one an exactly checked segment reaches.
+    last = cells + 1
+    kept = np.empty(cells + 2, dtype=np.int64)
+    kept[0], size, anchor = 0, 1, 0
+    while anchor < last:
+        reach_to = anchor + 1
+        for later in range(last, anchor + 1, -1):
+            segment_margin = margin
+            if anchor == 0:
+                segment_margin = min(segment_margin, start_margin)
+            if later == last:
+                segment_margin = min(segment_margin, target_margin)
+            low = end_low if anchor == 0 or later == last else r_low
+            high = end_high if anchor == 0 or later == last else r_high
+            ax, ay, bx, by = points[anchor, 0], points[anchor, 1], points[later, 0], points[later, 1]
+            if _segment_clear(ax, ay, bx, by, table, count, segment_margin, low, high, l1, l2):
+                reach_to = later
+                break
+        kept[size] = reach_to
+        size += 1
+        anchor = reach_to
+    path = np.empty((size, 2))
+    for k in range(size):
+        path[k, 0], path[k, 1] = points[kept[k], 0], points[kept[k], 1]
+    return path
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The planner's answer for one scenario."""
+
+    solvable: bool
+    """A path exists at the planner's resolution (refined once) and margins."""
+    path: Array = field(repr=False)
+    """Vertices ``(K, 2)`` in m from the start to the target's centre; ``(0, 2)`` if not solvable."""
+    length: float
+    """Length of the path until it enters the target disk, m (``inf`` if not solvable)."""
+    optimal_time: float
+    """``length / v_max``, s."""
+    resolution: float
+    """The grid's cell width that found the path (or the finest tried), m."""
+    seconds: float
+    """Planning time, s."""
+
+
+def path_length_to_disk(path: Array, target: Sequence[float], radius: float) -> float:
+    """Length along ``path`` until it first enters the disk ``(target, radius)``; the whole length if never."""
+    total = 0.0
+    for (ax, ay), (bx, by) in itertools.pairwise(path):
+        step = math.hypot(bx - ax, by - ay)
+        t = disk_entry_time_scalar(ax, ay, bx - ax, by - ay, target[0], target[1], radius, 1.0)
+        if t <= 1.0:
+            return total + t * step
+        total += step
+    return total
+
+
+class Planner:
+    """Shortest collision-free end-effector paths on an occupancy grid (see the module docstring).
+
+    Args:
+        l1, l2: link lengths, m.
+        singularity_margin: the env's; paths keep ``R0`` above it plus ``singularity_spare``.
+        v_max: the env's speed, m/s (for the optimal time).
+        resolution: cell width ``h``, m; refined to ``h / 2`` once where no path is found.
+        margin: clearance every pose of a path keeps to every obstacle, m.
+        singularity_spare: extra ``R0`` kept beyond ``singularity_margin``, m.
+    """
+
+    def __init__(
+        self,
+        *,
+        l1: float = 6.0,
+        l2: float = 6.0,
+        singularity_margin: float = 0.25,
+        v_max: float = 1.0,
+        resolution: float = 0.05,
+        margin: float = 0.02,
+        singularity_spare: float = 0.02,
+        refinements: int = 1,
+    ) -> None:
+        for name, value in (("l1", l1), ("l2", l2), ("v_max", v_max), ("resolution", resolution)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {value}")
+        for name, value in (("margin", margin), ("singularity_spare", singularity_spare)):
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be finite and >= 0, got {value}")
+        if not (isinstance(refinements, int) and refinements >= 0):
+            raise ValueError(f"refinements must be a whole number >= 0, got {refinements!r}")
+        self.l1, self.l2, self.v_max = float(l1), float(l2), float(v_max)
+        self.singularity_margin = float(singularity_margin)
+        self.resolution, self.margin = float(resolution), float(margin)
+        self.singularity_spare, self.refinements = float(singularity_spare), refinements
+        self.end_radii = singularity_free_radii(self.l1, self.l2, self.singularity_margin)
+        self.radii = singularity_free_radii(
+            self.l1, self.l2, self.singularity_margin + self.singularity_spare
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"Planner(resolution={self.resolution}, refinements={self.refinements}, margin={self.margin}, "
+            f"singularity_spare={self.singularity_spare})"
+        )
+
+    @classmethod
+    def from_env(cls, env: Any, **kwargs: Any) -> Planner:
+        """A planner for an env's arm, singularity margin and speed (single or vector, wrapped or not)."""
+        params = env.unwrapped.params
+        return cls(
+            l1=params.l1,
+            l2=params.l2,
+            singularity_margin=params.singularity_margin,
+            v_max=params.v_max,
+            **kwargs,
+        )
+
+    def plan(self, scenario: Scenario) -> Plan:
+        """The shortest path for ``scenario`` at the planner's resolution, refined where none is found."""
+        return self.plan_all([scenario], threads=False)[0]
+
+    def plan_all(self, scenarios: Sequence[Scenario], *, threads: bool = True) -> list[Plan]:
+        """:meth:`plan` for each scenario, in order; with ``threads``, several at once (numba threads).
+
+        Each plan's ``seconds`` is its own planning time without threads, and the
+        batch's time per scenario with them.
+        """
+        began = time.perf_counter()
+        count = len(scenarios)
+        slots = max((len(s.obstacles) for s in scenarios), default=0)
+        tasks = np.array([(*s.start, *s.target) for s in scenarios], dtype=np.float64).reshape(count, 4)
+        tables = np.zeros((count, 3 * slots))
+        counts = np.zeros(count, dtype=np.int64)
+        for row, scenario in enumerate(scenarios):
+            counts[row] = len(scenario.obstacles)
+            tables[row, : 3 * counts[row]] = [value for obstacle in scenario.obstacles for value in obstacle]
+        kernel = _plan_batch_parallel if threads and count > 1 else _plan_batch
+        paths, sizes, used, seconds = kernel(
+            tasks, tables, counts, self.resolution, self.refinements, self.margin, *self.radii, *self.end_radii,
+            self.l1, self.l2,
+        )  # fmt: skip
+        share = (time.perf_counter() - began) / max(count, 1)
+        plans = []
+        for row, scenario in enumerate(scenarios):
+            spent = share if threads and count > 1 else float(seconds[row])
+            if sizes[row] == 0:
+                plans.append(Plan(False, np.empty((0, 2)), math.inf, math.inf, float(used[row]), spent))
+                continue
+            path = paths[row, : sizes[row]].copy()
+            length = path_length_to_disk(path, scenario.target, scenario.target_radius)
+            plans.append(Plan(True, path, length, length / self.v_max, float(used[row]), spent))
+        return plans
+
+
+PATH_CAPACITY = 1024
+"""Most vertices of a returned path (string pulling leaves far fewer; a longer one is cut and flagged)."""
+
+
+@njit(cache=True)
+def _plan_row(
+    tasks: Array, tables: Array, counts: NDArray[np.int64], i: int, h: float, refinements: int, margin: float,
+    r_low: float, r_high: float, end_low: float, end_high: float, l1: float, l2: float, paths: Array,
+    sizes: NDArray[np.int64], used: Array,
+) -> None:  # fmt: skip
+    step = h
+    path = np.empty((0, 2))
+    for refinement in range(refinements + 1):
+        path = _plan_kernel(
+            tasks[i, 0], tasks[i, 1], tasks[i, 2], tasks[i, 3], tables[i : i + 1], counts[i], step, margin,
+            r_low, r_high, end_low, end_high, l1, l2,
+        )  # fmt: skip
+        if len(path) or refinement == refinements:
+            break
+        step /= 2.0
+    used[i] = step
+    size = min(len(path), PATH_CAPACITY)
+    paths[i, :size] = path[:size]
+    sizes[i] = size
+
+
+@njit(cache=True)
+def _plan_batch(tasks, tables, counts, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2):  # type: ignore[no-untyped-def]
+    n = len(tasks)
+    paths, sizes, used = np.empty((n, PATH_CAPACITY, 2)), np.zeros(n, dtype=np.int64), np.empty(n)
+    seconds = np.empty(n)
+    for i in range(n):
+        with numba.objmode(began="f8"):
+            began = time.perf_counter()
+        _plan_row(tasks, tables, counts, i, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2, paths, sizes, used)  # fmt: skip
+        with numba.objmode(spent="f8"):
+            spent = time.perf_counter() - began
+        seconds[i] = spent
+    return paths, sizes, used, seconds
+
+
+@njit(cache=True, parallel=True)
+def _plan_batch_parallel(
+    tasks, tables, counts, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2
+):  # type: ignore[no-untyped-def]
+    n = len(tasks)
+    paths, sizes, used = np.empty((n, PATH_CAPACITY, 2)), np.zeros(n, dtype=np.int64), np.empty(n)
+    for i in prange(n):
+        _plan_row(tasks, tables, counts, i, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2, paths, sizes, used)  # fmt: skip
+    return paths, sizes, used, np.full(n, np.nan)
+
+
+@njit(cache=True)
+def _follow(
+    paths: Array, first: NDArray[np.int64], size: NDArray[np.int64], positions: Array, step: float
+) -> Array:
+    """Velocities (in units of the speed) along each row's polyline from its position, landing on vertices."""
+    actions = np.zeros((len(positions), 2))
+    for row in range(len(positions)):
+        k0, count = first[row], size[row]
+        if count < 2:
+            continue  # no path: stay (stopping is always safe)
+        px, py = positions[row, 0], positions[row, 1]
+        best, segment = np.inf, 0
+        for k in range(count - 1):  # the segment nearest the position; at a vertex, the later one
+            ax, ay = paths[k0 + k, 0], paths[k0 + k, 1]
+            dx, dy = paths[k0 + k + 1, 0] - ax, paths[k0 + k + 1, 1] - ay
+            length_squared = dx * dx + dy * dy
+            lam = (
+                0.0
+                if length_squared == 0.0
+                else min(max(((px - ax) * dx + (py - ay) * dy) / length_squared, 0.0), 1.0)
+            )
+            gap = norm_scalar(ax + lam * dx - px, ay + lam * dy - py)
+            if gap <= best + 1e-6:
+                best, segment = min(gap, best), k
+        vx, vy = paths[k0 + segment + 1, 0] - px, paths[k0 + segment + 1, 1] - py
+        distance = norm_scalar(vx, vy)
+        if distance == 0.0:
+            continue
+        scale = 1.0 / distance if distance > step else 1.0 / step
+        actions[row, 0], actions[row, 1] = vx * scale, vy * scale
+    return actions
+
+
+class PlannerPolicy:
+    """The planner as a policy with SB3's ``predict``: plan once per scenario, then follow the path at ``v_max``.
+
+    The scenario is read from the observation (start, target, obstacle slots), so
+    the policy runs through the same harness as every other. Each step heads for
+    the next vertex at full speed and lands exactly on it when it is nearer than
+    one step, so every step's segment lies on the verified path. Without a path
+    (unsolvable) the action is zero: the arm stays, which is always safe. Plans
+    are cached per scenario; :meth:`add_plans` fills the cache from plans made
+    elsewhere (the comparison plans each scenario once for its table).
+    """
+
+    def __init__(self, planner: Planner, *, dt: float = 0.1, max_obstacles: int = 8) -> None:
+        self.planner, self.dt, self.max_obstacles = planner, float(dt), int(max_obstacles)
+        self._plans: dict[bytes, Plan] = {}
+        self._last_task: np.ndarray | None = None
+        self._row_plans: list[Any] = []
+
+    @classmethod
+    def from_env(cls, env: Any, **planner_kwargs: Any) -> PlannerPolicy:
+        """A policy for an env's arm, step and slots."""
+        params = env.unwrapped.params
+        return cls(Planner.from_env(env, **planner_kwargs), dt=params.dt, max_obstacles=params.max_obstacles)
+
+    def __repr__(self) -> str:
+        p = self.planner
+        return f"PlannerPolicy(resolution={p.resolution}, margin={p.margin}, singularity_spare={p.singularity_spare})"
+
+    def _key(self, scenario: Scenario) -> bytes:
+        """The scenario as the observation carries it (float32), so a plan made from a scenario is found again."""
+        slots = np.zeros((self.max_obstacles, 4), dtype=np.float32)
+        for k, obstacle in enumerate(scenario.obstacles):
+            slots[k] = (*obstacle, 1.0)
+        task = np.array([*scenario.target, *scenario.start, scenario.target_radius], dtype=np.float32)
+        return task.tobytes() + slots.tobytes()
+
+    def add_plans(self, scenarios: Sequence[Scenario], plans: Sequence[Plan]) -> None:
+        """Remember plans made for ``scenarios`` (same order)."""
+        for scenario, plan in zip(scenarios, plans, strict=True):
+            self._plans[self._key(scenario)] = plan
+
+    def plan_for(self, scenario: Scenario) -> Plan:
+        """The cached plan of ``scenario``, planned now if new."""
+        key = self._key(scenario)
+        if key not in self._plans:
+            self._plans[key] = self.planner.plan(scenario)
+        return self._plans[key]
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        """Actions for one observation ``(D,)`` or a batch ``(N, D)``, as an SB3 model's ``predict``."""
+        observation = np.asarray(observation, dtype=np.float32)
+        expected = observation_size(self.max_obstacles)
+        if observation.ndim not in (1, 2) or observation.shape[-1] != expected:
+            raise ValueError(
+                f"observation must have shape ({expected},) or (N, {expected}) for this policy "
+                f"(max_obstacles={self.max_obstacles}), got {observation.shape}"
+            )
+        batch = observation.reshape(-1, expected)
+        fields = unpack_observation(batch, self.max_obstacles)
+        # Rows whose scenario is the one they had at the last call keep their plan.
+        task = np.concatenate(
+            (
+                batch[:, HEAD_SIZE - len(TASK_FIELDS) : HEAD_SIZE],
+                fields.obstacle_x, fields.obstacle_y, fields.obstacle_radius, fields.obstacle_present,
+            ),
+            axis=1,
+        )  # fmt: skip
+        kept = np.zeros(len(batch), dtype=bool)
+        if self._last_task is not None and self._last_task.shape == task.shape:
+            kept = (self._last_task == task).all(axis=1)
+        rows = self._row_plans if len(self._row_plans) == len(batch) else [None] * len(batch)
+        for row in np.flatnonzero(~kept):
+            rows[row] = self.plan_for(scenario_of_observation(fields, int(row)))
+        self._last_task, self._row_plans = task, rows
+        sizes = np.array([len(plan.path) for plan in rows], dtype=np.int64)
+        first = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64)
+        points = np.concatenate([plan.path for plan in rows]) if sizes.sum() else np.zeros((0, 2))
+        positions = np.stack((fields.end_effector_x, fields.end_effector_y), axis=-1).astype(np.float64)
+        actions = _follow(points, first, sizes, positions, self.planner.v_max * self.dt)
+        return actions.reshape(*observation.shape[:-1], 2).astype(np.float32), None
+
+
+def scenario_of_observation(fields: Any, row: int) -> Scenario:
+    """The scenario an observation row describes (start, target and the present obstacle slots)."""
+    present = fields.obstacle_present[row] > 0.5
+    obstacles = tuple(
+        zip(
+            fields.obstacle_x[row][present].tolist(),
+            fields.obstacle_y[row][present].tolist(),
+            fields.obstacle_radius[row][present].tolist(),
+            strict=True,
+        )
+    )
+    return Scenario(
+        start=(float(fields.start_x[row]), float(fields.start_y[row])),
+        target=(float(fields.target_x[row]), float(fields.target_y[row])),
+        target_radius=float(fields.target_radius[row]),
+        obstacles=obstacles,
+    )

@@ -1,0 +1,74 @@
+"""``SafetyFilter``: any ``predict`` policy made collision-free by :mod:`arm_nav_env.safety`."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from arm_nav_env.observation import observation_size
+from arm_nav_env.safety import FilterParams, filter_actions, scenario_table_of_observations
+
+INTERVENTION_THRESHOLD = 1e-6
+"""An action moved by more than this (in units of ``v_max``) counts as an intervention."""
+
+
+class SafetyFilter:
+    """Wrap a policy with SB3's ``predict``; each action is replaced by the closest safe one.
+
+    Safe means the exact next step sweeps clear of every obstacle and the
+    singular configurations and keeps the discrete-time barrier condition of
+    :mod:`arm_nav_env.safety` (``γ`` = ``gamma``, clearance ``margin`` in m).
+    After each call, :attr:`last_correction` holds how far each action moved
+    (in units of ``v_max``; 0 where it was already safe), which the evaluation
+    harness sums into the episodes' intervention counts.
+
+    Args:
+        policy: anything with ``predict(observation, state, episode_start, deterministic)``.
+        params: the arm, step and barrier parameters (:meth:`from_env` takes them from an env).
+        max_obstacles: observation slots of the env.
+    """
+
+    def __init__(self, policy: Any, params: FilterParams, *, max_obstacles: int = 8) -> None:
+        if not callable(getattr(policy, "predict", None)):
+            raise ValueError(f"policy must have a predict method, got {type(policy).__name__}")
+        self.policy, self.params, self.max_obstacles = policy, params, int(max_obstacles)
+        self.last_correction: np.ndarray | None = None
+
+    @classmethod
+    def from_env(cls, policy: Any, env: Any, **filter_kwargs: float) -> SafetyFilter:
+        """A filter for ``policy`` on an env's arm (single or vector, wrapped or not); ``gamma``, ``margin``,
+        ``singularity_spare`` may be given."""
+        params = env.unwrapped.params
+        return cls(policy, FilterParams.of_env(params, **filter_kwargs), max_obstacles=params.max_obstacles)
+
+    def __repr__(self) -> str:
+        p = self.params
+        return f"SafetyFilter({self.policy!r}, gamma={p.gamma}, margin={p.margin}, singularity_spare={p.singularity_spare})"
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """The wrapped policy's actions, filtered; its recurrent state passes through."""
+        observation = np.asarray(observation)
+        expected = observation_size(self.max_obstacles)
+        if observation.ndim not in (1, 2) or observation.shape[-1] != expected:
+            raise ValueError(
+                f"observation must have shape ({expected},) or (N, {expected}) for this filter "
+                f"(max_obstacles={self.max_obstacles}), got {observation.shape}"
+            )
+        actions, state = self.policy.predict(
+            observation, state=state, episode_start=episode_start, deterministic=deterministic
+        )
+        table, positions = scenario_table_of_observations(
+            observation.reshape(-1, expected), self.max_obstacles
+        )
+        filtered, correction = filter_actions(
+            self.params, table, positions, np.asarray(actions).reshape(-1, 2)
+        )
+        self.last_correction = correction
+        return filtered.reshape(np.shape(actions)), state
