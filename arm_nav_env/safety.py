@@ -18,8 +18,8 @@ differences in ``P``: ``h(P + u dt) ≈ h(P) + dt ∇h·u``), which turns the
 conditions into half-planes ``∇h·u ≥ −γ h / dt`` (or ``≥ 0``); with
 ``|u| ≤ v_max`` the closest ``u`` to ``u_d`` is a 2-D problem solved exactly
 by enumerating its candidate optima (``u_d``, projections on each line and on
-the circle, pairwise intersections). The exact check then accepts it or halves
-it, and after :data:`SHRINKS` halvings the filter returns ``u = 0``. Under
+the circle, pairwise intersections). The exact check then accepts it or
+shrinks it, and after :data:`SHRINKS` shrinks the filter returns ``u = 0``. Under
 kinematic control ``u = 0`` keeps every ``h`` unchanged, which meets both
 conditions: the filter is safe by construction.
 
@@ -44,8 +44,11 @@ from arm_nav_env.kinematics import elbow_of_cosine_sine_scalar, pose_scalar
 
 Array = NDArray[np.float64]
 
-SHRINKS = 20
-"""Halvings of a rejected action before the filter stops the arm (``u = 0``)."""
+SHRINKS = 24
+"""Shrinks (by :data:`SHRINK`) of a rejected action before the filter stops the arm (``u = 0``)."""
+SHRINK = 0.75
+"""Factor of each shrink: the linearised optimum often lies on a barrier's boundary, a little past the
+exact one, so small shrinks keep most of it (24 of them reach 0.1% of the action)."""
 DIFFERENCE_STEP = 1e-6
 """End-effector displacement (m) of the central differences of the barriers."""
 SWEEP_MARGIN = 1e-5
@@ -205,22 +208,35 @@ def step_is_safe_scalar(
     return True
 
 
+@njit(cache=True, inline="always")
+def _velocity_of(a1: float, a2: float, v_max: float) -> tuple[float, float]:
+    """The velocity the env commands for the action ``a`` (its norm clipped to 1, as the core clips it)."""
+    size = math.hypot(a1, a2)
+    scale = v_max / size if size > 1.0 else v_max
+    return a1 * scale, a2 * scale
+
+
+@njit(cache=True, inline="always")
+def _as_sent(value: float) -> float:
+    """``value`` rounded to float32, as the action leaves the filter, so the step checked is the one run."""
+    return float(np.float32(value))
+
+
 @njit(cache=True)
 def filter_row(
     constants: Array, table: Array, row: int, x: float, y: float, a1: float, a2: float
 ) -> tuple[float, float]:
-    """The filtered action (in units of ``v_max``) for the arm at ``(x, y)`` with the scenario ``table[row]``."""
+    """The filtered action (in units of ``v_max``, float32 values) for the arm at ``(x, y)`` in ``table[row]``."""
     if not (math.isfinite(a1) and math.isfinite(a2)):
         return a1, a2  # the env refuses it with its own message
     v_max, dt, gamma = constants[V_MAX], constants[DT], constants[GAMMA]
-    size = math.hypot(a1, a2)
-    scale = v_max / size if size > 1.0 else v_max
-    want1, want2 = a1 * scale, a2 * scale
+    a1, a2 = _as_sent(a1), _as_sent(a2)
+    want1, want2 = _velocity_of(a1, a2, v_max)
     slots = 2 * int(table[row, OBSTACLE_COUNT]) + 1
     now, after = np.empty(slots), np.empty(slots)
     count = barriers_scalar(x, y, table, row, constants, now)
     if step_is_safe_scalar(x, y, want1, want2, table, row, constants, now, count, after):
-        return want1 / v_max, want2 / v_max
+        return a1, a2
     # Half-planes ∇h·u ≥ −γ h / dt (≥ 0 inside the margin) from central differences of the barriers.
     gradients, bounds = np.empty((count, 2)), np.empty(count)
     plus, minus = np.empty(slots), np.empty(slots)
@@ -234,9 +250,11 @@ def filter_row(
         bounds[k] = -gamma * now[k] / dt if now[k] >= 0.0 else 0.0
     u1, u2 = closest_feasible_scalar(want1, want2, gradients, bounds, count, v_max)
     for _ in range(SHRINKS):
-        if step_is_safe_scalar(x, y, u1, u2, table, row, constants, now, count, after):
-            return u1 / v_max, u2 / v_max
-        u1, u2 = 0.5 * u1, 0.5 * u2
+        b1, b2 = _as_sent(u1 / v_max), _as_sent(u2 / v_max)
+        sent1, sent2 = _velocity_of(b1, b2, v_max)
+        if step_is_safe_scalar(x, y, sent1, sent2, table, row, constants, now, count, after):
+            return b1, b2
+        u1, u2 = SHRINK * u1, SHRINK * u2
     return 0.0, 0.0
 
 
@@ -268,16 +286,19 @@ def filter_actions(
     ``table`` is a :class:`arm_nav_env.core.ScenarioBatch` table ``(N, 7 + 3M)``
     (only the obstacle count and the obstacles are read), ``positions`` the
     end-effectors ``(N, 2)`` in m and ``actions`` the wanted actions ``(N, 2)``.
-    The distance is ``|a_filtered − min(1, 1/|a|) a|``, zero where the action
-    was already safe.
+    The distance is between the two actions' clipped forms (``min(1, 1/|a|) a``),
+    zero where the action was already safe; a safe action comes back as it
+    came (as float32).
     """
     table = np.ascontiguousarray(table, dtype=np.float64)
     positions = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
     wanted = np.ascontiguousarray(actions, dtype=np.float64).reshape(-1, 2)
     kernel = _filter_parallel if len(wanted) >= PARALLEL_MIN_ROWS else _filter_serial
     filtered = kernel(params.constants(), table, positions, wanted)
-    clipped = wanted / np.maximum(np.hypot(wanted[:, 0], wanted[:, 1]), 1.0)[:, None]
-    return filtered.astype(np.float32), np.hypot(*(filtered - clipped).T)
+    sent = wanted.astype(np.float32).astype(np.float64)
+    clipped = sent / np.maximum(np.hypot(sent[:, 0], sent[:, 1]), 1.0)[:, None]
+    moved = np.hypot(*(filtered / np.maximum(np.hypot(*filtered.T), 1.0)[:, None] - clipped).T)
+    return filtered.astype(np.float32), moved
 
 
 def scenario_table_of_observations(observation: np.ndarray, max_obstacles: int) -> tuple[Array, Array]:

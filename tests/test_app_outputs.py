@@ -19,7 +19,11 @@ import pytest
 
 pytest.importorskip("matplotlib", reason="arm-nav compare needs the 'plot' extra")
 
-QUICK = ["--policy", "lyapunov", "--episodes", "3", "--videos", "0", "--no-progress", "--batch-size", "8"]
+QUICK = ["--policy", "lyapunov", "--family", "random", "--episodes", "3", "--videos", "0", "--no-progress", "--batch-size", "8"]
+
+
+FILE_QUICK = [arg for arg in QUICK if arg not in ("--family", "random")]
+"""QUICK for runs on a scenario file: no family beside it."""
 
 
 def arm_nav(*args: str, **kwargs) -> subprocess.CompletedProcess:
@@ -89,7 +93,7 @@ def test_a_run_interrupted_while_writing_leaves_the_previous_results_byte_identi
     for name, data in before.items():
         (out / name).write_bytes(data)
     # The tables are written first and the video last: interrupt between the two.
-    run = ["--policy", "lyapunov", "--episodes", "3", "--videos", "1", "--no-progress", "--batch-size", "8"]
+    run = ["--policy", "lyapunov", "--family", "random", "--episodes", "3", "--videos", "1", "--no-progress", "--batch-size", "8"]
     process = subprocess.Popen(
         [sys.executable, "-m", "app.cli", "compare", "--out", str(out), "--force", *run],
         stdout=subprocess.PIPE,
@@ -109,7 +113,7 @@ def test_a_run_interrupted_while_writing_leaves_the_previous_results_byte_identi
 
 def test_two_runs_on_one_folder_one_wins_and_the_other_is_refused(tmp_path):
     out = tmp_path / "out"
-    slower = ["--policy", "lyapunov", "--episodes", "3000", "--videos", "0", "--no-progress"]
+    slower = ["--policy", "lyapunov", "--family", "random", "--episodes", "3000", "--videos", "0", "--no-progress"]
     first = subprocess.Popen(
         [sys.executable, "-m", "app.cli", "compare", "--out", str(out), *slower],
         stderr=subprocess.PIPE,
@@ -124,7 +128,7 @@ def test_two_runs_on_one_folder_one_wins_and_the_other_is_refused(tmp_path):
     assert second.returncode != 0 and f"(pid {first.pid}) is writing" in second.stderr
     assert first.returncode == 0, first.stderr.read()
     results = json.loads((out / "results.json").read_text())
-    assert results["meta"]["random_set"]["episodes"] == 3000
+    assert results["meta"]["sets"]["random"]["episodes"] == 3000
     assert strays(tmp_path) == []
 
 
@@ -212,14 +216,14 @@ def test_a_bad_scenario_file_is_named_with_the_entry_and_the_field(tmp_path, con
         path.write_bytes(content)
     elif content is not None:
         path.write_text(content)
-    result = arm_nav("compare", "--scenarios", str(path), "--out", str(tmp_path / "out"), *QUICK)
+    result = arm_nav("compare", "--scenarios", str(path), "--out", str(tmp_path / "out"), *FILE_QUICK)
     assert result.returncode != 0 and "Traceback" not in result.stderr
     assert f"scenario file {path}" in result.stderr and message in result.stderr
     assert not (tmp_path / "out").exists()
 
 
 def test_a_folder_given_as_the_scenario_file_is_named(tmp_path):
-    result = arm_nav("compare", "--scenarios", str(tmp_path), "--out", str(tmp_path / "out"), *QUICK)
+    result = arm_nav("compare", "--scenarios", str(tmp_path), "--out", str(tmp_path / "out"), *FILE_QUICK)
     assert result.returncode != 0 and f"scenario file {tmp_path} is not a file" in result.stderr
 
 
@@ -227,7 +231,7 @@ def test_a_scenario_file_named_like_a_preset_keeps_the_presets_row(tmp_path):
     path = tmp_path / "paper-ex1.json"
     path.write_text(json.dumps([{"start": [6.0, 7.0], "target": [8.0, -6.0]}]))
     out = tmp_path / "out"
-    result = arm_nav("compare", "--scenarios", str(path), "--out", str(out), *QUICK)
+    result = arm_nav("compare", "--scenarios", str(path), "--out", str(out), *FILE_QUICK)
     assert result.returncode == 0, result.stderr
     results = json.loads((out / "results.json").read_text())["results"]["lyapunov"]
     assert set(results) == {"paper-sim1", "paper-ex1", "paper-ex2", "paper-ex1 (file)"}

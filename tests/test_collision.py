@@ -234,7 +234,9 @@ def test_the_speed_bounds_hold_for_every_point_of_both_links(radius, angle, head
     one = np.ones(1)
     precise = link_speed_bound(x * one, y * one, u1 * one, u2 * one, 0 * one, t[-1] * one, L1, L2)[0]
     cheap = step_speed_bound(x * one, y * one, u1 * one, u2 * one, t[-1] * one, L1, L2, 0.25 / L2)[0]
-    assert true_speed <= precise * (1 + 1e-6) + 1e-9
+    # The bound is attained when u runs along link 2, and the differenced speed carries rounding of
+    # about 1e-14 m over steps down to 5e-8 s (about 1e-6 relative): hence 1e-5.
+    assert true_speed <= precise * (1 + 1e-5) + 1e-9
     assert precise <= cheap * (1 + 1e-9)
 
 

@@ -21,6 +21,8 @@ def test_compare_smoke_run_writes_its_files_and_refuses_to_overwrite(tmp_path, c
         "lyapunov",
         "--policy",
         "random",
+        "--family",
+        "random",
         "--episodes",
         "6",
         "--videos",
@@ -38,7 +40,10 @@ def test_compare_smoke_run_writes_its_files_and_refuses_to_overwrite(tmp_path, c
     assert set(results["lyapunov"]) == {"paper-sim1", "paper-ex1", "paper-ex2", "random"}
     random_set = results["lyapunov"]["random"]
     assert random_set["episodes"] == 6
-    assert sum(random_set[f"{k}_count"] for k in ("success", "collision", "singularity", "timeout")) == 6
+    assert (
+        sum(random_set[f"{k}_count"] for k in ("success", "collision", "singularity", "stalled", "timeout"))
+        == 6
+    )
     assert results["lyapunov"]["paper-sim1"]["success_count"] == 1
     low, high = random_set["success_rate"]["low"], random_set["success_rate"]["high"]
     assert 0.0 <= low <= random_set["success_rate"]["value"] <= high <= 1.0
@@ -100,3 +105,55 @@ def test_the_shipped_model_is_found_through_the_installed_package():
     folder = shipped_model()
     assert folder == Path(str(files("train"))) / "models" / "ppo"
     assert (folder / "model.zip").is_file() and (folder / "vecnormalize.pkl").is_file()
+
+
+def test_compare_measures_every_policy_against_the_planners_ceiling(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    policies = ["lyapunov", "planner", "lyapunov+filter", "random+filter"]
+    families = ["--family", "tiny", "--family", "unassumed"]
+    quick = ["--episodes", "12", "--videos", "0", "--out", str(out), "--no-progress"]
+    main(["compare", *(f"--policy={p}" for p in policies), *families, *quick])
+    body = json.loads((out / "results.json").read_text())
+    results, ceiling = body["results"], body["ceiling"]
+    assert list(results) == policies
+    assert list(ceiling) == ["paper-sim1", "paper-ex1", "paper-ex2", "tiny", "unassumed"]
+    assert body["meta"]["sets"]["unassumed"]["enforce_assumption_1"] is False
+    assert body["meta"]["sets"]["tiny"] == {
+        "episodes": 12, "family": "tiny", "seed": 2026, "file": None, "enforce_assumption_1": True
+    }  # fmt: skip
+    for set_name, best in ceiling.items():
+        planner = results["planner"][set_name]
+        # The planner reaches every solvable target, near its own optimal time, and stays put elsewhere.
+        assert planner["success_count"] == best["solvable"] and planner["collision_count"] == 0
+        assert planner["stalled_count"] == best["scenarios"] - best["solvable"]
+        if best["solvable"]:
+            assert 1.0 <= planner["time_ratio_median"]["value"] < 1.1
+        for name in ("lyapunov+filter", "random+filter"):
+            assert results[name][set_name]["collision_count"] == 0
+            assert results[name][set_name]["singularity_count"] == 0
+    assert results["lyapunov"]["paper-ex1"]["time_ratio_median"]["value"] > 3.0  # its exponential approach
+    assert results["random+filter"]["tiny"]["interventions"] > 0
+    with (out / "episodes.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 4 * (3 + 2 * 12)
+    assert {"solvable", "optimal_time", "interventions", "correction"} <= set(rows[0])
+    table = (out / "table.md").read_text()
+    assert "Against the ceiling" in table and "| unassumed | " in table
+    printed = capsys.readouterr().out
+    assert "| tiny | planner | 12 | " in printed
+
+
+def test_a_familys_set_is_the_same_whichever_families_run_beside_it(tmp_path):
+    from app.compare import family_rng
+    from arm_nav_env.scenario import FAMILIES
+
+    path = tmp_path / "unassumed.json"
+    main(["scenarios", "--family", "unassumed", "--count", "5", "--seed", "3", "--out", str(path)])
+    written = scenarios_from_json(path.read_text())
+    drawn = FAMILIES["unassumed"].draw(family_rng(3, "unassumed"), 5, l1=6.0, l2=6.0, singularity_margin=0.25)
+    assert written == drawn
+    # Its obstacles break Assumption 1, so compare runs that file with the assumption lifted.
+    out = tmp_path / "cmp"
+    main(["compare", "--policy", "lyapunov", "--scenarios", str(path), "--videos", "0", "--out", str(out)])
+    meta = json.loads((out / "results.json").read_text())["meta"]
+    assert meta["sets"]["unassumed"]["enforce_assumption_1"] is False

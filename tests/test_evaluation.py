@@ -7,7 +7,15 @@ import pytest
 
 from arm_nav_env import PRESETS
 from arm_nav_env.core import EnvParams
-from arm_nav_env.evaluation import RandomPolicy, run_episodes, summarize, wilson_interval
+from arm_nav_env.evaluation import (
+    OUTCOMES,
+    EpisodeResult,
+    RandomPolicy,
+    quantile_interval,
+    run_episodes,
+    summarize,
+    wilson_interval,
+)
 from baselines import LyapunovPolicy
 
 
@@ -46,7 +54,7 @@ def test_results_follow_the_scenarios_and_counts_add_up():
     assert results[1].outcome == "success" and results[1].min_clearance == pytest.approx(0.411, abs=1e-3)
     assert results[0].path_length == pytest.approx(12.95, abs=0.01)
     summary = summarize(results)
-    assert sum(summary[f"{name}_count"] for name in ("success", "collision", "singularity", "timeout")) == 22
+    assert sum(summary[f"{name}_count"] for name in OUTCOMES) == 22
     assert summary["episodes"] == 22
     assert math.isinf(results[0].min_clearance)  # no obstacles in Simulation 1
 
@@ -73,4 +81,46 @@ def test_a_batch_gives_each_scenario_the_result_it_gets_alone():
     assert [r.outcome for r in batched] == [r.outcome for r in alone]
     assert [r.time for r in batched] == pytest.approx([r.time for r in alone])
     assert [r.min_clearance for r in batched] == pytest.approx([r.min_clearance for r in alone])
-    assert {r.outcome for r in batched} >= {"success", "collision", "timeout"}
+    assert {r.outcome for r in batched} >= {"success", "collision", "stalled"}
+
+
+class Constant:
+    """The same action everywhere."""
+
+    def __init__(self, action):
+        self.action = np.asarray(action, dtype=np.float32)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.broadcast_to(self.action, (*np.shape(observation)[:-1], 2)).copy(), None
+
+
+def test_a_timeout_at_rest_is_stalled_and_one_still_moving_is_not():
+    # Standing still for the whole 6 s: stalled (moved 0 m in the last 5 s). Creeping at 0.05 m/s
+    # towards paper-sim1's target from 13 m away: still a timeout (0.25 m in the last 5 s). Five
+    # steps are too few to tell: a timeout.
+    still = run_episodes(Constant([0.0, 0.0]), [PRESETS["paper-sim1"]], max_episode_steps=60)
+    creeping = run_episodes(Constant([0.05 * 2 / 13.15, -0.05 * 13 / 13.15]), [PRESETS["paper-sim1"]], max_episode_steps=60)
+    short = run_episodes(Constant([0.0, 0.0]), [PRESETS["paper-sim1"]], max_episode_steps=5)
+    assert [still[0].outcome, creeping[0].outcome, short[0].outcome] == ["stalled", "timeout", "timeout"]
+    assert creeping[0].path_length == pytest.approx(0.3, abs=1e-3)
+
+
+def test_quantile_interval_known_case():
+    # 1..100: median 50.5; ranks 50 ∓ 1.96·5 → the 41st and 60th values.
+    assert quantile_interval(np.arange(1, 101), 0.5) == pytest.approx({"value": 50.5, "low": 41.0, "high": 60.0})
+    assert math.isnan(quantile_interval([], 0.9)["value"])
+
+
+def test_summaries_against_the_ceiling_count_only_solvable_scenarios():
+    def episode(outcome, time):
+        return EpisodeResult(outcome, time, 10, 1.0, 0.5, 0.0, 1.0, 0.0, interventions=2, correction=0.5)
+
+    results = [episode("success", 2.0), episode("collision", 1.0), episode("success", 3.0)]
+    summary = summarize(results, [1.0, 1.0, math.inf])
+    assert summary["solvable_count"] == 2 and summary["success_on_unsolvable_count"] == 1
+    assert summary["success_among_solvable_rate"]["value"] == 0.5
+    assert summary["time_ratio_median"]["value"] == 2.0
+    assert summary["interventions"] == 6 and summary["mean_correction"] == pytest.approx(0.25)
+    assert summary["intervention_rate"]["value"] == pytest.approx(0.2)
+    with pytest.raises(ValueError, match="optimal_times has 2 entries for 3 episodes"):
+        summarize(results, [1.0, 1.0])

@@ -154,3 +154,56 @@ def test_json_round_trip():
 def test_scenario_fields_are_strictly_typed(fields, message):
     with pytest.raises(ValueError, match=message):
         Scenario(**{"start": (8.0, -5.0), "target": (5.0, 8.0), **fields})
+
+
+FAMILY_RULES = {
+    # name: (obstacle counts, radius range, Assumption 1, obstacles within link 1's reach, near-start)
+    "random": ({1, 2, 3, 4}, (0.4, 1.0), True, 0, False),
+    "clutter": ({5, 6, 7, 8}, (0.4, 1.0), True, 0, False),
+    "near-start": ({2, 3, 4, 5}, (0.4, 1.0), True, 0, True),
+    "tiny": (set(range(1, 9)), (0.01, 0.2), True, 0, False),
+    "unassumed": ({2, 3, 4, 5}, (0.4, 1.0), False, 1, False),
+}
+
+
+@pytest.mark.parametrize("name", sorted(FAMILY_RULES))
+def test_each_family_keeps_its_rules(name):
+    from test_collision import arm_gap
+
+    from arm_nav_env.scenario import FAMILIES, family
+
+    counts_allowed, (r_low, r_high), assumption_1, inner, near_start = FAMILY_RULES[name]
+    scenarios = family(name).draw(np.random.default_rng(8), 400, **ARM)
+    assert family(name).draw(np.random.default_rng(8), 400, **ARM) == scenarios  # seeded
+    assert FAMILIES[name].assumption_1 is assumption_1
+    counts = set()
+    for scenario in scenarios:
+        validate(scenario, enforce_assumption_1=assumption_1)
+        counts.add(len(scenario.obstacles))
+        radii = [r for _, _, r in scenario.obstacles]
+        assert r_low <= min(radii) and max(radii) <= r_high
+        within_link_1 = sum(math.hypot(ox, oy) <= 6.0 + r for ox, oy, r in scenario.obstacles)
+        assert within_link_1 >= inner if inner else within_link_1 == 0
+        start = np.array([scenario.start[0]]), np.array([scenario.start[1]])
+        gaps = [float(arm_gap(*start, [obstacle])[0]) for obstacle in scenario.obstacles]
+        if near_start:  # one obstacle 0.1-0.5 m from the arm (measured by the oracle)
+            assert any(0.1 - 1e-9 <= gap <= 0.5 + 1e-9 for gap in gaps)
+        else:
+            assert min(gaps) >= 0.3 - 1e-9
+    assert counts == counts_allowed
+
+
+def test_an_unknown_family_is_named():
+    from arm_nav_env.scenario import family
+
+    with pytest.raises(ValueError, match=r"scenario family must be one of \['clutter', .*got 'crowded'"):
+        family("crowded")
+
+
+def test_family_rules_are_checked():
+    with pytest.raises(
+        ValueError, match="inner_obstacles=1 must be >= 0, and > 0 only with assumption_1=False"
+    ):
+        RandomScenarioConfig(inner_obstacles=1)
+    with pytest.raises(ValueError, match="near_start_clearance range must satisfy 0 < low <= high"):
+        RandomScenarioConfig(near_start_clearance=(0.5, 0.1))

@@ -1,0 +1,69 @@
+"""Planning time per scenario and the share of solvable scenarios, per family; and the filter's cost.
+
+python benchmarks/bench_planner.py [--count 1000]
+
+Planning runs one scenario at a time (the time of each) and then the whole
+set on numba's threads (time per scenario). The filter's cost is
+``SafetyFilter.predict`` over ``LyapunovPolicy.predict`` on 1,024
+observations of each family.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import arm_nav_env  # noqa: F401
+from arm_nav_env.scenario import FAMILIES
+from baselines import LyapunovPolicy, Planner, SafetyFilter
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--count", type=int, default=1000, help="scenarios per family (default: 1000)")
+    args = parser.parse_args()
+    planner = Planner()
+    planner.plan_all(
+        FAMILIES["random"].draw(np.random.default_rng(0), 4, l1=6.0, l2=6.0, singularity_margin=0.25)
+    )
+    print(
+        "| family | scenarios | solvable % | refined h | median ms | p90 ms | max ms | threaded ms/scenario | "
+        "filter µs/row over the law's |\n|---|---|---|---|---|---|---|---|---|"
+    )
+    for name, family in FAMILIES.items():
+        scenarios = family.draw(np.random.default_rng(1), args.count, l1=6.0, l2=6.0, singularity_margin=0.25)
+        serial = planner.plan_all(scenarios, threads=False)
+        began = time.perf_counter()
+        planner.plan_all(scenarios)
+        threaded = (time.perf_counter() - began) / len(scenarios)
+        seconds = np.array([plan.seconds for plan in serial]) * 1e3
+        solvable = np.mean([plan.solvable for plan in serial]) * 100
+        refined = sum(plan.solvable and plan.resolution < planner.resolution for plan in serial)
+        env = gym.make_vec(
+            "TwoLinkArmObstacles-v0",
+            num_envs=1024,
+            vectorization_mode="vector_entry_point",
+            enforce_assumption_1=family.assumption_1,
+        )
+        observations, _ = env.reset(seed=0, options={"scenario": scenarios[:1024]})
+        law = LyapunovPolicy.from_env(env)
+        filtered = SafetyFilter.from_env(law, env)
+        filtered.predict(observations)
+        timings = []
+        for policy in (law, filtered):
+            began = time.perf_counter()
+            for _ in range(20):
+                policy.predict(observations)
+            timings.append((time.perf_counter() - began) / 20 / len(observations) * 1e6)
+        print(
+            f"| {name} | {len(scenarios)} | {solvable:.1f} | {refined} | {np.median(seconds):.2f} | "
+            f"{np.quantile(seconds, 0.9):.2f} | {seconds.max():.1f} | {threaded * 1e3:.2f} | "
+            f"{timings[1] - timings[0]:.2f} |"
+        )
+
+
+if __name__ == "__main__":
+    main()

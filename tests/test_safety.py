@@ -1,0 +1,192 @@
+"""The safety filter: its barrier condition under the exact next step, its 2-D QP, and its wrappers.
+
+The barrier values after a step are measured with ``test_collision``'s oracle
+(its own elbow and segment distances), the step itself by the core's exact
+transition (conservative advancement over the whole sweep).
+"""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+from test_collision import L1, L2, elbow_of, segment_gap
+
+import arm_nav_env  # noqa: F401
+from arm_nav_env import core
+from arm_nav_env.core import EnvParams
+from arm_nav_env.evaluation import RandomPolicy, run_episodes
+from arm_nav_env.safety import FilterParams, closest_feasible_scalar, filter_actions
+from arm_nav_env.scenario import FAMILIES, Scenario
+from arm_nav_env.wrappers import SafetyFilterWrapper
+from baselines import LyapunovPolicy, PlannerPolicy, SafetyFilter
+
+PARAMS = EnvParams(enforce_assumption_1=False)
+FILTER = FilterParams.of_env(PARAMS)
+
+
+def oracle_barriers(x, y, obstacles):
+    """Link 1 and link 2 clearance minus the margin per obstacle, then R0 minus its level."""
+    px, py = np.array([x]), np.array([y])
+    ex, ey = elbow_of(px, py)
+    values = []
+    for ox, oy, r in obstacles:
+        values.append(float(segment_gap(0.0 * ex, 0.0 * ey, ex, ey, ox, oy, r)[0]) - FILTER.margin)
+        values.append(float(segment_gap(px, py, ex, ey, ox, oy, r)[0]) - FILTER.margin)
+    cos_theta2 = (L1 * L1 + L2 * L2 - x * x - y * y) / (2 * L1 * L2)
+    r0 = L2 * math.sqrt(max(1.0 - cos_theta2 * cos_theta2, 0.0))
+    values.append(r0 - (FILTER.singularity_margin + FILTER.singularity_spare))
+    return np.array(values)
+
+
+def state_at(scenario):
+    return core.initial_at(PARAMS, [PARAMS.resolve(scenario)])
+
+
+@st.composite
+def arms_near_obstacles(draw):
+    """An arm, one obstacle within 0.4 m of a point of either link (Assumption 1 lifted), maybe a second
+    anywhere near, a target far off, and any action (norms up to 1.5)."""
+    radius = draw(st.floats(1.0, 11.5))
+    angle = draw(st.floats(-math.pi, math.pi))
+    x, y = radius * math.cos(angle), radius * math.sin(angle)
+    ex, ey = (float(v[0]) for v in elbow_of(np.array([x]), np.array([y])))
+    obstacles = []
+    for _ in range(draw(st.integers(1, 2))):
+        on_link_2 = draw(st.booleans())
+        lam = draw(st.floats(0.0, 1.0))
+        ax, ay, bx, by = (ex, ey, x, y) if on_link_2 else (0.0, 0.0, ex, ey)
+        px, py = ax + lam * (bx - ax), ay + lam * (by - ay)
+        r = draw(st.floats(0.01, 1.0))
+        gap = draw(st.floats(0.001, 0.4))
+        direction = draw(st.floats(-math.pi, math.pi))
+        obstacles.append((px + (r + gap) * math.cos(direction), py + (r + gap) * math.sin(direction), r))
+    action = (draw(st.floats(-1.5, 1.5)), draw(st.floats(-1.5, 1.5)))
+    return (x, y), tuple(obstacles), action
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(arms_near_obstacles())
+def test_the_filtered_action_keeps_the_barrier_condition_over_the_exact_next_step(case):
+    start, obstacles, action = case
+    # A target opposite the start keeps the step from ending in the target disk.
+    target = (-start[0] * 0.5, -start[1] * 0.5)
+    try:
+        scenario = Scenario(start=start, target=target, obstacles=obstacles)
+        state = state_at(scenario)
+    except ValueError:  # the arm in collision, a point outside the annulus, ...
+        assume(False)
+    positions = state.arm[:, [core.X, core.Y]]
+    filtered, correction = filter_actions(FILTER, state.batch.table, positions, np.array([action]))
+    after, _ = core.transition(PARAMS, state, filtered)
+    # The core's exact step (conservative advancement of both links) meets nothing.
+    assert core.TERMINATION_REASONS[after.outcome[0]] is None
+    now = oracle_barriers(*start, obstacles)
+    later = oracle_barriers(float(after.arm[0, core.X]), float(after.arm[0, core.Y]), obstacles)
+    floor = np.where(now >= 0.0, (1.0 - FILTER.gamma) * now, now)
+    assert np.all(later >= floor - 1e-9), (now, later)
+    if correction[0] == 0.0:  # a safe action comes back as it came
+        np.testing.assert_array_equal(filtered[0], np.float32(action))
+    else:
+        assert np.linalg.norm(filtered) <= 1.0 + 1e-6
+
+
+def test_far_from_everything_the_action_passes_unchanged():
+    state = state_at(Scenario(start=(6.0, 7.0), target=(8.0, -6.0), obstacles=((-8.0, -5.0, 0.5),)))
+    filtered, correction = filter_actions(FILTER, state.batch.table, state.arm[:, [core.X, core.Y]], [[0.6, -0.8]])
+    np.testing.assert_array_equal(filtered, np.float32([[0.6, -0.8]]))  # as float32, unchanged
+    assert correction[0] == 0.0
+
+
+def test_heading_straight_at_an_obstacle_approaches_it_at_the_barrier_rate():
+    # End-effector at (9, 0), 0.1 m from an obstacle dead ahead (+x), link 2 pointing away from it:
+    # h = 0.1 − 0.05 may shrink to (1 − γ) h in one step, so the speed towards it is at most γ h / dt.
+    state = state_at(Scenario(start=(9.0, 0.0), target=(-3.0, 5.0), obstacles=((9.6, 0.0, 0.5),)))
+    filtered, correction = filter_actions(FILTER, state.batch.table, state.arm[:, [core.X, core.Y]], [[1.0, 0.0]])
+    limit = FILTER.gamma * (0.1 - FILTER.margin) / FILTER.dt / FILTER.v_max
+    assert 0.7 * limit <= filtered[0, 0] <= limit + 1e-6
+    assert abs(filtered[0, 1]) < 1e-3
+    assert correction[0] == pytest.approx(1.0 - filtered[0, 0], abs=1e-3)
+
+
+def test_the_qp_projects_onto_one_half_plane_and_stops_at_a_vertex_of_two():
+    gradients, bounds = np.array([[1.0, 0.0], [0.0, 1.0]]), np.array([-0.2, -0.5])
+    # Wanted (−1, 0): only x ≥ −0.2 binds, the answer is its foot (−0.2, 0).
+    assert closest_feasible_scalar(-1.0, 0.0, gradients, bounds, 1, 1.0) == pytest.approx((-0.2, 0.0))
+    # Wanted (−1, −1) clipped by both: the vertex (−0.2, −0.5).
+    assert closest_feasible_scalar(-1.0, -1.0, gradients, bounds, 2, 1.0) == pytest.approx((-0.2, -0.5))
+    # Wanted (2, 0): inside both half-planes but outside the unit disk: (1, 0).
+    assert closest_feasible_scalar(2.0, 0.0, gradients, bounds, 2, 1.0) == pytest.approx((1.0, 0.0))
+    # x ≥ 0.6 and the disk meet where the line crosses the circle: (0.6, ±0.8); wanted (0, 1).
+    assert closest_feasible_scalar(0.0, 1.0, np.array([[1.0, 0.0]]), np.array([0.6]), 1, 1.0) == pytest.approx(
+        (0.6, 0.8)
+    )
+    # Infeasible (x ≥ 2 outside the disk): no answer.
+    assert all(math.isnan(v) for v in closest_feasible_scalar(0.0, 0.0, np.array([[1.0, 0.0]]), np.array([2.0]), 1, 1.0))
+
+
+@pytest.mark.parametrize("family", ["near-start", "tiny", "unassumed"])
+def test_filtered_random_and_lyapunov_policies_never_collide(family):
+    env = gym.make("TwoLinkArmObstacles-v0")
+    scenarios = FAMILIES[family].draw(np.random.default_rng(2), 60, l1=L1, l2=L2, singularity_margin=0.25)
+    kwargs = {"enforce_assumption_1": False}
+    for policy in (RandomPolicy(seed=1), LyapunovPolicy.from_env(env)):
+        raw = run_episodes(policy, scenarios, env_kwargs=kwargs, max_episode_steps=300)
+        filtered = run_episodes(SafetyFilter.from_env(policy, env), scenarios, env_kwargs=kwargs, max_episode_steps=300)
+        assert sum(r.outcome == "collision" for r in raw) > 0  # the test set has teeth
+        assert all(r.outcome not in ("collision", "singularity") for r in filtered)
+        assert sum(r.interventions for r in filtered) > 0
+        assert all(r.interventions == 0 and r.correction == 0.0 for r in raw)
+
+
+def test_the_filter_composes_with_the_planner_and_a_trained_model():
+    pytest.importorskip("stable_baselines3")
+    from app.policies import shipped_model
+    from train.policy import load_policy
+
+    env = gym.make("TwoLinkArmObstacles-v0")
+    scenarios = FAMILIES["clutter"].draw(np.random.default_rng(4), 30, l1=L1, l2=L2, singularity_margin=0.25)
+    for policy in (PlannerPolicy.from_env(env), load_policy(shipped_model())):
+        results = run_episodes(SafetyFilter.from_env(policy, env, margin=0.01), scenarios)
+        assert all(r.outcome not in ("collision", "singularity") for r in results)
+        assert sum(r.outcome == "success" for r in results) >= 10
+
+
+def test_the_filter_passes_the_wrapped_policys_state_and_checks_shapes():
+    class Recurrent:
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            return np.zeros((*np.shape(observation)[:-1], 2), dtype=np.float32), ("hidden", state)
+
+    env = gym.make("TwoLinkArmObstacles-v0", scenario="paper-ex2")
+    obs, _ = env.reset(seed=0)
+    policy = SafetyFilter.from_env(Recurrent(), env)
+    action, state = policy.predict(obs, state="h0")
+    assert action.shape == (2,) and state == ("hidden", "h0")
+    with pytest.raises(ValueError, match="observation must have shape"):
+        policy.predict(obs[:-1])
+    with pytest.raises(ValueError, match="policy must have a predict method"):
+        SafetyFilter(object(), FILTER)
+    with pytest.raises(ValueError, match="gamma must lie in"):
+        FilterParams(gamma=1.5)
+
+
+def test_the_env_wrapper_filters_with_the_envs_own_state_and_reports_it():
+    from gymnasium.utils.env_checker import check_env
+
+    env = SafetyFilterWrapper(gym.make("TwoLinkArmObstacles-v0", scenario="paper-ex2"))
+    check_env(env.unwrapped)
+    env.reset(seed=0)
+    seen, reasons = [], set()
+    toward_first_obstacle = np.array([1.0, 0.1], dtype=np.float32)  # paper-ex2's first obstacle is ahead
+    for _ in range(400):
+        _, _, terminated, truncated, info = env.step(toward_first_obstacle)
+        seen.append(info["filter_intervened"])
+        assert info["filter_correction"] >= 0.0
+        if terminated or truncated:
+            reasons.add(info["termination_reason"])
+            break
+    assert any(seen) and "collision" not in reasons
+    with pytest.raises(ValueError, match="wraps TwoLinkArmObstacles-v0"):
+        SafetyFilterWrapper(gym.make("CartPole-v1"))
