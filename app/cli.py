@@ -12,7 +12,6 @@ from collections.abc import Callable
 from pathlib import Path
 
 from app.compare import RANDOM_SET_SEED
-from app.policies import shipped_model
 from arm_nav_env.scenario import FAMILIES
 
 
@@ -59,9 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--policy",
         action="append",
         default=None,
-        help="policy to evaluate: lyapunov, lyapunov-as-printed, planner, random or a model path, each optionally "
-        "followed by +filter (the safety filter); repeat for several (default: lyapunov, the shipped PPO model, "
-        "planner, lyapunov+filter and the shipped model +filter)",
+        help="policy to evaluate: lyapunov, lyapunov-as-printed, planner, random, ppo (the shipped model) or a "
+        "model path, each optionally followed by +filter (the safety filter); repeat for several (default: "
+        "lyapunov, ppo, planner, lyapunov+filter, ppo+filter)",
     )
     c.add_argument(
         "--family",
@@ -105,7 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--policy",
         default="lyapunov",
-        help="lyapunov, lyapunov-as-printed, random, or a saved SB3 model (.zip or run folder) (default: lyapunov)",
+        help="lyapunov, lyapunov-as-printed, planner, random, ppo (the shipped model) or a saved SB3 model "
+        "(.zip or run folder), each optionally followed by +filter (default: lyapunov)",
     )
     r.add_argument(
         "--scenario",
@@ -157,8 +157,7 @@ def main(argv: list[str] | None = None) -> None:
         if args.command == "compare":
             from app.compare import compare
 
-            ppo = str(shipped_model())
-            args.policy = args.policy or ["lyapunov", ppo, "planner", "lyapunov+filter", ppo + "+filter"]
+            args.policy = args.policy or ["lyapunov", "ppo", "planner", "lyapunov+filter", "ppo+filter"]
             args.family = args.family or ([] if args.scenarios is not None else list(FAMILIES))
             compare(args, argv)
         elif args.command == "rollout":

@@ -178,7 +178,7 @@ def _run_and_write(
             for name, scenarios in sets.items()
         },
         "policies": {
-            name: str(spec) if Path(spec.removesuffix("+filter")).exists() else repr(policy)
+            name: _described(spec, policy)
             for (name, policy), spec in zip(policies.items(), args.policy, strict=True)
         },
         "planner": repr(planner),
@@ -195,6 +195,17 @@ def _run_and_write(
         video_set = args.family[0] if args.family else file_set
         write_videos(policies, sets.get(video_set, []), args.videos, out, sets, video_set or "")
     return results
+
+
+def _described(spec: str, policy: Any) -> str:
+    """What ``results.json`` records of a policy: a model's path, else its parameters (``repr``)."""
+    from app.policies import FILTER_SUFFIX, shipped_model
+
+    base = spec.removesuffix(FILTER_SUFFIX)
+    suffix = spec[len(base) :]
+    if base == "ppo":
+        return str(shipped_model()) + suffix
+    return spec if Path(base).exists() else repr(policy)
 
 
 class _NoProgress:

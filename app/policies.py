@@ -16,8 +16,9 @@ FILTER_SUFFIX = "+filter"
 
 
 def make_policy(spec: str, env: Any) -> tuple[str, Any]:
-    """``(name, policy)`` for ``lyapunov``, ``lyapunov-as-printed``, ``planner``, ``random``, a saved SB3
-    model's path, or any of those followed by ``+filter`` (wrapped in :class:`baselines.SafetyFilter`)."""
+    """``(name, policy)`` for ``lyapunov``, ``lyapunov-as-printed``, ``planner``, ``random``, ``ppo`` (the
+    shipped model), a saved SB3 model's path, or any of those followed by ``+filter`` (wrapped in
+    :class:`baselines.SafetyFilter`)."""
     if spec.endswith(FILTER_SUFFIX) and len(spec) > len(FILTER_SUFFIX):
         from baselines import SafetyFilter
 
@@ -36,11 +37,11 @@ def make_policy(spec: str, env: Any) -> tuple[str, Any]:
         return "planner", PlannerPolicy.from_env(env)
     if spec == "random":
         return "random", RandomPolicy(seed=0)
-    path = Path(spec)
+    path = shipped_model() if spec == "ppo" else Path(spec)
     if not path.exists():
         raise SystemExit(
-            f"--policy {spec!r}: not 'lyapunov', 'lyapunov-as-printed', 'planner', 'random' or an existing "
-            f"model path (any of them may end in {FILTER_SUFFIX!r})"
+            f"--policy {spec!r}: not 'lyapunov', 'lyapunov-as-printed', 'planner', 'random', 'ppo' or an "
+            f"existing model path (any of them may end in {FILTER_SUFFIX!r})"
         )
     from train.policy import load_policy
 

@@ -4,8 +4,8 @@ python benchmarks/bench_planner.py [--count 1000]
 
 Planning runs one scenario at a time (the time of each) and then the whole
 set on numba's threads (time per scenario). The filter's cost is
-``SafetyFilter.predict`` over ``LyapunovPolicy.predict`` on 1,024
-observations of each family.
+``SafetyFilter.predict`` over ``LyapunovPolicy.predict`` on the first 1,000
+scenarios' start observations of each family.
 """
 
 from __future__ import annotations
@@ -44,11 +44,11 @@ def main() -> None:
         refined = sum(plan.solvable and plan.resolution < planner.resolution for plan in serial)
         env = gym.make_vec(
             "TwoLinkArmObstacles-v0",
-            num_envs=1024,
+            num_envs=min(1024, len(scenarios)),
             vectorization_mode="vector_entry_point",
             enforce_assumption_1=family.assumption_1,
         )
-        observations, _ = env.reset(seed=0, options={"scenario": scenarios[:1024]})
+        observations, _ = env.reset(seed=0, options={"scenario": scenarios[:1024]})  # at their starts
         law = LyapunovPolicy.from_env(env)
         filtered = SafetyFilter.from_env(law, env)
         filtered.predict(observations)

@@ -19,7 +19,19 @@ import pytest
 
 pytest.importorskip("matplotlib", reason="arm-nav compare needs the 'plot' extra")
 
-QUICK = ["--policy", "lyapunov", "--family", "random", "--episodes", "3", "--videos", "0", "--no-progress", "--batch-size", "8"]
+QUICK = [
+    "--policy",
+    "lyapunov",
+    "--family",
+    "random",
+    "--episodes",
+    "3",
+    "--videos",
+    "0",
+    "--no-progress",
+    "--batch-size",
+    "8",
+]
 
 
 FILE_QUICK = [arg for arg in QUICK if arg not in ("--family", "random")]
@@ -93,7 +105,19 @@ def test_a_run_interrupted_while_writing_leaves_the_previous_results_byte_identi
     for name, data in before.items():
         (out / name).write_bytes(data)
     # The tables are written first and the video last: interrupt between the two.
-    run = ["--policy", "lyapunov", "--family", "random", "--episodes", "3", "--videos", "1", "--no-progress", "--batch-size", "8"]
+    run = [
+        "--policy",
+        "lyapunov",
+        "--family",
+        "random",
+        "--episodes",
+        "3",
+        "--videos",
+        "1",
+        "--no-progress",
+        "--batch-size",
+        "8",
+    ]
     process = subprocess.Popen(
         [sys.executable, "-m", "app.cli", "compare", "--out", str(out), "--force", *run],
         stdout=subprocess.PIPE,
@@ -113,7 +137,17 @@ def test_a_run_interrupted_while_writing_leaves_the_previous_results_byte_identi
 
 def test_two_runs_on_one_folder_one_wins_and_the_other_is_refused(tmp_path):
     out = tmp_path / "out"
-    slower = ["--policy", "lyapunov", "--family", "random", "--episodes", "3000", "--videos", "0", "--no-progress"]
+    slower = [
+        "--policy",
+        "lyapunov",
+        "--family",
+        "random",
+        "--episodes",
+        "3000",
+        "--videos",
+        "0",
+        "--no-progress",
+    ]
     first = subprocess.Popen(
         [sys.executable, "-m", "app.cli", "compare", "--out", str(out), *slower],
         stderr=subprocess.PIPE,

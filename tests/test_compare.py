@@ -157,3 +157,22 @@ def test_a_familys_set_is_the_same_whichever_families_run_beside_it(tmp_path):
     main(["compare", "--policy", "lyapunov", "--scenarios", str(path), "--videos", "0", "--out", str(out)])
     meta = json.loads((out / "results.json").read_text())["meta"]
     assert meta["sets"]["unassumed"]["enforce_assumption_1"] is False
+
+
+def test_policies_by_name_and_with_the_filter():
+    import gymnasium as gym
+
+    from app.policies import make_policy
+    from baselines import LyapunovPolicy, PlannerPolicy, SafetyFilter
+
+    env = gym.make("TwoLinkArmObstacles-v0")
+    name, policy = make_policy("ppo+filter", env)
+    assert name == "ppo+filter" and isinstance(policy, SafetyFilter)
+    assert type(policy.policy).__name__ == "NormalizedPolicy"
+    assert isinstance(make_policy("planner", env)[1], PlannerPolicy)
+    name, policy = make_policy("lyapunov+filter", env)
+    assert name == "lyapunov+filter" and isinstance(policy.policy, LyapunovPolicy)
+    with pytest.raises(SystemExit, match="already filtered"):
+        make_policy("lyapunov+filter+filter", env)
+    with pytest.raises(SystemExit, match=r"not 'lyapunov', .*'ppo' or an existing model path"):
+        make_policy("nope+filter", env)

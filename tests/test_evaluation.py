@@ -99,7 +99,9 @@ def test_a_timeout_at_rest_is_stalled_and_one_still_moving_is_not():
     # towards paper-sim1's target from 13 m away: still a timeout (0.25 m in the last 5 s). Five
     # steps are too few to tell: a timeout.
     still = run_episodes(Constant([0.0, 0.0]), [PRESETS["paper-sim1"]], max_episode_steps=60)
-    creeping = run_episodes(Constant([0.05 * 2 / 13.15, -0.05 * 13 / 13.15]), [PRESETS["paper-sim1"]], max_episode_steps=60)
+    creeping = run_episodes(
+        Constant([0.05 * 2 / 13.15, -0.05 * 13 / 13.15]), [PRESETS["paper-sim1"]], max_episode_steps=60
+    )
     short = run_episodes(Constant([0.0, 0.0]), [PRESETS["paper-sim1"]], max_episode_steps=5)
     assert [still[0].outcome, creeping[0].outcome, short[0].outcome] == ["stalled", "timeout", "timeout"]
     assert creeping[0].path_length == pytest.approx(0.3, abs=1e-3)
@@ -107,7 +109,9 @@ def test_a_timeout_at_rest_is_stalled_and_one_still_moving_is_not():
 
 def test_quantile_interval_known_case():
     # 1..100: median 50.5; ranks 50 ∓ 1.96·5 → the 41st and 60th values.
-    assert quantile_interval(np.arange(1, 101), 0.5) == pytest.approx({"value": 50.5, "low": 41.0, "high": 60.0})
+    assert quantile_interval(np.arange(1, 101), 0.5) == pytest.approx(
+        {"value": 50.5, "low": 41.0, "high": 60.0}
+    )
     assert math.isnan(quantile_interval([], 0.9)["value"])
 
 

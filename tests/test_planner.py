@@ -105,7 +105,9 @@ def test_every_path_keeps_its_margins_under_an_independent_dense_check(planner, 
         np.testing.assert_allclose(plan.path[-1], scenario.target)
         clearance, r0 = densely_clear(plan.path, scenario.obstacles, planner.margin, SINGULARITY_MARGIN)
         # Segments leaving the start keep half the start's clearance if that is below the margin.
-        start_clearance = arm_gap(np.array([scenario.start[0]]), np.array([scenario.start[1]]), scenario.obstacles)
+        start_clearance = arm_gap(
+            np.array([scenario.start[0]]), np.array([scenario.start[1]]), scenario.obstacles
+        )
         assert clearance >= min(planner.margin, 0.5 * float(start_clearance.min())) - 1e-6
         assert r0 > SINGULARITY_MARGIN
         # No path is shorter than the straight line to the target disk.

@@ -95,7 +95,9 @@ def test_the_filtered_action_keeps_the_barrier_condition_over_the_exact_next_ste
 
 def test_far_from_everything_the_action_passes_unchanged():
     state = state_at(Scenario(start=(6.0, 7.0), target=(8.0, -6.0), obstacles=((-8.0, -5.0, 0.5),)))
-    filtered, correction = filter_actions(FILTER, state.batch.table, state.arm[:, [core.X, core.Y]], [[0.6, -0.8]])
+    filtered, correction = filter_actions(
+        FILTER, state.batch.table, state.arm[:, [core.X, core.Y]], [[0.6, -0.8]]
+    )
     np.testing.assert_array_equal(filtered, np.float32([[0.6, -0.8]]))  # as float32, unchanged
     assert correction[0] == 0.0
 
@@ -104,7 +106,9 @@ def test_heading_straight_at_an_obstacle_approaches_it_at_the_barrier_rate():
     # End-effector at (9, 0), 0.1 m from an obstacle dead ahead (+x), link 2 pointing away from it:
     # h = 0.1 − 0.05 may shrink to (1 − γ) h in one step, so the speed towards it is at most γ h / dt.
     state = state_at(Scenario(start=(9.0, 0.0), target=(-3.0, 5.0), obstacles=((9.6, 0.0, 0.5),)))
-    filtered, correction = filter_actions(FILTER, state.batch.table, state.arm[:, [core.X, core.Y]], [[1.0, 0.0]])
+    filtered, correction = filter_actions(
+        FILTER, state.batch.table, state.arm[:, [core.X, core.Y]], [[1.0, 0.0]]
+    )
     limit = FILTER.gamma * (0.1 - FILTER.margin) / FILTER.dt / FILTER.v_max
     assert 0.7 * limit <= filtered[0, 0] <= limit + 1e-6
     assert abs(filtered[0, 1]) < 1e-3
@@ -120,11 +124,14 @@ def test_the_qp_projects_onto_one_half_plane_and_stops_at_a_vertex_of_two():
     # Wanted (2, 0): inside both half-planes but outside the unit disk: (1, 0).
     assert closest_feasible_scalar(2.0, 0.0, gradients, bounds, 2, 1.0) == pytest.approx((1.0, 0.0))
     # x ≥ 0.6 and the disk meet where the line crosses the circle: (0.6, ±0.8); wanted (0, 1).
-    assert closest_feasible_scalar(0.0, 1.0, np.array([[1.0, 0.0]]), np.array([0.6]), 1, 1.0) == pytest.approx(
-        (0.6, 0.8)
-    )
+    assert closest_feasible_scalar(
+        0.0, 1.0, np.array([[1.0, 0.0]]), np.array([0.6]), 1, 1.0
+    ) == pytest.approx((0.6, 0.8))
     # Infeasible (x ≥ 2 outside the disk): no answer.
-    assert all(math.isnan(v) for v in closest_feasible_scalar(0.0, 0.0, np.array([[1.0, 0.0]]), np.array([2.0]), 1, 1.0))
+    assert all(
+        math.isnan(v)
+        for v in closest_feasible_scalar(0.0, 0.0, np.array([[1.0, 0.0]]), np.array([2.0]), 1, 1.0)
+    )
 
 
 @pytest.mark.parametrize("family", ["near-start", "tiny", "unassumed"])
@@ -134,7 +141,9 @@ def test_filtered_random_and_lyapunov_policies_never_collide(family):
     kwargs = {"enforce_assumption_1": False}
     for policy in (RandomPolicy(seed=1), LyapunovPolicy.from_env(env)):
         raw = run_episodes(policy, scenarios, env_kwargs=kwargs, max_episode_steps=300)
-        filtered = run_episodes(SafetyFilter.from_env(policy, env), scenarios, env_kwargs=kwargs, max_episode_steps=300)
+        filtered = run_episodes(
+            SafetyFilter.from_env(policy, env), scenarios, env_kwargs=kwargs, max_episode_steps=300
+        )
         assert sum(r.outcome == "collision" for r in raw) > 0  # the test set has teeth
         assert all(r.outcome not in ("collision", "singularity") for r in filtered)
         assert sum(r.interventions for r in filtered) > 0
