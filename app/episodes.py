@@ -23,7 +23,7 @@ def run_single_episode(
             break
     return {
         "scenario": base.scenario,
-        "outcome": info["termination_reason"] or "timeout",
+        "outcome": info.get("termination_reason", "timeout"),
         "time": info["time"],
         "steps": info["episode_steps"],
         "path_length": info["episode_path_length"],

@@ -8,7 +8,7 @@ from __future__ import annotations
 from gymnasium.envs.registration import register, registry
 
 import arm_nav_env.compiled  # noqa: F401  (first: a writable cache for the compiled kernels)
-from arm_nav_env.core import MAX_EPISODE_STEPS, EnvParams, RewardWeights
+from arm_nav_env.core import MAX_EPISODE_STEPS, TERMINATION_REASONS, EnvParams, RewardWeights
 from arm_nav_env.env import TwoLinkArmObstaclesEnv
 from arm_nav_env.observation import ObservationFields, observation_size, unpack_observation
 from arm_nav_env.scenario import (
@@ -38,6 +38,7 @@ __all__ = [
     "ENV_IDS",
     "MAX_EPISODE_STEPS",
     "PRESETS",
+    "TERMINATION_REASONS",
     "EnvParams",
     "ObservationFields",
     "RandomScenarioConfig",

@@ -1003,9 +1003,6 @@ def truncated(params: EnvParams, state: State) -> NDArray[np.bool_]:
     return state.arm[:, STEPS] >= params.max_episode_steps
 
 
-_REASONS = np.array(TERMINATION_REASONS, dtype=object)
-
-
 def info_measurements(params: EnvParams, state: State) -> Array:
     """The float entries of :func:`info`, rows in the order of :data:`INFO_MEASUREMENTS`: ``(11, N)``."""
     kernel = _info_rows_parallel if _use_threads(state.num_envs) else _info_rows
@@ -1020,12 +1017,11 @@ def info(params: EnvParams, state: State, measured: Array | None = None) -> dict
     :func:`info_measurements` if already at hand (from :func:`step`).
     """
     outcome = state.outcome
-    reasons = np.empty(len(outcome), dtype=object)  # all None
-    (ended,) = outcome.nonzero()  # few rows: cheaper than indexing an object array by every row
-    reasons[ended] = _REASONS[outcome[ended]]
     values: dict[str, np.ndarray] = {
         "is_success": outcome == SUCCESS,
-        "termination_reason": reasons,
+        # A numeric code, not an object array of names that is all None while nothing has ended
+        # (TorchRL and Gymnasium's vector wrappers turn info into arrays).
+        "termination_code": outcome,
         "episode_steps": state.steps,
     }
     if measured is None:
@@ -1044,11 +1040,10 @@ def info_row(params: EnvParams, state: State, row: int = 0) -> dict[str, Any]:
 def _info_scalars(state: State, row: int, measured: tuple[float, ...]) -> dict[str, Any]:
     """The info of ``state``'s row ``row`` as Python scalars, given its :data:`INFO_MEASUREMENTS`."""
     outcome = int(state.arm[row, OUTCOME])
-    values: dict[str, Any] = {
-        "is_success": outcome == SUCCESS,
-        "termination_reason": TERMINATION_REASONS[outcome],
-        "episode_steps": int(state.arm[row, STEPS]),
-    }
+    values: dict[str, Any] = {"is_success": outcome == SUCCESS, "termination_code": outcome}
+    if outcome:  # the name only where there is one: a vectorised info never holds an all-None array
+        values["termination_reason"] = TERMINATION_REASONS[outcome]
+    values["episode_steps"] = int(state.arm[row, STEPS])
     values.update(zip(INFO_MEASUREMENTS, measured, strict=True))
     return values
 

@@ -110,14 +110,17 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
 
     Terminates on success (end-effector inside the target disk), collision
     (either link touches an obstacle) or singularity (`R0 ≤ singularity_margin`,
-    which includes leaving the reachable annulus); `info["termination_reason"]`
-    says which. Truncates after `max_episode_steps` = 1000 steps (100 s at
+    which includes leaving the reachable annulus); `info["termination_code"]`
+    says which (0 while running, 1 success, 2 collision, 3 singularity:
+    `arm_nav_env.TERMINATION_REASONS[code]`), and `info["termination_reason"]`
+    names it once the episode has terminated (the key is absent before, so a
+    vectorised info never holds an array of `None`). Truncates after `max_episode_steps` = 1000 steps (100 s at
     `dt = 0.1`; `gym.make`'s TimeLimit uses the same number): the paper's
     controller slows exponentially and needs about `(D0/|v0|) ln(D0/r_T)`
     seconds, 55 s for Table I. Stepping an ended episode without `reset()`
     raises `ResetNeeded`.
 
-    `info` holds every reward term, `is_success`, `termination_reason`,
+    `info` holds every reward term, `is_success`, `termination_code`,
     `distance`, `clearance`, `singularity_distance`, `lyapunov`, `cost`, `time`
     and the episode's metrics so far: `episode_steps`, `episode_path_length`,
     `episode_min_clearance`, `episode_cost`, `episode_mean_action_norm`,
@@ -163,8 +166,8 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
     >>> round(info["distance"], 3)
     13.153
     >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
-    >>> info["termination_reason"] is None
-    True
+    >>> info["termination_code"], "termination_reason" in info
+    (0, False)
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
@@ -212,7 +215,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         info.update(zip(core.REWARD_TERMS, earned[1:], strict=True))
         if self.render_mode == "human":
             self.render()
-        terminated = info["termination_reason"] is not None
+        terminated = info["termination_code"] != 0
         limit = self.params.max_episode_steps
         truncated = limit is not None and info["episode_steps"] >= limit
         self._ended = terminated or truncated

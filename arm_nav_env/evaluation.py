@@ -15,6 +15,7 @@ from typing import Any, Protocol
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
+from arm_nav_env.core import TERMINATION_REASONS
 from arm_nav_env.observation import ARM_FIELDS
 from arm_nav_env.scenario import Scenario
 from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
@@ -147,7 +148,7 @@ def _run_batch(
         first = np.flatnonzero(done & active)
         if len(first):
             final = info["final_info"]
-            for key in ("termination_reason", *EPISODE_METRICS):
+            for key in ("termination_code", *EPISODE_METRICS):
                 ended.setdefault(key, np.empty(n, dtype=final[key].dtype))[first] = final[key][first]
             now[first] = np.stack([info["final_obs"][i][END_EFFECTOR] for i in first])
             moved = np.full(n, np.inf)
@@ -159,7 +160,7 @@ def _run_batch(
     env.close()
     return [
         EpisodeResult(
-            outcome=ended["termination_reason"][i]
+            outcome=TERMINATION_REASONS[ended["termination_code"][i]]
             or ("stalled" if ended["moved"][i] < STALL_DISTANCE else "timeout"),
             time=float(ended["time"][i]),
             steps=int(ended["episode_steps"][i]),

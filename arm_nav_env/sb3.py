@@ -19,6 +19,7 @@ try:
 except ImportError as error:  # pragma: no cover - only without the train extra
     raise ImportError('stable-baselines3 is not installed; run `pip install "arm-nav-env[train]"`') from error
 
+from arm_nav_env.core import TERMINATION_REASONS
 from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
 
 
@@ -87,13 +88,17 @@ class ArmNavVecEnv(VecEnv):
 
     @staticmethod
     def _split(info: dict[str, Any], rows: np.ndarray) -> list[dict[str, Any]]:
-        """Per-env dicts from Gymnasium's batched info, for ``rows`` (others empty)."""
+        """Per-env dicts from Gymnasium's batched info, for ``rows`` (others empty); as in the single
+        env, ``termination_reason`` names a nonzero ``termination_code``."""
         keys = [key for key in info if not key.startswith("_") and isinstance(info[key], np.ndarray)]
         result: list[dict[str, Any]] = [{} for _ in range(len(rows))]
         for row in np.flatnonzero(rows):
             result[row] = {
                 key: info[key][row].item() if info[key].dtype != object else info[key][row] for key in keys
             }
+            code = result[row].get("termination_code", 0)
+            if code:
+                result[row]["termination_reason"] = TERMINATION_REASONS[code]
         return result
 
     def close(self) -> None:

@@ -101,7 +101,7 @@ class ArmNavShell:
     def _row_info(self, row: int) -> dict[str, Any]:
         """What the status line of row ``row``'s frame shows."""
         info = core.info_row(self.params, self._require_reset(), row)
-        return {key: info[key] for key in ("time", "distance", "clearance", "termination_reason")}
+        return {key: info.get(key) for key in ("time", "distance", "clearance", "termination_reason")}
 
     def _close_renderer(self) -> None:
         if self._renderer is not None:

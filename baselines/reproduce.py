@@ -202,7 +202,7 @@ def simulate_env(scenario: str, variant: Variant = "corrected", **env_kwargs: ob
     return Run(
         scenario=scenario,
         mode=f"env dt={base.params.dt:g} s, {variant}",
-        outcome=info["termination_reason"] or "timeout",
+        outcome=info.get("termination_reason", "timeout"),
         time=info["time"],
         path_length=info["episode_path_length"],
         min_clearance=info["episode_min_clearance"],

@@ -29,7 +29,7 @@ def main() -> None:
         env.reset(seed=0)
         _, _, _, _, info = env.step(velocity / np.linalg.norm(velocity))
         t_env, dt, speed = info["time"], env.params.dt, float(np.linalg.norm(velocity))
-        if info["termination_reason"] == "collision":
+        if info.get("termination_reason") == "collision":
             counts["collision"] += 1
             smallest_clearance = min(smallest_clearance, info["clearance"])
             t_oracle, _ = oracle.dense_first_contact(start, velocity, min(dt, t_env + 0.01 * dt), obstacles)
@@ -37,7 +37,7 @@ def main() -> None:
                 counts["timed"] += 1
                 worst_error = max(worst_error, abs(t_env - t_oracle) * speed)
         else:
-            counts["clear" if info["termination_reason"] is None else "other_end"] += 1
+            counts["clear" if "termination_reason" not in info else "other_end"] += 1
     print(counts)
     print(f"largest |t_env - t_oracle| * |u| = {worst_error:.2e} m")
     print(f"smallest clearance reported at a collision = {smallest_clearance:.2e} m")

@@ -129,7 +129,7 @@ def test_no_missed_and_no_spurious_collisions_over_random_single_steps():
         _, _, _, _, info = env.step(velocity / np.linalg.norm(velocity))
         t_env, dt = info["time"], env.params.dt
         speed = float(np.linalg.norm(velocity))
-        reason = info["termination_reason"]
+        reason = info.get("termination_reason")
         if reason == "collision":
             counts["collision"] += 1
             # Not spurious: the oracle's own clearance at the reported pose is zero.

@@ -118,7 +118,7 @@ def test_parallel_and_serial_kernels_agree_bit_for_bit():
         np.testing.assert_array_equal(a[0], b[0])
         for x, y in zip(a[1:4], b[1:4], strict=True):
             np.testing.assert_array_equal(x, y)
-        for key in ("distance", "clearance", "episode_return", "reward_progress", "termination_reason"):
+        for key in ("distance", "clearance", "episode_return", "reward_progress", "termination_code"):
             assert (a[4][key] == b[4][key]).all()
         ended += int(a[2].sum())
     assert ended > 100  # autoresets happened on both

@@ -140,7 +140,7 @@ def test_next_step_autoreset_spends_one_step_on_the_reset():
     start = obs.copy()
     for _ in range(SIM1_STEPS):
         obs, rewards, terminated, truncated, info = vector.step(greedy(obs))
-    assert terminated.all() and list(info["termination_reason"]) == ["success", "success"]
+    assert terminated.all() and list(info["termination_code"]) == [1, 1]
     assert "final_obs" not in info
     obs, rewards, terminated, truncated, info = vector.step(np.ones((2, 2)))  # actions ignored
     np.testing.assert_array_equal(obs, start)
@@ -203,7 +203,7 @@ def test_a_refused_vector_reset_changes_nothing():
     a, b = vector.step(action), twin.step(action)
     np.testing.assert_array_equal(a[0], b[0])
     np.testing.assert_array_equal(a[1], b[1])
-    assert list(a[4]["termination_reason"]) == [None, None]
+    assert list(a[4]["termination_code"]) == [0, 0]
 
 
 def test_a_nan_in_a_large_batch_names_the_row_briefly():

@@ -109,7 +109,7 @@ def test_random_actions_never_give_nan_or_leave_the_observation_space():
         if not (np.all(obs >= low) and np.all(obs <= high)) or not math.isfinite(reward):
             pytest.fail(f"bad step: obs={obs} reward={reward} info={info}")
         if terminated or truncated:
-            reasons.add(info["termination_reason"])
+            reasons.add(info.get("termination_reason", "truncated"))
             obs, _ = env.reset()
     assert {"collision", "singularity"} <= reasons
 
@@ -201,7 +201,7 @@ def test_zero_action_is_truncated_by_the_time_limit():
     _, _, infos, terminated, truncated = run_episode(env, lambda _obs: np.zeros(2, dtype=np.float32))
     assert truncated and not terminated
     assert len(infos) == arm_nav_env.MAX_EPISODE_STEPS + 1
-    assert infos[-1]["termination_reason"] is None
+    assert "termination_reason" not in infos[-1] and infos[-1]["termination_code"] == 0
 
 
 def test_info_and_reward_terms():
@@ -209,7 +209,7 @@ def test_info_and_reward_terms():
     _, info = env.reset(seed=0)
     for key in (
         "is_success",
-        "termination_reason",
+        "termination_code",
         "distance",
         "clearance",
         "singularity_distance",

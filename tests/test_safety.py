@@ -194,7 +194,7 @@ def test_the_env_wrapper_filters_with_the_envs_own_state_and_reports_it():
         seen.append(info["filter_intervened"])
         assert info["filter_correction"] >= 0.0
         if terminated or truncated:
-            reasons.add(info["termination_reason"])
+            reasons.add(info.get("termination_reason"))
             break
     assert any(seen) and "collision" not in reasons
     with pytest.raises(ValueError, match="wraps TwoLinkArmObstacles-v0"):

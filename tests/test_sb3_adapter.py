@@ -27,7 +27,9 @@ def test_adapter_has_sb3_semantics():
     for info in infos:
         assert info["TimeLimit.truncated"] is True
         assert info["terminal_observation"].shape == (75,)
-        assert info["is_success"] is False and info["termination_reason"] is None
+        assert (
+            info["is_success"] is False and info["termination_code"] == 0 and "termination_reason" not in info
+        )
     assert env.get_attr("max_obstacles") == [8, 8, 8]
     assert env.get_attr("scenarios", indices=[1]) == [arm_nav_env.PRESETS["paper-sim1"]]
     assert env.env_method("render") == [None, None, None]

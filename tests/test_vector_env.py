@@ -50,7 +50,7 @@ def test_make_vec_returns_the_native_vector_env():
     obs, info = env.reset(seed=0)
     assert obs.shape == (3, 75) and obs.dtype == np.float32
     assert info["distance"].shape == (3,) and info["_distance"].all()
-    assert list(info["termination_reason"]) == [None] * 3
+    assert list(info["termination_code"]) == [0] * 3 and "termination_reason" not in info
 
 
 @pytest.mark.parametrize("mode", [AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP])
@@ -89,9 +89,10 @@ def test_vector_env_equals_n_single_envs_step_for_step(mode):
                 else:  # the ending step returns the last observation itself
                     final_obs, final_info = vec_obs[i], vec_info
                 np.testing.assert_array_equal(final_obs, obs)
-                for name in (*REWARD_TERMS, "termination_reason", "clearance", "time", "episode_path_length"):
+                for name in (*REWARD_TERMS, "termination_code", "clearance", "time", "episode_path_length"):
                     assert final_info[name][i] == pytest.approx(info[name], abs=1e-12)
                 endings[i] = info["termination_reason"] if terminated else "truncated"
+                assert ("termination_reason" in info) == terminated
                 running[i] = False
             else:
                 np.testing.assert_array_equal(vec_obs[i], obs)
@@ -115,8 +116,8 @@ def test_same_step_autoreset_starts_a_new_episode():
     assert terminated.all()  # both ran the same episode
     assert info["_final_obs"].all()
     np.testing.assert_array_equal(obs, start_obs)  # back at paper-sim1's start
-    assert list(info["final_info"]["termination_reason"]) == ["success", "success"]
-    assert list(info["termination_reason"]) == [None, None]
+    assert list(info["final_info"]["termination_code"]) == [1, 1]  # TERMINATION_REASONS[1] == "success"
+    assert list(info["termination_code"]) == [0, 0]
     assert np.all(rewards > 9.0)  # the final step's reward, success bonus included
     assert np.all(info["time"] == 0.0)
 

@@ -217,7 +217,7 @@ def train(args: Args) -> Path:
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     import arm_nav_env  # noqa: F401
-    from arm_nav_env.evaluation import run_episodes, summarize
+    from arm_nav_env.evaluation import OUTCOMES, run_episodes, summarize
     from arm_nav_env.files import prepare_output_dir, write_atomically, write_text
     from arm_nav_env.sb3 import make_sb3_vec_env
     from train.policy import MODEL_FILE, NORMALIZATION_FILE, NormalizedPolicy
@@ -311,7 +311,7 @@ def train(args: Args) -> Path:
             )
             summary = summarize(run_episodes(frozen, scenarios, env_kwargs=args.env_kwargs))
             row = {"timesteps": self.num_timesteps}
-            for name in ("success", "collision", "singularity", "timeout"):
+            for name in OUTCOMES:
                 row[f"{name}_rate"] = summary[f"{name}_rate"]["value"]
                 self.logger.record(f"eval/{name}_rate", row[f"{name}_rate"])
             row["time_to_target"] = summary["time_to_target"]["value"]
