@@ -8,8 +8,9 @@ from typing import Any
 
 
 def shipped_model() -> Path:
-    """The PPO run folder shipped with the package (``train/models/ppo``, installed as package data)."""
-    return Path(str(files("train") / "models" / "ppo"))
+    """The PPO run folder shipped with the package, in rl-zoo3's layout
+    (``train/models/ppo/TwoLinkArmObstacles-v0_1``, installed as package data)."""
+    return Path(str(files("train") / "models" / "ppo" / "TwoLinkArmObstacles-v0_1"))
 
 
 FILTER_SUFFIX = "+filter"

@@ -197,16 +197,27 @@ def test_a_short_run_evaluates_once_at_the_end_and_a_resume_keeps_the_better_bes
 def test_a_model_without_its_normalisation_or_with_broken_files_is_named(tmp_path):
     import shutil
 
+    # The shipped model in rl-zoo3's layout, without its statistics.
+    zoo = tmp_path / "TwoLinkArmObstacles-v0_1"
+    shutil.copytree(shipped_model(), zoo, ignore=shutil.ignore_patterns("stage*"))
+    (zoo / "TwoLinkArmObstacles-v0" / "vecnormalize.pkl").unlink()
+    with pytest.raises(
+        ValueError, match=r"was trained with VecNormalize, but its vecnormalize.pkl is missing"
+    ):
+        load_policy(zoo)
+    # The same in our run folders' layout, then with broken files.
     run = tmp_path / "ppo"
-    shutil.copytree(shipped_model(), run, ignore=shutil.ignore_patterns("stage*"))
-    (run / "vecnormalize.pkl").unlink()
-    with pytest.raises(ValueError, match=r"was trained with VecNormalize, but .*vecnormalize.pkl is missing"):
+    run.mkdir()
+    shutil.copy(shipped_model() / "TwoLinkArmObstacles-v0.zip", run / "model.zip")
+    shutil.copy(shipped_model() / "config.json", run / "config.json")
+    with pytest.raises(
+        ValueError, match=r"was trained with VecNormalize, but its vecnormalize.pkl is missing"
+    ):
         load_policy(run)
-    shutil.copy(shipped_model() / "vecnormalize.pkl", run / "vecnormalize.pkl")
     (run / "vecnormalize.pkl").write_bytes(b"not a pickle")
     with pytest.raises(ValueError, match=r"vecnormalize.pkl is not readable VecNormalize statistics"):
         load_policy(run)
-    data = (shipped_model() / "model.zip").read_bytes()
+    data = (shipped_model() / "TwoLinkArmObstacles-v0.zip").read_bytes()
     (run / "model.zip").write_bytes(data[: len(data) // 2])
     with pytest.raises(ValueError, match=r"model.zip is not a readable SB3 model"):
         load_policy(run)

@@ -162,3 +162,20 @@ def test_render_returns_one_frame_per_env():
     frames = vector.render()
     assert len(frames) == 2 and frames[0].shape == (600, 600, 3) and frames[0].dtype == np.uint8
     vector.close()
+
+
+def test_a_failed_constructor_leaves_nothing_for_the_destructor_to_raise():
+    import subprocess
+    import sys
+
+    probe = (
+        "import gc, arm_nav_env\n"
+        "for kwargs in ({'num_envs': 0}, {'num_envs': 2, 'l1': -1.0}, {'num_envs': 2, 'autoreset_mode': 'x'}):\n"
+        "    try:\n"
+        "        arm_nav_env.TwoLinkArmObstaclesVectorEnv(**kwargs)\n"
+        "    except ValueError:\n"
+        "        pass\n"
+        "    gc.collect()\n"
+    )
+    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0 and "Exception ignored" not in result.stderr, result.stderr

@@ -53,7 +53,9 @@ class NormalizedPolicy:
 
 
 def load_policy(path: str | Path, device: str = "cpu") -> NormalizedPolicy:
-    """Load ``model.zip`` (a file, or a run folder holding it) and the ``vecnormalize.pkl`` beside it.
+    """Load a model and its VecNormalize statistics: ``model.zip`` (a file, or a run folder holding it)
+    with ``vecnormalize.pkl`` beside it, or an rl-zoo3 run folder ``ENV_N`` holding ``ENV.zip`` and
+    ``ENV/vecnormalize.pkl`` (the shipped model's layout).
 
     Raises ``ValueError`` naming the file if the model or the statistics
     cannot be read, and if the run's ``config.json`` says it trained with
@@ -63,7 +65,7 @@ def load_policy(path: str | Path, device: str = "cpu") -> NormalizedPolicy:
     from stable_baselines3 import PPO
 
     path = Path(path)
-    model_path = path / MODEL_FILE if path.is_dir() else path
+    model_path = _model_in(path) if path.is_dir() else path
     if not model_path.exists():
         raise FileNotFoundError(f"no trained model at {model_path}")
     try:
@@ -76,8 +78,9 @@ def load_policy(path: str | Path, device: str = "cpu") -> NormalizedPolicy:
     if stats_path is None:
         if _trained_with_normalized_observations(model_path):
             raise ValueError(
-                f"{model_path} was trained with VecNormalize, but {model_path.with_name(NORMALIZATION_FILE)} "
-                "is missing; copy it beside the model"
+                f"{model_path} was trained with VecNormalize, but its vecnormalize.pkl is missing (looked "
+                f"for {model_path.with_name(NORMALIZATION_FILE)} and {model_path.parent / model_path.stem / NORMALIZATION_FILE}); "
+                "without it the policy sees unscaled observations"
             )
         return NormalizedPolicy(model)
     try:
@@ -91,6 +94,15 @@ def load_policy(path: str | Path, device: str = "cpu") -> NormalizedPolicy:
     if not norm_obs:
         return NormalizedPolicy(model)
     return NormalizedPolicy(model, vecnormalize.obs_rms, vecnormalize.clip_obs, vecnormalize.epsilon)
+
+
+def _model_in(folder: Path) -> Path:
+    """``model.zip`` of one of our run folders, else ``ENV.zip`` of an rl-zoo3 run folder ``ENV_N``."""
+    if (folder / MODEL_FILE).exists():
+        return folder / MODEL_FILE
+    env_id, _, run = folder.name.rpartition("_")
+    zoo = folder / f"{env_id}.zip"
+    return zoo if run.isdigit() and zoo.exists() else folder / MODEL_FILE
 
 
 def _trained_with_normalized_observations(model_path: Path) -> bool:
@@ -109,8 +121,12 @@ def _trained_with_normalized_observations(model_path: Path) -> bool:
 
 
 def _normalization_beside(model_path: Path) -> Path | None:
-    """``vecnormalize.pkl`` for ``model.zip``; ``X_vecnormalize_N_steps.pkl`` for a checkpoint ``X_N_steps.zip``."""
-    candidates = [model_path.with_name(NORMALIZATION_FILE)]
+    """``vecnormalize.pkl`` beside ``model.zip`` (or in rl-zoo3's ``ENV/`` beside ``ENV.zip``);
+    ``X_vecnormalize_N_steps.pkl`` for a checkpoint ``X_N_steps.zip``."""
+    candidates = [
+        model_path.with_name(NORMALIZATION_FILE),
+        model_path.parent / model_path.stem / NORMALIZATION_FILE,
+    ]
     stem = model_path.stem
     if stem.endswith("_steps"):
         prefix, _, steps = stem[: -len("_steps")].rpartition("_")

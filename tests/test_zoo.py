@@ -1,0 +1,48 @@
+"""rl-zoo3 runs the shipped model from its folder, with the normalisation it was trained with."""
+
+import re
+import subprocess
+import sys
+
+import pytest
+
+pytest.importorskip("rl_zoo3", reason="needs the 'zoo' extra")
+
+from app.policies import shipped_model
+
+
+def test_zoo_enjoy_runs_the_shipped_model_with_its_normalisation(tmp_path):
+    folder = shipped_model().parent.parent  # zoo's -f: the folder holding ppo/ENV_1
+    command = [
+        sys.executable, "-m", "rl_zoo3.enjoy", "--algo", "ppo", "--env", "TwoLinkArmObstacles-v0",
+        "--gym-packages", "arm_nav_env", "-f", str(folder), "--exp-id", "1", "-n", "3000",
+        "--no-render", "--deterministic", "--seed", "0", "--num-threads", "1",
+    ]  # fmt: skip
+    result = subprocess.run(command, capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-3000:]
+    episodes = int(re.search(r"(\d+) Episodes", result.stdout).group(1))
+    success = float(re.search(r"Success rate: ([\d.]+)%", result.stdout).group(1))
+    # Random scenarios, the shipped model's own distribution (94% in arm-nav compare); without the
+    # statistics it succeeds in almost none.
+    assert episodes >= 20 and success >= 80.0, result.stdout[-2000:]
+
+
+def test_zoo_record_video_runs_through_train_zoo(tmp_path):
+    pytest.importorskip("moviepy", reason="videos need the 'video' extra")
+    pytest.importorskip("pygame", reason="videos need the 'render' extra")
+    folder = shipped_model().parent.parent
+    command = [
+        sys.executable, "-m", "train.zoo", "record_video", "--algo", "ppo", "--env", "TwoLinkArmObstacles-v0",
+        "-f", str(folder), "--exp-id", "1", "-n", "60", "--deterministic", "--seed", "0", "-o", str(tmp_path),
+    ]  # fmt: skip
+    result = subprocess.run(command, capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-3000:]
+    videos = list(tmp_path.glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 10_000
+
+
+def test_train_zoo_names_its_scripts():
+    from train.zoo import main
+
+    with pytest.raises(SystemExit, match=r"usage: python -m train.zoo \{record_video,enjoy,train\}"):
+        main(["plot"])

@@ -1,0 +1,31 @@
+"""rl-zoo3's scripts with the env registered: ``python -m train.zoo SCRIPT [zoo's arguments]``.
+
+rl-zoo3's ``record_video`` has no ``--gym-packages`` option and looks the
+env id up in its own table (a prefixed ``arm_nav_env:...`` id raises
+``KeyError``), so it cannot import the package. This runs any of its scripts
+(``record_video``, ``enjoy``, ``train``) after importing ``arm_nav_env``::
+
+    python -m train.zoo record_video --algo ppo --env TwoLinkArmObstacles-v0 -f train/models --exp-id 1 -n 500
+"""
+
+from __future__ import annotations
+
+import runpy
+import sys
+
+SCRIPTS = ("record_video", "enjoy", "train")
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run ``rl_zoo3.<script>`` with ``argv[1:]`` as its arguments."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] not in SCRIPTS:
+        raise SystemExit(f"usage: python -m train.zoo {{{','.join(SCRIPTS)}}} [rl-zoo3's arguments]")
+    import arm_nav_env  # noqa: F401  (registers TwoLinkArmObstacles-v0)
+
+    sys.argv = [f"rl_zoo3.{argv[0]}", *argv[1:]]
+    runpy.run_module(f"rl_zoo3.{argv[0]}", run_name="__main__", alter_sys=True)
+
+
+if __name__ == "__main__":
+    main()
