@@ -24,7 +24,7 @@ from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
 
 __version__ = "0.1.0"
 
-ENV_IDS = ("TwoLinkArmObstacles-v0",)
+ENV_IDS = ("TwoLinkArmObstacles-v0", "TwoLinkArmObstaclesGoal-v0")
 
 if ENV_IDS[0] not in registry:
     register(
@@ -32,6 +32,12 @@ if ENV_IDS[0] not in registry:
         entry_point="arm_nav_env.env:TwoLinkArmObstaclesEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
         vector_entry_point="arm_nav_env.vector_env:TwoLinkArmObstaclesVectorEnv",
+    )
+if ENV_IDS[1] not in registry:
+    register(
+        id=ENV_IDS[1],
+        entry_point="arm_nav_env.goal_env:TwoLinkArmObstaclesGoalEnv",
+        max_episode_steps=MAX_EPISODE_STEPS,
     )
 
 __all__ = [

@@ -74,17 +74,6 @@ LEARNING_TASK = {"scenario": "random", "min_random_obstacles": 0, "max_random_ob
 LEARNING_WEIGHTS = {"singularity": 10.0, "proximity": 0.1}
 
 
-@pytest.fixture
-def one_torch_thread():
-    """Training results depend on torch's thread count; pin it for the test, then restore it."""
-    import torch
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def probe(model):
     """(mean cosine of action and target direction, mean fraction of the distance covered in 30 steps)."""
     env = arm_nav_env.TwoLinkArmObstaclesVectorEnv(num_envs=128, **LEARNING_TASK)

@@ -67,7 +67,10 @@ def load_policy(path: str | Path, device: str = "cpu") -> NormalizedPolicy:
     path = Path(path)
     model_path = _model_in(path) if path.is_dir() else path
     if not model_path.exists():
-        raise FileNotFoundError(f"no trained model at {model_path}")
+        raise ValueError(
+            f"no trained model at {model_path}: a run folder holds model.zip, an rl-zoo3 run folder "
+            "ENV.zip beside a folder ENV/"
+        )
     try:
         model = PPO.load(model_path, device=device)
     except Exception as error:  # SB3 raises many kinds for a truncated or foreign zip
@@ -97,12 +100,12 @@ def load_policy(path: str | Path, device: str = "cpu") -> NormalizedPolicy:
 
 
 def _model_in(folder: Path) -> Path:
-    """``model.zip`` of one of our run folders, else ``ENV.zip`` of an rl-zoo3 run folder ``ENV_N``."""
+    """``model.zip`` of one of our run folders, else the one ``ENV.zip`` of an rl-zoo3 run folder (the
+    zip with a folder ``ENV/`` of the same name beside it)."""
     if (folder / MODEL_FILE).exists():
         return folder / MODEL_FILE
-    env_id, _, run = folder.name.rpartition("_")
-    zoo = folder / f"{env_id}.zip"
-    return zoo if run.isdigit() and zoo.exists() else folder / MODEL_FILE
+    zoo = [path for path in sorted(folder.glob("*.zip")) if (folder / path.stem).is_dir()]
+    return zoo[0] if len(zoo) == 1 else folder / MODEL_FILE
 
 
 def _trained_with_normalized_observations(model_path: Path) -> bool:

@@ -1,0 +1,123 @@
+"""``TwoLinkArmObstaclesGoal-v0``: the same env with a goal-conditioned Dict observation, for HER.
+
+Follows gymnasium-robotics' ``GoalEnv``: the observation is a ``Dict`` of
+``observation``, ``achieved_goal`` (the end-effector, m) and ``desired_goal``
+(the target's centre, m), and ``compute_reward``, ``compute_terminated`` and
+``compute_truncated`` are batched functions of the goals and ``info``, so
+hindsight relabelling (SB3's ``HerReplayBuffer``) recomputes them for goals
+the episode did not aim at.
+
+``observation`` is the flat observation without its goal-dependent entries
+(the vector and distance to the target, its direction and its centre), so a
+relabelled transition stays consistent. The reward is sparse: −1 per step
+until the end-effector is within ``target_radius`` of the goal, 0 there, and
+``−failure_penalty`` more on a step that ends in collision or singularity,
+which still end the episode (without the penalty, ending early would pay).
+"""
+
+from __future__ import annotations
+
+from typing import Any, SupportsFloat
+
+import numpy as np
+from gymnasium import spaces
+
+from arm_nav_env.core import COLLISION, SINGULARITY, real_number
+from arm_nav_env.env import TwoLinkArmObstaclesEnv
+from arm_nav_env.observation import ARM_FIELDS, TASK_FIELDS
+
+GOAL_DEPENDENT = (
+    "to_target_x",
+    "to_target_y",
+    "distance",
+    "target_direction_x",
+    "target_direction_y",
+    "target_x",
+    "target_y",
+)
+"""Observation entries that depend on the goal, left out of ``observation``."""
+_HEAD = (*ARM_FIELDS, *TASK_FIELDS)
+_DROPPED = [_HEAD.index(name) for name in GOAL_DEPENDENT]
+_END_EFFECTOR = [ARM_FIELDS.index("end_effector_x"), ARM_FIELDS.index("end_effector_y")]
+_TARGET = [len(ARM_FIELDS) + TASK_FIELDS.index("target_x"), len(ARM_FIELDS) + TASK_FIELDS.index("target_y")]
+
+
+def _codes(info: Any, count: int) -> np.ndarray:
+    """``termination_code`` of one info dict or of an array/list of them (SB3's HER passes arrays)."""
+    if isinstance(info, dict):
+        return np.full(count, int(info.get("termination_code", 0)))
+    return np.array([int(item.get("termination_code", 0)) for item in np.asarray(info).reshape(-1)])
+
+
+class TwoLinkArmObstaclesGoalEnv(TwoLinkArmObstaclesEnv):
+    """``TwoLinkArmObstacles-v0`` with a goal-conditioned Dict observation and batched ``compute_reward``.
+
+    Takes the base env's arguments plus ``failure_penalty`` (added cost of a
+    collision or singularity, default 100) and ``target_radius`` (the success
+    radius of ``compute_reward``, m; default 0.2, Table I's target). See the
+    module docstring for the observation and the reward.
+    """
+
+    def __init__(self, *args: Any, failure_penalty: float = 100.0, target_radius: float = 0.2, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self.failure_penalty = real_number("failure_penalty", failure_penalty, minimum=0.0)
+        self.target_radius = real_number("target_radius", target_radius, above=0.0)
+        flat = self.observation_space
+        keep = np.setdiff1d(np.arange(flat.shape[0]), _DROPPED)
+        self._keep = keep
+        goal_low, goal_high = flat.low[_TARGET], flat.high[_TARGET]
+        self.observation_space = spaces.Dict(
+            {
+                "observation": spaces.Box(flat.low[keep], flat.high[keep], dtype=np.float32),
+                "achieved_goal": spaces.Box(goal_low, goal_high, dtype=np.float32),
+                "desired_goal": spaces.Box(goal_low, goal_high, dtype=np.float32),
+            }
+        )
+
+    def _goal_observation(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        return {
+            "observation": obs[self._keep],
+            "achieved_goal": obs[_END_EFFECTOR].copy(),
+            "desired_goal": obs[_TARGET].copy(),
+        }
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        obs, info = super().reset(seed=seed, options=options)
+        return self._goal_observation(obs), info
+
+    def step(
+        self, action: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], SupportsFloat, bool, bool, dict[str, Any]]:
+        obs, _, terminated, truncated, info = super().step(action)
+        goal = self._goal_observation(obs)
+        reward = float(self.compute_reward(goal["achieved_goal"], goal["desired_goal"], info))
+        return goal, reward, terminated, truncated, info
+
+    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
+        """−1 per step away from the goal, 0 within ``target_radius``, ``−failure_penalty`` more on a
+        collision or singularity; batched over the goals' leading axes (``info``: a dict or an array of them)."""
+        achieved, desired = (
+            np.asarray(achieved_goal, dtype=np.float64),
+            np.asarray(desired_goal, dtype=np.float64),
+        )
+        distance = np.linalg.norm(achieved - desired, axis=-1)
+        failed = np.isin(_codes(info, distance.size), (COLLISION, SINGULARITY)).reshape(distance.shape)
+        return -(distance > self.target_radius).astype(np.float64) - self.failure_penalty * failed
+
+    def compute_terminated(
+        self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any
+    ) -> np.ndarray:
+        """Whether the goal is reached, or the step ended in collision or singularity; batched."""
+        achieved, desired = (
+            np.asarray(achieved_goal, dtype=np.float64),
+            np.asarray(desired_goal, dtype=np.float64),
+        )
+        distance = np.linalg.norm(achieved - desired, axis=-1)
+        failed = np.isin(_codes(info, distance.size), (COLLISION, SINGULARITY)).reshape(distance.shape)
+        return (distance <= self.target_radius) | failed
+
+    def compute_truncated(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
+        """Never by the goals: the time limit truncates (``max_episode_steps``); batched."""
+        return np.zeros(np.shape(achieved_goal)[:-1], dtype=bool)

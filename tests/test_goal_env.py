@@ -1,0 +1,93 @@
+"""``TwoLinkArmObstaclesGoal-v0``: Dict observation, batched reward functions, SB3's checks and HER."""
+
+import numpy as np
+import pytest
+
+import arm_nav_env
+from arm_nav_env.goal_env import GOAL_DEPENDENT, TwoLinkArmObstaclesGoalEnv
+
+
+def test_the_goal_observation_is_the_flat_one_split_and_without_the_goal():
+    import gymnasium as gym
+
+    goal_env = gym.make("TwoLinkArmObstaclesGoal-v0", scenario="paper-ex1")
+    flat_env = gym.make("TwoLinkArmObstacles-v0", scenario="paper-ex1")
+    goal, _ = goal_env.reset(seed=0)
+    flat, _ = flat_env.reset(seed=0)
+    fields = arm_nav_env.unpack_observation(flat)
+    np.testing.assert_array_equal(goal["achieved_goal"], [fields.end_effector_x, fields.end_effector_y])
+    np.testing.assert_array_equal(goal["desired_goal"], np.float32([5.0, 8.0]))  # Example 1's target
+    assert goal["observation"].shape == (75 - len(GOAL_DEPENDENT),)
+    assert goal_env.observation_space.contains(goal)
+
+
+def test_compute_reward_is_sparse_batched_and_charges_failures():
+    env = TwoLinkArmObstaclesGoalEnv(failure_penalty=100.0)
+    achieved = np.array([[5.0, 8.0], [5.0, 8.15], [5.0, 8.3], [1.0, 1.0]])
+    desired = np.tile([5.0, 8.0], (4, 1))
+    infos = np.array([{"termination_code": code} for code in (0, 1, 0, 2)])
+    # Within 0.2 m: 0; farther: −1; a collision (code 2) costs 100 more.
+    np.testing.assert_array_equal(env.compute_reward(achieved, desired, infos), [0.0, 0.0, -1.0, -101.0])
+    assert env.compute_reward(achieved[2], desired[2], {"termination_code": 3}) == -101.0
+    np.testing.assert_array_equal(env.compute_terminated(achieved, desired, infos), [True, True, False, True])
+    assert not env.compute_truncated(achieved, desired, infos).any()
+
+
+def test_sb3_and_gymnasium_checks_pass():
+    from gymnasium.utils.env_checker import check_env as gymnasium_check
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+
+    sb3_check(TwoLinkArmObstaclesGoalEnv(scenario="paper-ex2"), warn=True)
+    gymnasium_check(TwoLinkArmObstaclesGoalEnv())
+
+
+def test_sac_with_her_runs_on_the_goal_env():
+    pytest.importorskip("stable_baselines3")
+    import gymnasium as gym
+    from stable_baselines3 import SAC, HerReplayBuffer
+
+    env = gym.make("TwoLinkArmObstaclesGoal-v0", max_episode_steps=50)
+    model = SAC(
+        "MultiInputPolicy",
+        env,
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+        learning_starts=120,
+        batch_size=64,
+        seed=0,
+    )
+    model.learn(300)
+    action, _ = model.predict(env.reset(seed=1)[0], deterministic=True)
+    assert action.shape == (2,) and np.all(np.abs(action) <= 1.0)
+
+
+@pytest.mark.slow
+def test_her_learns_to_reach_targets_without_obstacles(one_torch_thread):
+    """SAC + HER, 15,000 steps on random scenarios without obstacles (episodes of 200 steps): the
+    deterministic policy reaches more than 50% of 50 held-out targets; a random policy reaches none
+    (the nearest target is 4 m away, 40 steps at full speed)."""
+    import gymnasium as gym
+    from stable_baselines3 import SAC, HerReplayBuffer
+
+    kwargs = {"min_random_obstacles": 0, "max_random_obstacles": 0, "max_episode_steps": 200}
+    env = gym.make("TwoLinkArmObstaclesGoal-v0", **kwargs)
+    model = SAC(
+        "MultiInputPolicy",
+        env,
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+        learning_starts=1000,
+        seed=0,
+    )
+    model.learn(15_000)
+    test_env = gym.make("TwoLinkArmObstaclesGoal-v0", **kwargs)
+    successes = 0
+    for seed in range(1000, 1050):
+        obs, _ = test_env.reset(seed=seed)
+        while True:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, _, terminated, truncated, info = test_env.step(action)
+            if terminated or truncated:
+                successes += info["is_success"]
+                break
+    assert successes > 25
