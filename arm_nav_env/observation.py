@@ -164,18 +164,25 @@ class ObservationFields(NamedTuple):
         return np.arctan2(self.sin_theta2, self.cos_theta2)
 
 
+def checked_observation(observation: np.ndarray, max_obstacles: int, owner: str = "this env") -> np.ndarray:
+    """``observation`` as an array, or a ``ValueError`` if it is not one ``(D,)`` or a batch ``(N, D)``
+    of observations with ``max_obstacles`` slots (``owner`` names who expects them)."""
+    obs = np.asarray(observation)
+    expected = observation_size(max_obstacles)
+    if obs.ndim not in (1, 2) or obs.shape[-1] != expected:
+        raise ValueError(
+            f"observation must have shape ({expected},) or (N, {expected}) for {owner} "
+            f"(max_obstacles={max_obstacles}), got {obs.shape}"
+        )
+    return obs
+
+
 def unpack_observation(observation: np.ndarray, max_obstacles: int = 8) -> ObservationFields:
     """Split an observation, or a batch of them, into named fields.
 
     Raises ``ValueError`` if the last axis does not match ``max_obstacles``.
     """
-    obs = np.asarray(observation)
-    expected = observation_size(max_obstacles)
-    if obs.ndim not in (1, 2) or obs.shape[-1] != expected:
-        raise ValueError(
-            f"observation must have shape ({expected},) or (N, {expected}) for max_obstacles="
-            f"{max_obstacles}, got {obs.shape}"
-        )
+    obs = checked_observation(observation, max_obstacles)
     scalars = [obs[..., i] for i in range(HEAD_SIZE)]
     slots = obs[..., HEAD_SIZE:].reshape(*obs.shape[:-1], max_obstacles, len(SLOT_FIELDS))
     per_slot = [slots[..., k] for k in range(len(SLOT_FIELDS))]

@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from arm_nav_env.geometry import link_clearances, norm, singularity_distance
 from arm_nav_env.kinematics import elbow_position, forward_kinematics
-from arm_nav_env.observation import observation_size, unpack_observation
+from arm_nav_env.observation import checked_observation, unpack_observation
 
 Variant = Literal["corrected", "as-printed"]
 VARIANTS: tuple[Variant, ...] = ("corrected", "as-printed")
@@ -215,13 +215,7 @@ class LyapunovPolicy:
 
         Returns ``(actions, None)``; actions are float32 with the batch shape plus ``(2,)``.
         """
-        observation = np.asarray(observation)
-        expected = observation_size(self.max_obstacles)
-        if observation.ndim not in (1, 2) or observation.shape[-1] != expected:
-            raise ValueError(
-                f"observation must have shape ({expected},) or (N, {expected}) for this policy "
-                f"(max_obstacles={self.max_obstacles}), got {observation.shape}"
-            )
+        observation = checked_observation(observation, self.max_obstacles, "this policy")
         u1, u2 = self.velocity(observation)
         action = np.stack((u1, u2), axis=-1) / self.v_max
         norm = np.linalg.norm(action, axis=-1, keepdims=True)

@@ -53,7 +53,7 @@ from arm_nav_env.geometry import (
     singularity_free_radii,
 )
 from arm_nav_env.kinematics import pose_scalar
-from arm_nav_env.observation import HEAD_SIZE, TASK_FIELDS, observation_size, unpack_observation
+from arm_nav_env.observation import HEAD_SIZE, TASK_FIELDS, checked_observation, unpack_observation
 from arm_nav_env.scenario import Scenario
 
 Array = NDArray[np.float64]
@@ -509,14 +509,8 @@ class PlannerPolicy:
         deterministic: bool = True,
     ) -> tuple[np.ndarray, None]:
         """Actions for one observation ``(D,)`` or a batch ``(N, D)``, as an SB3 model's ``predict``."""
-        observation = np.asarray(observation, dtype=np.float32)
-        expected = observation_size(self.max_obstacles)
-        if observation.ndim not in (1, 2) or observation.shape[-1] != expected:
-            raise ValueError(
-                f"observation must have shape ({expected},) or (N, {expected}) for this policy "
-                f"(max_obstacles={self.max_obstacles}), got {observation.shape}"
-            )
-        batch = observation.reshape(-1, expected)
+        observation = checked_observation(observation, self.max_obstacles, "this policy").astype(np.float32)
+        batch = observation.reshape(-1, observation.shape[-1])
         fields = unpack_observation(batch, self.max_obstacles)
         # Rows whose scenario is the one they had at the last call keep their plan.
         task = np.concatenate(

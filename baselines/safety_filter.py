@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from arm_nav_env.observation import observation_size
+from arm_nav_env.observation import checked_observation
 from arm_nav_env.safety import FilterParams, filter_actions, scenario_table_of_observations
 
 INTERVENTION_THRESHOLD = 1e-6
@@ -54,18 +54,12 @@ class SafetyFilter:
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
         """The wrapped policy's actions, filtered; its recurrent state passes through."""
-        observation = np.asarray(observation)
-        expected = observation_size(self.max_obstacles)
-        if observation.ndim not in (1, 2) or observation.shape[-1] != expected:
-            raise ValueError(
-                f"observation must have shape ({expected},) or (N, {expected}) for this filter "
-                f"(max_obstacles={self.max_obstacles}), got {observation.shape}"
-            )
+        observation = checked_observation(observation, self.max_obstacles, "this filter")
         actions, state = self.policy.predict(
             observation, state=state, episode_start=episode_start, deterministic=deterministic
         )
         table, positions = scenario_table_of_observations(
-            observation.reshape(-1, expected), self.max_obstacles
+            observation.reshape(-1, observation.shape[-1]), self.max_obstacles
         )
         filtered, correction = filter_actions(
             self.params, table, positions, np.asarray(actions).reshape(-1, 2)
