@@ -135,12 +135,15 @@ class ArmNavVecEnv(VecEnv):
 
 
 def make_sb3_vec_env(
-    num_envs: int, seed: int | None = None, full_infos: bool = False, **env_kwargs: Any
+    num_envs: int, seed: int | None = None, full_infos: bool = False, goal: bool = False, **env_kwargs: Any
 ) -> ArmNavVecEnv:
-    """An :class:`ArmNavVecEnv` over a new native vector env of ``num_envs`` arms."""
-    venv = TwoLinkArmObstaclesVectorEnv(
-        num_envs=num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs
-    )
+    """An :class:`ArmNavVecEnv` over a new native vector env of ``num_envs`` arms; with ``goal``, over
+    :class:`arm_nav_env.goal_env.TwoLinkArmObstaclesGoalVectorEnv` (Dict observations, for HER)."""
+    if goal:
+        from arm_nav_env.goal_env import TwoLinkArmObstaclesGoalVectorEnv as kind
+    else:
+        kind = TwoLinkArmObstaclesVectorEnv
+    venv = kind(num_envs=num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs)
     env = ArmNavVecEnv(venv, full_infos=full_infos)
     if seed is not None:
         env.seed(seed)

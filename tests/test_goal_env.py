@@ -61,6 +61,66 @@ def test_sac_with_her_runs_on_the_goal_env():
     assert action.shape == (2,) and np.all(np.abs(action) <= 1.0)
 
 
+def test_the_goal_vector_env_equals_single_goal_envs_step_for_step():
+    from gymnasium.vector import AutoresetMode
+
+    from arm_nav_env.goal_env import TwoLinkArmObstaclesGoalVectorEnv
+
+    scenarios = ["paper-ex1", "paper-ex2", "paper-sim1"]
+    vector = TwoLinkArmObstaclesGoalVectorEnv(
+        num_envs=3, autoreset_mode=AutoresetMode.SAME_STEP, max_episode_steps=40
+    )
+    singles = [TwoLinkArmObstaclesGoalEnv(scenario=name, max_episode_steps=40) for name in scenarios]
+    vector_obs, _ = vector.reset(seed=0, options={"scenario": scenarios})
+    for row, env in enumerate(singles):
+        obs, _ = env.reset(seed=0)
+        for key in obs:
+            np.testing.assert_array_equal(vector_obs[key][row], obs[key])
+    rng = np.random.default_rng(0)
+    ended = 0
+    for _ in range(40):
+        actions = rng.uniform(-1, 1, size=(3, 2)).astype(np.float32)
+        vector_obs, rewards, terminated, truncated, info = vector.step(actions)
+        for row, env in enumerate(singles):
+            obs, reward, single_terminated, single_truncated, _ = env.step(actions[row])
+            assert rewards[row] == reward and terminated[row] == single_terminated
+            if single_terminated or single_truncated:
+                ended += 1
+                for key in obs:  # the ended episode's last observation, as a Dict
+                    np.testing.assert_array_equal(info["final_obs"][row][key], obs[key])
+        if (terminated | truncated).all():
+            break
+    assert ended == 3
+
+
+def test_sac_with_her_runs_through_the_sb3_adapter_and_its_env_method():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import SAC, HerReplayBuffer
+
+    from arm_nav_env.sb3 import make_sb3_vec_env
+
+    env = make_sb3_vec_env(4, seed=0, goal=True, max_episode_steps=50)
+    model = SAC(
+        "MultiInputPolicy",
+        env,
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+        learning_starts=300,
+        batch_size=64,
+        seed=0,
+    )
+    model.learn(500)
+    infos = np.array([{"termination_code": 0}, {"termination_code": 2}])
+    (rewards,) = env.env_method(
+        "compute_reward",
+        np.array([[5.0, 8.0], [0.0, 9.0]]),
+        np.array([[5.0, 8.1], [5.0, 8.0]]),
+        infos,
+        indices=[0],
+    )
+    np.testing.assert_array_equal(rewards, [0.0, -101.0])
+
+
 def _successes(model, env, seeds):
     successes = 0
     for seed in seeds:
