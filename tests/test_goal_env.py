@@ -7,6 +7,21 @@ import arm_nav_env
 from arm_nav_env.goal_env import GOAL_DEPENDENT, TwoLinkArmObstaclesGoalEnv
 
 
+def her_sac(env, **kwargs):
+    """SAC with HER's future strategy on ``env``, seeded."""
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import SAC, HerReplayBuffer
+
+    return SAC(
+        "MultiInputPolicy",
+        env,
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+        seed=0,
+        **kwargs,
+    )
+
+
 def test_the_goal_observation_is_the_flat_one_split_and_without_the_goal():
     import gymnasium as gym
 
@@ -38,24 +53,17 @@ def test_sb3_and_gymnasium_checks_pass():
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
     sb3_check(TwoLinkArmObstaclesGoalEnv(scenario="paper-ex2"), warn=True)
-    gymnasium_check(TwoLinkArmObstaclesGoalEnv())
+    import gymnasium as gym
+
+    gymnasium_check(gym.make("TwoLinkArmObstaclesGoal-v0").unwrapped)  # made: it has a spec
 
 
 def test_sac_with_her_runs_on_the_goal_env():
     pytest.importorskip("stable_baselines3")
     import gymnasium as gym
-    from stable_baselines3 import SAC, HerReplayBuffer
 
     env = gym.make("TwoLinkArmObstaclesGoal-v0", max_episode_steps=50)
-    model = SAC(
-        "MultiInputPolicy",
-        env,
-        replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
-        learning_starts=120,
-        batch_size=64,
-        seed=0,
-    )
+    model = her_sac(env, learning_starts=120, batch_size=64)
     model.learn(300)
     action, _ = model.predict(env.reset(seed=1)[0], deterministic=True)
     assert action.shape == (2,) and np.all(np.abs(action) <= 1.0)
@@ -95,20 +103,10 @@ def test_the_goal_vector_env_equals_single_goal_envs_step_for_step():
 
 def test_sac_with_her_runs_through_the_sb3_adapter_and_its_env_method():
     pytest.importorskip("stable_baselines3")
-    from stable_baselines3 import SAC, HerReplayBuffer
-
     from arm_nav_env.sb3 import make_sb3_vec_env
 
     env = make_sb3_vec_env(4, seed=0, goal=True, max_episode_steps=50)
-    model = SAC(
-        "MultiInputPolicy",
-        env,
-        replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
-        learning_starts=300,
-        batch_size=64,
-        seed=0,
-    )
+    model = her_sac(env, learning_starts=300, batch_size=64)
     model.learn(500)
     infos = np.array([{"termination_code": 0}, {"termination_code": 2}])
     (rewards,) = env.env_method(
@@ -140,18 +138,10 @@ def test_her_learns_to_reach_targets_without_obstacles(one_torch_thread):
     steps: on 50 held-out targets the deterministic policy must succeed at least 5 times more than the
     same model before training (measured: 0 before, 8 after; more steps would do better)."""
     import gymnasium as gym
-    from stable_baselines3 import SAC, HerReplayBuffer
 
     kwargs = {"min_random_obstacles": 0, "max_random_obstacles": 0, "max_episode_steps": 200}
     env = gym.make("TwoLinkArmObstaclesGoal-v0", **kwargs)
-    model = SAC(
-        "MultiInputPolicy",
-        env,
-        replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
-        learning_starts=1000,
-        seed=0,
-    )
+    model = her_sac(env, learning_starts=1000)
     test_env = gym.make("TwoLinkArmObstaclesGoal-v0", **kwargs)
     held_out = range(1000, 1050)
     before = _successes(model, test_env, held_out)
