@@ -16,7 +16,8 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 
 from arm_nav_env.core import TERMINATION_REASONS
-from arm_nav_env.observation import ARM_FIELDS
+from arm_nav_env.observation import END_EFFECTOR
+from arm_nav_env.safety import INTERVENTION_THRESHOLD
 from arm_nav_env.scenario import Scenario
 from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
 
@@ -27,8 +28,6 @@ STALL_WINDOW = 5.0
 to count as stalled rather than as another timeout."""
 STALL_DISTANCE = 0.05
 """Metres; see :data:`STALL_WINDOW`."""
-INTERVENTION_THRESHOLD = 1e-6
-"""A policy's action changed by more than this (units of ``v_max``) by a safety filter is an intervention."""
 # The episode metrics the core accumulates, read from each episode's last info.
 EPISODE_METRICS = (
     "time",
@@ -39,9 +38,6 @@ EPISODE_METRICS = (
     "episode_mean_action_norm",
     "episode_return",
 )
-
-
-END_EFFECTOR = [ARM_FIELDS.index("end_effector_x"), ARM_FIELDS.index("end_effector_y")]
 
 
 class Policy(Protocol):

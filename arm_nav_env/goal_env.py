@@ -25,7 +25,7 @@ from gymnasium.vector.utils import batch_space
 
 from arm_nav_env.core import COLLISION, SINGULARITY, real_number
 from arm_nav_env.env import TwoLinkArmObstaclesEnv
-from arm_nav_env.observation import ARM_FIELDS, TASK_FIELDS
+from arm_nav_env.observation import ARM_FIELDS, END_EFFECTOR, TASK_FIELDS
 from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
 
 GOAL_DEPENDENT = (
@@ -40,7 +40,6 @@ GOAL_DEPENDENT = (
 """Observation entries that depend on the goal, left out of ``observation``."""
 _HEAD = (*ARM_FIELDS, *TASK_FIELDS)
 _DROPPED = [_HEAD.index(name) for name in GOAL_DEPENDENT]
-_END_EFFECTOR = [ARM_FIELDS.index("end_effector_x"), ARM_FIELDS.index("end_effector_y")]
 _TARGET = [len(ARM_FIELDS) + TASK_FIELDS.index("target_x"), len(ARM_FIELDS) + TASK_FIELDS.index("target_y")]
 
 
@@ -58,7 +57,7 @@ def goal_observation(obs: np.ndarray) -> dict[str, np.ndarray]:
     keep = np.setdiff1d(np.arange(obs.shape[-1]), _DROPPED)
     return {
         "observation": obs[..., keep],
-        "achieved_goal": obs[..., _END_EFFECTOR].copy(),
+        "achieved_goal": obs[..., END_EFFECTOR].copy(),
         "desired_goal": obs[..., _TARGET].copy(),
     }
 

@@ -94,6 +94,8 @@ ARM_FIELDS = tuple(field.name for field in ARM_LAYOUT)
 TASK_FIELDS = tuple(field.name for field in TASK_LAYOUT)
 SLOT_FIELDS = tuple(field.name for field in SLOT_LAYOUT)
 HEAD_SIZE = len(ARM_FIELDS) + len(TASK_FIELDS)
+END_EFFECTOR = [ARM_FIELDS.index("end_effector_x"), ARM_FIELDS.index("end_effector_y")]
+"""Where the end-effector's ``(x, y)`` lie in an observation."""
 
 
 def observation_size(max_obstacles: int) -> int:

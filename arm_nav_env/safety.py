@@ -51,6 +51,8 @@ SHRINK = 0.75
 exact one, so small shrinks keep most of it (24 of them reach 0.1% of the action)."""
 DIFFERENCE_STEP = 1e-6
 """End-effector displacement (m) of the central differences of the barriers."""
+INTERVENTION_THRESHOLD = 1e-6
+"""An action the filter moved by more than this (units of ``v_max``) counts as an intervention."""
 SWEEP_MARGIN = 1e-5
 """Clearance (m) the exact sweep keeps, for the float32 rounding of poses read from observations."""
 _FIRST = len(TASK_COLUMNS)  # where a table row's obstacles start

@@ -9,7 +9,7 @@ import numpy as np
 
 from arm_nav_env import core
 from arm_nav_env.env import TwoLinkArmObstaclesEnv
-from arm_nav_env.safety import FilterParams, filter_actions
+from arm_nav_env.safety import INTERVENTION_THRESHOLD, FilterParams, filter_actions
 
 
 class SafetyFilterWrapper(gym.ActionWrapper[np.ndarray, np.ndarray, np.ndarray]):
@@ -18,7 +18,7 @@ class SafetyFilterWrapper(gym.ActionWrapper[np.ndarray, np.ndarray, np.ndarray])
     The filter reads the env's own state (float64), so what it checks is
     exactly the step that runs. ``info`` gains ``filter_correction`` (how far
     the action moved, in units of ``v_max``) and ``filter_intervened``
-    (whether it moved by more than 1e-6). For training with the filter in the
+    (whether it moved by more than ``INTERVENTION_THRESHOLD``). For training with the filter in the
     loop: ``SafetyFilterWrapper(gym.make("TwoLinkArmObstacles-v0"))``.
 
     Args:
@@ -52,5 +52,5 @@ class SafetyFilterWrapper(gym.ActionWrapper[np.ndarray, np.ndarray, np.ndarray])
         """Step with the filtered action; ``info`` reports the correction."""
         obs, reward, terminated, truncated, info = super().step(action)
         info["filter_correction"] = self._correction
-        info["filter_intervened"] = self._correction > 1e-6
+        info["filter_intervened"] = self._correction > INTERVENTION_THRESHOLD
         return obs, reward, terminated, truncated, info

@@ -9,9 +9,6 @@ import numpy as np
 from arm_nav_env.observation import checked_observation
 from arm_nav_env.safety import FilterParams, filter_actions, scenario_table_of_observations
 
-INTERVENTION_THRESHOLD = 1e-6
-"""An action moved by more than this (in units of ``v_max``) counts as an intervention."""
-
 
 class SafetyFilter:
     """Wrap a policy with SB3's ``predict``; each action is replaced by the closest safe one.

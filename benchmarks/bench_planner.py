@@ -1,11 +1,13 @@
 """Planning time per scenario and the share of solvable scenarios, per family; and the filter's cost.
 
-python benchmarks/bench_planner.py [--count 1000]
+python benchmarks/bench_planner.py [--count 1000] [--finer 200]
 
 Planning runs one scenario at a time (the time of each) and then the whole
 set on numba's threads (time per scenario). The filter's cost is
 ``SafetyFilter.predict`` over ``LyapunovPolicy.predict`` on the first 1,000
-scenarios' start observations of each family.
+scenarios' start observations of each family. ``--finer N`` also plans N
+scenarios per family (seed 2) with a finer planner (h = 0.025 m, margins
+0.005 m) and prints how the default's answers differ from it.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from baselines import LyapunovPolicy, Planner, SafetyFilter
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--count", type=int, default=1000, help="scenarios per family (default: 1000)")
+    parser.add_argument("--finer", type=int, default=0, help="scenarios per family against a finer planner")
     args = parser.parse_args()
     planner = Planner()
     planner.plan_all(
@@ -62,6 +65,29 @@ def main() -> None:
             f"| {name} | {len(scenarios)} | {solvable:.1f} | {refined} | {np.median(seconds):.2f} | "
             f"{np.quantile(seconds, 0.9):.2f} | {seconds.max():.1f} | {threaded * 1e3:.2f} | "
             f"{timings[1] - timings[0]:.2f} |"
+        )
+
+    if args.finer:
+        against_finer(planner, args.finer)
+
+
+def against_finer(planner: Planner, count: int) -> None:
+    """Solvable shares and path lengths of ``planner`` against h = 0.025 m, margins 0.005 m."""
+    finer = Planner(resolution=0.025, margin=0.005, singularity_spare=0.005)
+    print(
+        "\n| family | solvable % (default / finer) | length / finer's: median | p99 | max |\n"
+        "|---|---|---|---|---|"
+    )
+    for name, family in FAMILIES.items():
+        scenarios = family.draw(np.random.default_rng(2), count, l1=6.0, l2=6.0, singularity_margin=0.25)
+        ours, theirs = planner.plan_all(scenarios), finer.plan_all(scenarios)
+        ratios = np.array(
+            [a.length / b.length for a, b in zip(ours, theirs, strict=True) if a.solvable and b.solvable]
+        )
+        shares = [100 * np.mean([p.solvable for p in plans]) for plans in (ours, theirs)]
+        print(
+            f"| {name} | {shares[0]:.1f} / {shares[1]:.1f} | {np.median(ratios):.4f} | "
+            f"{np.quantile(ratios, 0.99):.4f} | {ratios.max():.4f} |"
         )
 
 

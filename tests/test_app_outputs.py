@@ -19,19 +19,16 @@ import pytest
 
 pytest.importorskip("matplotlib", reason="arm-nav compare needs the 'plot' extra")
 
-QUICK = [
-    "--policy",
-    "lyapunov",
-    "--family",
-    "random",
-    "--episodes",
-    "3",
-    "--videos",
-    "0",
-    "--no-progress",
-    "--batch-size",
-    "8",
-]
+
+def quick(videos: int = 0) -> list[str]:
+    """A compare run of three random scenarios with the law, writing ``videos`` videos."""
+    return [
+        "--policy", "lyapunov", "--family", "random", "--episodes", "3", "--videos", str(videos),
+        "--no-progress", "--batch-size", "8",
+    ]  # fmt: skip
+
+
+QUICK = quick()
 
 
 FILE_QUICK = [arg for arg in QUICK if arg not in ("--family", "random")]
@@ -105,19 +102,7 @@ def test_a_run_interrupted_while_writing_leaves_the_previous_results_byte_identi
     for name, data in before.items():
         (out / name).write_bytes(data)
     # The tables are written first and the video last: interrupt between the two.
-    run = [
-        "--policy",
-        "lyapunov",
-        "--family",
-        "random",
-        "--episodes",
-        "3",
-        "--videos",
-        "1",
-        "--no-progress",
-        "--batch-size",
-        "8",
-    ]
+    run = quick(videos=1)
     process = subprocess.Popen(
         [sys.executable, "-m", "app.cli", "compare", "--out", str(out), "--force", *run],
         stdout=subprocess.PIPE,
