@@ -9,7 +9,6 @@ import math
 import shlex
 import sys
 import time
-import zlib
 from pathlib import Path
 from typing import Any
 
@@ -25,12 +24,6 @@ RANDOM_SET_SEED = 2026
 PRESET_SETS = ("paper-sim1", "paper-ex1", "paper-ex2")
 
 
-def family_rng(seed: int, name: str) -> np.random.Generator:
-    """The generator of family ``name``'s set: ``random`` draws from ``seed`` itself (the set it has always
-    been), the others from ``(seed, crc32(name))``, so a family's set does not depend on which others run."""
-    return np.random.default_rng(seed if name == "random" else [seed, zlib.crc32(name.encode())])
-
-
 def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     """Evaluate policies on the paper's presets and the scenario families (or a user's scenario file).
 
@@ -43,7 +36,7 @@ def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     import gymnasium as gym
 
     import arm_nav_env
-    from arm_nav_env.scenario import family, read_scenario_file
+    from arm_nav_env.scenario import family, family_rng, read_scenario_file
 
     check_output_folder(args.out, args.force)  # before anything is loaded or run
     env = gym.make("TwoLinkArmObstacles-v0")
@@ -59,15 +52,8 @@ def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     sets: dict[str, list[Any]] = {name: [arm_nav_env.PRESETS[name]] for name in PRESET_SETS}
     env_kwargs: dict[str, dict[str, Any]] = {}
     for name in args.family:
-        chosen = family(name)
-        rng = family_rng(args.seed, name)
-        if name == "random":  # the env's own random rules, as reset() draws them
-            sets[name] = params.draw(["random"] * args.episodes, rng)
-        else:
-            sets[name] = chosen.draw(
-                rng, args.episodes, l1=params.l1, l2=params.l2, singularity_margin=params.singularity_margin
-            )
-        if not chosen.assumption_1:
+        sets[name] = params.draw([name] * args.episodes, family_rng(args.seed, name))
+        if not family(name).assumption_1:
             env_kwargs[name] = {"enforce_assumption_1": False}
     file_set = None
     if args.scenarios is not None:

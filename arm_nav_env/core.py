@@ -58,10 +58,18 @@ from arm_nav_env.observation import (
     observation_bounds,
     observation_size,
 )
-from arm_nav_env.scenario import PRESETS, RandomScenarioConfig, Scenario, random_scenarios, validate_scenario
+from arm_nav_env.scenario import (
+    FAMILIES,
+    PRESETS,
+    RandomScenarioConfig,
+    Scenario,
+    ScenarioMixture,
+    random_scenarios,
+    validate_scenario,
+)
 
 Array = NDArray[np.float64]
-ScenarioSpec = str | Scenario
+ScenarioSpec = str | Scenario | ScenarioMixture | Mapping[str, float]
 
 MAX_EPISODE_STEPS = 1000
 """Default episode limit: 100 s at ``dt = 0.1`` s, room for the paper's exponential approach (E8)."""
@@ -159,7 +167,9 @@ class EnvParams:
     """
 
     scenario: ScenarioSpec = "random"
-    """``"random"``, a preset name (``paper-sim1``, ``paper-ex1``, ``paper-ex2``) or a ``Scenario``."""
+    """``"random"``, a scenario family's name (``clutter``, ``near-start``, ``tiny``, ``unassumed``), a
+    mixture of families (``{name: weight}``, see ``ScenarioMixture``), a preset name (``paper-sim1``,
+    ``paper-ex1``, ``paper-ex2``) or a ``Scenario``."""
     l1: float = 6.0
     """Length of link 1, m."""
     l2: float = 6.0
@@ -268,18 +278,32 @@ class EnvParams:
         return observation_bounds(self.l1, self.l2, self.max_obstacles)
 
     def resolve(self, spec: Any, where: str = "scenario") -> ScenarioSpec:
-        """A preset name resolved and a :class:`Scenario` validated against the arm; ``"random"`` passes."""
+        """A preset name resolved, a mixture built and a :class:`Scenario` validated against the arm;
+        ``"random"`` and family names pass (a family that lifts Assumption 1 needs
+        ``enforce_assumption_1=False``)."""
+        if isinstance(spec, Mapping) or (isinstance(spec, list | tuple) and not isinstance(spec, Scenario)):
+            spec = ScenarioMixture.of(spec, where)
+        if isinstance(spec, ScenarioMixture) or (isinstance(spec, str) and spec in FAMILIES):
+            lifted = not (
+                spec.assumption_1 if isinstance(spec, ScenarioMixture) else FAMILIES[spec].assumption_1
+            )
+            if lifted and self.enforce_assumption_1:
+                raise ValueError(
+                    f"{where}={spec!r} draws obstacles that break Assumption 1; "
+                    "pass enforce_assumption_1=False to allow them"
+                )
+            return spec
         if isinstance(spec, str):
-            if spec == "random":
-                return spec
             if spec not in PRESETS:
                 raise ValueError(
-                    f"{where} must be 'random', a preset name {sorted(PRESETS)} or a Scenario, got {spec!r}"
+                    f"{where} must be 'random', a family name {sorted(FAMILIES)}, a mixture "
+                    f"{{family: weight}}, a preset name {sorted(PRESETS)} or a Scenario, got {spec!r}"
                 )
             spec = PRESETS[spec]
         if not isinstance(spec, Scenario):
             raise ValueError(
-                f"{where} must be 'random', a preset name or a Scenario, got {type(spec).__name__}"
+                f"{where} must be 'random', a family name, a mixture, a preset name or a Scenario, "
+                f"got {type(spec).__name__}"
             )
         validate_scenario(
             spec,
@@ -302,19 +326,33 @@ class EnvParams:
         return spec
 
     def draw(self, specs: Sequence[ScenarioSpec], rng: np.random.Generator) -> list[Scenario]:
-        """Concrete scenarios for resolved ``specs``; the random ones are drawn together from ``rng``."""
-        random_rows = [i for i, spec in enumerate(specs) if not isinstance(spec, Scenario)]
-        drawn = random_scenarios(
-            rng,
-            len(random_rows),
-            l1=self.l1,
-            l2=self.l2,
-            singularity_margin=self.singularity_margin,
-            config=self.random_config,
-        )
+        """Concrete scenarios for resolved ``specs``; the random ones are drawn together from ``rng``,
+        family by family (a mixture's rows first draw their family)."""
         scenarios: list[Any] = list(specs)
-        for row, scenario in zip(random_rows, drawn, strict=True):
-            scenarios[row] = scenario
+        names: dict[int, str] = {}
+        mixtures: dict[ScenarioMixture, list[int]] = {}
+        for row, spec in enumerate(specs):
+            if isinstance(spec, ScenarioMixture):
+                mixtures.setdefault(spec, []).append(row)
+            elif not isinstance(spec, Scenario):
+                names[row] = str(spec)
+        for mixture, rows in mixtures.items():
+            names.update(zip(rows, mixture.choose(rng, len(rows)), strict=True))
+        families: dict[str, list[int]] = {"random": []}  # the random stream draws first, as before mixtures
+        for row in sorted(names):
+            families.setdefault(names[row], []).append(row)
+        for name, rows in families.items():
+            config = self.random_config if name == "random" else FAMILIES[name].config(self.l1, self.l2)
+            drawn = random_scenarios(
+                rng,
+                len(rows),
+                l1=self.l1,
+                l2=self.l2,
+                singularity_margin=self.singularity_margin,
+                config=config,
+            )
+            for row, scenario in zip(rows, drawn, strict=True):
+                scenarios[row] = scenario
         return scenarios
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import zlib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -391,6 +392,60 @@ FAMILIES: dict[str, ScenarioFamily] = {
     )
 }
 """The scenario families of ``arm-nav scenarios --family`` and ``arm-nav compare --family``."""
+
+
+@dataclass(frozen=True)
+class ScenarioMixture:
+    """Random scenarios from several families: each episode draws its family with these probabilities.
+
+    Built from a mapping ``{family name: weight}`` (``gym.make(..., scenario={"random": 2, "clutter": 1})``)
+    or a sequence of names (equal weights). ``"random"`` in a mixture means the env's own random
+    rules (so ``min_random_obstacles`` still applies to it).
+    """
+
+    names: tuple[str, ...]
+    probabilities: tuple[float, ...]
+
+    @classmethod
+    def of(cls, value: Mapping[str, float] | Sequence[str], where: str = "scenario") -> ScenarioMixture:
+        """A mixture from ``{name: weight}`` or ``[name, ...]``; ``ValueError`` naming ``where`` if invalid."""
+        pairs = list(value.items()) if isinstance(value, Mapping) else [(name, 1.0) for name in value]
+        if not pairs:
+            raise ValueError(f"{where}: a scenario mixture needs at least one family, got none")
+        names, weights = [], []
+        for name, weight in pairs:
+            if name not in FAMILIES:
+                raise ValueError(f"{where}: mixture family must be one of {sorted(FAMILIES)}, got {name!r}")
+            if name in names:
+                raise ValueError(f"{where}: mixture family {name!r} is given twice")
+            if not (_is_real(weight) and math.isfinite(weight) and weight >= 0):
+                raise ValueError(f"{where}[{name!r}] must be a finite weight >= 0, got {weight!r}")
+            names.append(str(name))
+            weights.append(float(weight))
+        total = sum(weights)
+        if total <= 0:
+            raise ValueError(f"{where}: mixture weights must not all be 0, got {dict(pairs)}")
+        return cls(tuple(names), tuple(weight / total for weight in weights))
+
+    @property
+    def assumption_1(self) -> bool:
+        """Whether every family of the mixture honours Assumption 1."""
+        return all(FAMILIES[name].assumption_1 for name in self.names)
+
+    def choose(self, rng: np.random.Generator, count: int) -> list[str]:
+        """The family of each of ``count`` scenarios, drawn from ``rng``."""
+        picks = rng.choice(len(self.names), size=count, p=np.array(self.probabilities))
+        return [self.names[index] for index in picks]
+
+
+def family_rng(seed: int, name: str) -> np.random.Generator:
+    """The generator of family ``name``'s seeded set: ``random`` draws from ``seed`` itself, the others
+    from ``(seed, crc32(name))``, so a family's set does not depend on which others are drawn.
+
+    ``EnvParams(...).draw([name] * count, family_rng(seed, name))`` is the set; ``arm-nav compare``,
+    ``arm-nav scenarios`` and training's evaluation sets all draw it so.
+    """
+    return np.random.default_rng(seed if name == "random" else [seed, zlib.crc32(name.encode())])
 
 
 def family(name: str) -> ScenarioFamily:

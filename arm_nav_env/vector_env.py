@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numba
@@ -12,7 +13,7 @@ from gymnasium.vector.utils import batch_space
 
 from arm_nav_env import core
 from arm_nav_env.core import EnvParams, ScenarioSpec, State
-from arm_nav_env.scenario import Scenario
+from arm_nav_env.scenario import Scenario, ScenarioMixture
 from arm_nav_env.shell import ArmNavShell
 
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
@@ -153,10 +154,11 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
     def _fresh(self, count: int) -> State:
         """``count`` new episodes of the env's scenario; random ones come from a pool of new episodes
         drawn and measured in batches (a batch costs about as much as one)."""
-        if self.params.scenario != "random":
-            return core.initial(self.params, [self.params.scenario] * count, self.np_random)
+        spec = self.params.scenario
+        if isinstance(spec, Scenario):
+            return core.initial(self.params, [spec] * count, self.np_random)
         if self._pool is None or self._pool.num_envs - self._pool_next < count:
-            self._pool = core.initial(self.params, ["random"] * max(count, SCENARIO_POOL), self.np_random)
+            self._pool = core.initial(self.params, [spec] * max(count, SCENARIO_POOL), self.np_random)
             self._pool_next = 0
         start, self._pool_next = self._pool_next, self._pool_next + count
         return core.take(self._pool, slice(start, start + count))
@@ -216,7 +218,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
     def _specs(self, option: Any) -> list[Any]:
         if option is None:
             return [self.params.scenario] * self.num_envs
-        if isinstance(option, str | Scenario):
+        if isinstance(option, str | Scenario | ScenarioMixture | Mapping):  # one spec for every row
             return [option] * self.num_envs
         specs = list(option)
         if len(specs) != self.num_envs:

@@ -147,8 +147,7 @@ def test_compare_measures_every_policy_against_the_planners_ceiling(tmp_path, ca
 
 
 def test_a_familys_set_is_the_same_whichever_families_run_beside_it(tmp_path):
-    from app.compare import family_rng
-    from arm_nav_env.scenario import FAMILIES
+    from arm_nav_env.scenario import FAMILIES, family_rng
 
     path = tmp_path / "unassumed.json"
     main(["scenarios", "--family", "unassumed", "--count", "5", "--seed", "3", "--out", str(path)])

@@ -207,3 +207,48 @@ def test_family_rules_are_checked():
         RandomScenarioConfig(inner_obstacles=1)
     with pytest.raises(ValueError, match="near_start_clearance range must satisfy 0 < low <= high"):
         RandomScenarioConfig(near_start_clearance=(0.5, 0.1))
+
+
+def test_a_mixture_draws_each_family_with_its_weight():
+    from arm_nav_env.core import EnvParams
+
+    params = EnvParams(scenario={"random": 1, "clutter": 3})
+    drawn = params.draw([params.scenario] * 2000, np.random.default_rng(0))
+    counts = np.array([len(s.obstacles) for s in drawn])
+    # random has 1-4 obstacles, clutter 5-8: the count says which family drew each scenario.
+    assert counts.min() >= 1 and counts.max() <= 8
+    assert abs(np.mean(counts >= 5) - 0.75) < 0.03  # binomial sd 0.0097
+    assert drawn == params.draw([params.scenario] * 2000, np.random.default_rng(0))
+
+
+def test_random_in_a_mixture_follows_the_envs_random_rules_and_names_pick_one_family():
+    import gymnasium as gym
+
+    import arm_nav_env  # noqa: F401
+    from arm_nav_env.core import EnvParams
+
+    params = EnvParams(scenario=["random", "near-start"], min_random_obstacles=0, max_random_obstacles=0)
+    counts = [len(s.obstacles) for s in params.draw([params.scenario] * 400, np.random.default_rng(1))]
+    assert 0 in counts  # random's rows: no obstacles at all
+    assert max(counts) <= 5 and sum(c > 0 for c in counts) > 100  # near-start: 1-4 plus its near one
+    env = gym.make("TwoLinkArmObstacles-v0", scenario="tiny")
+    for seed in range(20):
+        env.reset(seed=seed)
+        assert all(r <= 0.2 for _, _, r in env.unwrapped.scenario.obstacles)
+
+
+def test_bad_mixtures_are_named():
+    from arm_nav_env.core import EnvParams
+
+    for scenario, message in (
+        ({"random": -1}, r"scenario\['random'\] must be a finite weight >= 0"),
+        ({"random": 0, "tiny": 0}, "must not all be 0"),
+        ({"bogus": 1}, "mixture family must be one of"),
+        ([], "needs at least one family"),
+        ({"unassumed": 1}, "break Assumption 1; pass enforce_assumption_1=False"),
+        ("unassumed", "break Assumption 1"),
+        (["tiny", "tiny"], "given twice"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            EnvParams(scenario=scenario)
+    assert EnvParams(scenario={"unassumed": 1}, enforce_assumption_1=False).scenario.names == ("unassumed",)
