@@ -527,12 +527,33 @@ class PlannerPolicy:
         for row in np.flatnonzero(~kept):
             rows[row] = self.plan_for(scenario_of_observation(fields, int(row)))
         self._last_task, self._row_plans = task, rows
-        sizes = np.array([len(plan.path) for plan in rows], dtype=np.int64)
-        first = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64)
-        points = np.concatenate([plan.path for plan in rows]) if sizes.sum() else np.zeros((0, 2))
         positions = np.stack((fields.end_effector_x, fields.end_effector_y), axis=-1).astype(np.float64)
-        actions = _follow(points, first, sizes, positions, self.planner.v_max * self.dt)
+        actions = follow_paths(rows, positions, self.planner.v_max * self.dt)
         return actions.reshape(*observation.shape[:-1], 2).astype(np.float32), None
+
+
+def follow_paths(plans: Sequence[Plan], positions: Array, step: float) -> Array:
+    """Each row's action (in units of the speed) along its plan's path from ``positions`` ``(N, 2)``:
+    towards the next vertex, landing on it when it is nearer than ``step``; zero without a path."""
+    sizes = np.array([len(plan.path) for plan in plans], dtype=np.int64)
+    first = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64)
+    points = np.concatenate([plan.path for plan in plans]) if sizes.sum() else np.zeros((0, 2))
+    return _follow(points, first, sizes, np.asarray(positions, dtype=np.float64), float(step))
+
+
+def plan_with_fallback(planners: Sequence[Planner], scenarios: Sequence[Scenario]) -> list[Plan]:
+    """Plans by the first of ``planners`` (e.g. by decreasing margin) that solves each scenario; the last
+    one's unsolvable plan where none does."""
+    plans: list[Plan | None] = [None] * len(scenarios)
+    todo = list(range(len(scenarios)))
+    for index, planner in enumerate(planners):
+        last = index == len(planners) - 1
+        found = planner.plan_all([scenarios[row] for row in todo]) if todo else []
+        for row, plan in zip(todo, found, strict=True):
+            if plan.solvable or last:
+                plans[row] = plan
+        todo = [row for row in todo if plans[row] is None]
+    return plans  # type: ignore[return-value]
 
 
 def scenario_of_observation(fields: Any, row: int) -> Scenario:
