@@ -18,7 +18,7 @@ FILTER_SUFFIX = "+filter"
 
 def make_policy(spec: str, env: Any) -> tuple[str, Any]:
     """``(name, policy)`` for ``lyapunov``, ``lyapunov-as-printed``, ``planner``, ``random``, ``ppo`` (the
-    shipped model), a saved SB3 model's path, or any of those followed by ``+filter`` (wrapped in
+    shipped model), a saved SB3 model's path, an RLlib checkpoint folder (``train.rllib_ppo``), or any of those followed by ``+filter`` (wrapped in
     :class:`baselines.SafetyFilter`)."""
     if spec.endswith(FILTER_SUFFIX) and len(spec) > len(FILTER_SUFFIX):
         from baselines import SafetyFilter
@@ -44,6 +44,10 @@ def make_policy(spec: str, env: Any) -> tuple[str, Any]:
             f"--policy {spec!r}: not 'lyapunov', 'lyapunov-as-printed', 'planner', 'random', 'ppo' or an "
             f"existing model path (any of them may end in {FILTER_SUFFIX!r})"
         )
+    from train.rllib_ppo import is_checkpoint
+
+    if is_checkpoint(path):
+        return path.parent.name if path.name == "checkpoint" else path.name, _rllib_policy(path, env)
     from train.policy import load_policy
 
     policy = load_policy(path)
@@ -56,3 +60,18 @@ def make_policy(spec: str, env: Any) -> tuple[str, Any]:
         "ppo" if path.resolve() == shipped_model().resolve() else path.stem if path.is_file() else path.name,
         policy,
     )
+
+
+def _rllib_policy(path: Path, env: Any) -> Any:
+    """An RLlib checkpoint's policy for ``env``'s arm and slots; a one-line exit without Ray."""
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        raise SystemExit(
+            f"--policy {path}: an RLlib checkpoint needs Ray RLlib (pip install -e '.[rllib]', in its own "
+            "venv: see the README)"
+        ) from None
+    from train.rllib_ppo import RLlibPolicy
+
+    params = env.unwrapped.params
+    return RLlibPolicy(path, max_obstacles=params.max_obstacles, l1=params.l1, l2=params.l2)

@@ -22,3 +22,9 @@ def test_ci_runs_the_readme_test_command():
     command = 'python3 -m venv .venv && . .venv/bin/activate && pip install torch==2.13.0 && pip install -e ".[all]" && python -m pytest'
     assert command in README.read_text(encoding="utf-8")
     assert command in (README.parent / ".ci" / "run").read_text(encoding="utf-8")
+
+
+def test_ci_runs_the_readme_rllib_test_command_on_the_gymnasium_ray_pins():
+    command = 'python3 -m venv .venv-rllib && . .venv-rllib/bin/activate && pip install torch==2.13.0 && pip install -e ".[all,rllib]" && python -m pytest'
+    assert command in README.read_text(encoding="utf-8")
+    assert command in (README.parent / ".ci" / "run").read_text(encoding="utf-8")
