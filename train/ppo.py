@@ -12,18 +12,15 @@ command, evaluations and the final model::
 
 from __future__ import annotations
 
-import argparse
 import csv
-import itertools
 import json
 import shlex
 import sys
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
 
 DEFAULT_HYPERPARAMS = Path(__file__).with_name("hyperparams") / "ppo.yml"
@@ -75,44 +72,16 @@ def parse_args(argv: list[str] | None = None, prog: str = "python -m train.ppo")
     Every value is checked here, before anything is created: a bad one exits
     with a one-line message (argparse's ``error``).
     """
-    docs = _field_docs()
-    parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0].replace("``", ""))
-    defaults = Args()
-    for item in fields(Args):
-        flag = "--" + item.name.replace("_", "-")
-        default = getattr(defaults, item.name)
-        if item.name == "env_kwargs":
-            parser.add_argument(
-                "--env-kwarg",
-                dest="env_kwargs",
-                action="append",
-                default=[],
-                metavar="KEY=VALUE",
-                help=docs[item.name],
-            )
-        elif isinstance(default, bool):
-            parser.add_argument(
-                flag, action=argparse.BooleanOptionalAction, default=default, help=docs[item.name]
-            )
-        else:
-            kind = {"total_timesteps": int, "n_envs": int, "resume": Path}.get(item.name, type(default))
-            parser.add_argument(
-                flag, type=kind, default=default, help=f"{docs[item.name]} (default: {default})"
-            )
-    namespace = parser.parse_args(argv)
-    values = vars(namespace)
-    env_kwargs = {}
-    for pair in values["env_kwargs"]:
-        key, sep, text = pair.partition("=")
-        if not sep or not key:
-            parser.error(f"--env-kwarg needs KEY=VALUE, got {pair!r}")
-        env_kwargs[key] = yaml.safe_load(text)
-    values["env_kwargs"] = env_kwargs
-    args = Args(**values)
-    problem = _problem(args)
-    if problem:
-        parser.error(problem)
-    return args
+    from train.options import parse_options
+
+    return parse_options(
+        Args,
+        argv,
+        prog=prog,
+        description=__doc__.split("\n\n")[0].replace("``", ""),
+        kinds={"total_timesteps": int, "n_envs": int, "resume": Path},
+        problem=_problem,
+    )
 
 
 VECTOR_ENV_ONLY = ("num_threads",)
@@ -156,21 +125,6 @@ def _problem(args: Args) -> str | None:
     return None
 
 
-def _field_docs() -> dict[str, str]:
-    """Each Args field's docstring, read from the source (cleanrl style)."""
-    import ast
-    import inspect
-
-    tree = ast.parse(inspect.getsource(Args))
-    body = tree.body[0].body  # type: ignore[attr-defined]
-    docs: dict[str, str] = {}
-    for node, following in itertools.pairwise(body):
-        if isinstance(node, ast.AnnAssign) and isinstance(following, ast.Expr):
-            text = " ".join(str(following.value.value).split()).replace("``", "")  # type: ignore[attr-defined]
-            docs[node.target.id] = text
-    return docs
-
-
 def load_hyperparams(path: Path, env_id: str) -> dict[str, Any]:
     """The zoo-format entry for ``env_id``: ``policy_kwargs`` and ``normalize`` strings become dicts."""
     with path.open(encoding="utf-8") as handle:
@@ -180,10 +134,12 @@ def load_hyperparams(path: Path, env_id: str) -> dict[str, Any]:
     params = dict(table[env_id])
     import torch.nn as nn
 
-    namespace = {"__builtins__": {}, "dict": dict, "nn": nn}
+    from train.features import ObstacleSetExtractor
+
+    namespace = {"__builtins__": {}, "dict": dict, "nn": nn, "ObstacleSetExtractor": ObstacleSetExtractor}
     for key in ("policy_kwargs", "normalize"):
         if isinstance(params.get(key), str):
-            # The zoo's convention; only dict() and nn.* are in scope.
+            # The zoo's convention; only dict(), nn.* and our extractor are in scope.
             params[key] = eval(params[key], namespace)
     for key in ("learning_rate", "clip_range"):
         value = params.get(key)
@@ -201,12 +157,24 @@ def linear_schedule(initial: float) -> Callable[[float], float]:
     return schedule
 
 
-def eval_scenarios(count: int, env_kwargs: dict[str, Any]) -> list:
-    """The fixed evaluation set: ``count`` random scenarios drawn with :data:`EVAL_SEED`."""
+def eval_scenarios(count: int, env_kwargs: dict[str, Any], family: str = "random") -> list:
+    """The fixed evaluation set of ``family``: ``count`` scenarios drawn from its stream of :data:`EVAL_SEED`."""
     from arm_nav_env.core import EnvParams
+    from arm_nav_env.scenario import family_rng
 
-    params = EnvParams(**{k: v for k, v in env_kwargs.items() if k not in ("render_mode", "autoreset_mode")})
-    return params.draw(["random"] * count, np.random.default_rng(EVAL_SEED))
+    drop = ("render_mode", "autoreset_mode", "scenario", "enforce_assumption_1")
+    params = EnvParams(**{k: v for k, v in env_kwargs.items() if k not in drop})
+    return params.draw([family] * count, family_rng(EVAL_SEED, family))
+
+
+def family_env_kwargs(env_kwargs: dict[str, Any], family: str) -> dict[str, Any]:
+    """``env_kwargs`` for evaluating on ``family``'s fixed set (its scenarios given per episode)."""
+    from arm_nav_env.scenario import FAMILIES
+
+    kwargs = {k: v for k, v in env_kwargs.items() if k not in ("scenario", "min_random_obstacles")}
+    if not FAMILIES[family].assumption_1:
+        kwargs["enforce_assumption_1"] = False
+    return kwargs
 
 
 def train(args: Args) -> Path:
@@ -254,15 +222,6 @@ def train(args: Args) -> Path:
         "hyperparams_entry": yaml.safe_load(args.hyperparams.read_text(encoding="utf-8"))[args.env_id],
         "versions": _versions(),
     }
-    # A resumed run into the same folder keeps the first stage's config and adds its own beside it.
-    config_name = "config.json"
-    if (out / config_name).exists():
-        config_name = f"config-resumed-{len(list(out.glob('config-resumed-*.json'))) + 1}.json"
-    write_text(out / config_name, json.dumps(config, indent=2, default=str) + "\n", force=True)
-    write_text(
-        out / "command.txt", shlex.join([sys.executable, "-m", "train.ppo", *sys.argv[1:]]) + "\n", force=True
-    )
-
     torch.manual_seed(args.seed)
     venv = VecMonitor(make_sb3_vec_env(n_envs, seed=args.seed, **args.env_kwargs))
     if args.resume is not None:
@@ -285,6 +244,27 @@ def train(args: Args) -> Path:
             **params,
         )
 
+    if args.resume is not None:  # a checkpoint brings its own hyperparameters, not the file's
+        config["resolved"].update(
+            {
+                "normalize": {"norm_obs": getattr(env, "norm_obs", False), "norm_reward": getattr(env, "norm_reward", False)},
+                "policy": type(model.policy).__name__,
+                "policy_kwargs": model.policy_kwargs,
+                **{key: getattr(model, key) for key in ("n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda",
+                                                       "ent_coef", "vf_coef", "max_grad_norm", "target_kl")},
+                "learning_rate_now": model.lr_schedule(1.0),
+            }
+        )  # fmt: skip
+        config["hyperparams_entry"] = f"from the checkpoint {args.resume}"
+    # A resumed run into the same folder keeps the first stage's config and adds its own beside it.
+    config_name = "config.json"
+    if (out / config_name).exists():
+        config_name = f"config-resumed-{len(list(out.glob('config-resumed-*.json'))) + 1}.json"
+    write_text(out / config_name, json.dumps(config, indent=2, default=str) + "\n", force=True)
+    write_text(
+        out / "command.txt", shlex.join([sys.executable, "-m", "train.ppo", *sys.argv[1:]]) + "\n", force=True
+    )
+
     scenarios = eval_scenarios(args.eval_episodes, args.env_kwargs) if args.eval_freq > 0 else []
 
     class SuccessRateCallback(BaseCallback):
@@ -305,7 +285,7 @@ def train(args: Args) -> Path:
             return True
 
         def evaluate(self) -> None:
-            stats = env.obs_rms if isinstance(env, VecNormalize) else None
+            stats = env.obs_rms if isinstance(env, VecNormalize) and env.norm_obs else None
             frozen = NormalizedPolicy(
                 self.model, stats, getattr(env, "clip_obs", 10.0), getattr(env, "epsilon", 1e-8)
             )
