@@ -1,0 +1,167 @@
+"""Imitation of the planner (train.imitate) and the set-of-obstacles extractor the shipped model uses."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+import torch
+
+import arm_nav_env  # noqa: F401
+from arm_nav_env import Scenario
+from arm_nav_env.core import EnvParams
+from arm_nav_env.observation import HEAD_SIZE, SLOT_FIELDS
+from train import imitate
+from train.features import ObstacleSetExtractor
+
+SMOKE = ["--demo-scenarios", "16", "--rounds", "1", "--round-scenarios", "8", "--eval-episodes", "3",
+         "--epochs", "1", "--rollout-steps", "60", "--batch-size", "256", "--torch-threads", "1"]  # fmt: skip
+
+
+def test_discounted_sums_restart_at_each_episode():
+    rewards = np.array([1.0, 1.0, 1.0, 2.0, 2.0])
+    episode = np.array([0, 0, 0, 1, 1])
+    np.testing.assert_allclose(imitate.discounted(rewards, episode, 0.5, forward=False), [1.75, 1.5, 1, 3, 2])
+    np.testing.assert_allclose(imitate.discounted(rewards, episode, 0.5, forward=True), [1, 1.5, 1.75, 2, 3])
+
+
+def test_the_expert_heads_straight_for_a_clear_target_and_replanning_each_step_reaches_a_blocked_one():
+    params = EnvParams()
+    expert = imitate.Expert(params, margin=0.1)
+    clear = Scenario(start=(10.0, 0.0), target=(0.0, 10.0), obstacles=())
+    env = gym.make("TwoLinkArmObstacles-v0", scenario=clear)
+    obs, _ = env.reset(seed=0)
+    label = expert.label(obs[None])[0]
+    np.testing.assert_allclose(label, np.array([-1.0, 1.0]) / np.sqrt(2.0), atol=1e-9)
+    # An obstacle on the straight line: the expert, asked afresh at every pose, goes round it.
+    blocked = Scenario(start=(10.0, 0.0), target=(0.0, 10.0), obstacles=((5.2, 5.2, 0.8),))
+    env = gym.make("TwoLinkArmObstacles-v0", scenario=blocked)
+    obs, _ = env.reset(seed=0)
+    first = expert.label(obs[None])[0]
+    assert abs(np.dot(first, np.array([-1.0, 1.0]) / np.sqrt(2.0))) < 0.999  # not straight at it
+    for _ in range(300):
+        obs, _, terminated, truncated, info = env.step(expert.label(obs[None])[0].astype(np.float32))
+        assert info["clearance"] > 0.05  # it keeps (about) its margin all the way
+        if terminated or truncated:
+            break
+    assert info["termination_reason"] == "success"
+    # The straight path is 14.1 m less the 0.2 m disk; the detour adds little at 1 m/s and 0.1 s.
+    assert info["time"] < 15.5
+
+
+def _observation(obstacles):
+    env = gym.make("TwoLinkArmObstacles-v0", scenario=Scenario(start=(10.0, 0.0), target=(0.0, 10.0),
+                                                              obstacles=tuple(obstacles)))  # fmt: skip
+    obs, _ = env.reset(seed=0)
+    return obs
+
+
+def test_the_extractor_ignores_the_order_of_the_obstacles_and_the_empty_slots():
+    extractor = ObstacleSetExtractor(gym.make("TwoLinkArmObstacles-v0").observation_space)
+    obstacles = [(0.0, 9.0, 0.5), (-8.0, 4.0, 0.7), (6.0, 8.0, 0.4)]
+    a = _observation(obstacles)
+    b = _observation(obstacles[::-1])
+    assert not np.array_equal(a, b)
+    with torch.no_grad():
+        fa, fb = extractor(torch.as_tensor(a[None])), extractor(torch.as_tensor(b[None]))
+    torch.testing.assert_close(fa, fb, atol=1e-6, rtol=1e-6)
+    # Slots and their presence flag: a present slot changes the output, an empty one never counts.
+    c = a.copy()
+    c[HEAD_SIZE + 3 * len(SLOT_FIELDS) : HEAD_SIZE + 4 * len(SLOT_FIELDS)] = [4.0, 4.0, 0.3, 0.0, 48.0, 0, 0]
+    with torch.no_grad():
+        torch.testing.assert_close(extractor(torch.as_tensor(c[None])), fa, atol=1e-6, rtol=1e-6)
+
+
+def test_the_extractor_measures_link_1_by_hand():
+    extractor = ObstacleSetExtractor(gym.make("TwoLinkArmObstacles-v0").observation_space)
+    obs = _observation([(-8.0, 4.0, 0.7)])
+    features, present = extractor.obstacle_features(torch.as_tensor(obs[None]))
+    assert present[0].tolist() == [True] + [False] * 7
+    # At the start (10, 0) the elbow is at (l1 cos θ1, l1 sin θ1); link 1 runs from the base to it.
+    elbow = obs[12:14].astype(np.float64)
+    centre = np.array([-8.0, 4.0])
+    along = np.clip(centre @ elbow / (elbow @ elbow), 0, 1)
+    expected = (np.linalg.norm(centre - along * elbow) - 0.7) / 12.0
+    assert features[0, 0, 10].item() == pytest.approx(expected, abs=1e-6)
+    assert features[0, 0, 2].item() == pytest.approx(0.7 / 12.0, abs=1e-7)
+
+
+def test_smoke_imitation_writes_a_model_that_ppo_loads_alone_and_train_ppo_resumes(tmp_path):
+    from stable_baselines3 import PPO
+
+    from train.policy import load_policy
+    from train.ppo import main as ppo_main
+
+    out = tmp_path / "imitate"
+    imitate.main([*SMOKE, "--out", str(out), "--seed", "2", "--log-std", "-1.2"])
+    for name in ("model.zip", "vecnormalize.pkl", "config.json", "command.txt", "evaluations.csv"):
+        assert (out / name).exists(), name
+    with (out / "evaluations.csv").open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [row["round"] for row in rows] == ["0", "1"]
+    assert {f"{name}/success_rate" for name in ("random", "tiny", "unassumed")} <= set(rows[0])
+    assert int(rows[1]["samples"]) > int(rows[0]["samples"])  # the DAgger round added labelled states
+    assert len(list((out / "checkpoints").glob("ppo_*_steps.zip"))) == 2
+    config = json.loads((out / "config.json").read_text())
+    assert config["resolved"]["held_out"] == ["tiny", "unassumed"]
+    assert config["resolved"]["env_kwargs"]["scenario"] == {"random": 1.0, "clutter": 1.0, "near-start": 1.0}
+
+    model = PPO.load(out / "model.zip")  # no statistics needed: the extractor scales by the reach
+    assert model.num_timesteps == int(rows[-1]["timesteps"])
+    assert model.policy.log_std.detach().numpy() == pytest.approx([-1.2, -1.2])
+    obs, _ = gym.make("TwoLinkArmObstacles-v0").reset(seed=1)
+    raw, _ = model.predict(obs, deterministic=True)
+    loaded, _ = load_policy(out).predict(obs)
+    np.testing.assert_array_equal(raw, loaded)
+
+    finetuned = tmp_path / "finetune"
+    ppo_main(["--resume", str(out / "model.zip"), "--out", str(finetuned), "--n-envs", "4",
+              "--total-timesteps", str(model.num_timesteps + 1024), "--eval-freq", "1000000",
+              "--eval-episodes", "4", "--checkpoint-freq", "0", "--no-progress-bar"])  # fmt: skip
+    assert PPO.load(finetuned / "model.zip").num_timesteps == model.num_timesteps + 1024
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--rounds", "-1"], "--rounds must be >= 0"),
+        (["--demo-scenarios", "0"], "--demo-scenarios must be >= 1"),
+        (["--family", "nope"], "--family nope: not a scenario family"),
+        (["--demo-margin", "-0.1"], "--demo-margin must be finite and >= 0"),
+        (["--env-kwarg", "scenario=tiny"], "set by --family"),
+    ],
+)
+def test_bad_imitation_options_exit_with_a_message(tmp_path, capsys, args, message):
+    with pytest.raises(SystemExit):
+        imitate.main([*args, "--out", str(tmp_path / "x")])
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow
+def test_a_short_imitation_stage_lifts_held_out_success_far_above_its_start(tmp_path):
+    """A short stage (400 expert episodes, one DAgger round, ~4 min on 2 cores) from an untrained
+    network: success on the held-out ``tiny`` family rises from its start (0 of 100: an untrained
+    policy stalls) to at least 60 of 100 (measured: see the closing note)."""
+    from arm_nav_env.evaluation import run_episodes, summarize
+    from train.policy import load_policy
+    from train.ppo import eval_scenarios, family_env_kwargs
+
+    out = tmp_path / "short"
+    imitate.main(["--out", str(out), "--demo-scenarios", "400", "--rounds", "1", "--round-scenarios", "200",
+                  "--epochs", "6", "--eval-episodes", "20", "--torch-threads", "1", "--seed", "0"])  # fmt: skip
+    first = sorted((out / "checkpoints").glob("ppo_*_steps.zip"))
+    scenarios = eval_scenarios(100, {}, "tiny")
+    kwargs = family_env_kwargs({}, "tiny")
+    from stable_baselines3 import PPO
+
+    untrained = PPO("MlpPolicy", gym.make("TwoLinkArmObstacles-v0"), seed=0)
+    start = summarize(run_episodes(untrained, scenarios, env_kwargs=kwargs))["success_rate"]["value"]
+    end = summarize(run_episodes(load_policy(out), scenarios, env_kwargs=kwargs))["success_rate"]["value"]
+    assert first and start <= 0.05 and end >= 0.6

@@ -1,0 +1,105 @@
+"""A permutation-invariant features extractor for SB3 policies: the obstacles as a set (Deep Sets).
+
+An MLP on the flat observation must learn the same thing once per slot and sees
+slots 6–8 empty in most scenarios; here one small network reads every obstacle
+in the arm's frame (its offset from the end-effector and the elbow, both links'
+clearances) and the slots are pooled by max and mean over the present ones, so
+the policy does not depend on the order or the count of the obstacles. Scales
+are fixed (lengths divided by the reach), so no statistics need to travel with a
+model: ``PPO.load`` alone gives the trained policy.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import torch
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+
+from arm_nav_env.observation import ARM_FIELDS, HEAD_SIZE, SLOT_FIELDS, TASK_FIELDS
+
+_ARM = {name: index for index, name in enumerate(ARM_FIELDS)}
+_TASK = {name: len(ARM_FIELDS) + index for index, name in enumerate(TASK_FIELDS)}
+_SLOT = {name: index for index, name in enumerate(SLOT_FIELDS)}
+OBSTACLE_FEATURES = 15
+"""Inputs of the per-obstacle network (see :meth:`ObstacleSetExtractor.obstacle_features`)."""
+
+
+class ObstacleSetExtractor(BaseFeaturesExtractor):
+    """The arm's fields, and max- and mean-pooled embeddings of the present obstacles.
+
+    Args:
+        observation_space: the env's (``19 + 7 * max_obstacles`` entries).
+        reach: ``l1 + l2``, m; every length is divided by it.
+        hidden: width of the per-obstacle network's two layers.
+    """
+
+    def __init__(self, observation_space: gym.spaces.Box, reach: float = 12.0, hidden: int = 128) -> None:
+        size = observation_space.shape[0]
+        if (size - HEAD_SIZE) % len(SLOT_FIELDS) or size <= HEAD_SIZE:
+            raise ValueError(f"observation of {size} entries is not 19 + 7 * max_obstacles")
+        super().__init__(observation_space, HEAD_SIZE + 2 * hidden)
+        self.max_obstacles = (size - HEAD_SIZE) // len(SLOT_FIELDS)
+        self.reach = float(reach)
+        self.obstacle_net = nn.Sequential(
+            nn.Linear(OBSTACLE_FEATURES, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU()
+        )
+
+    def arm_features(self, obs: torch.Tensor) -> torch.Tensor:
+        """The 19 head fields with lengths in units of the reach."""
+        head = obs[:, :HEAD_SIZE].clone()
+        unitless = [_ARM[name] for name in ARM_FIELDS if name.startswith(("cos", "sin", "target_direction"))]
+        scale = torch.full((HEAD_SIZE,), self.reach, dtype=obs.dtype, device=obs.device)
+        scale[unitless] = 1.0
+        return head / scale
+
+    def obstacle_features(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per slot ``(N, K, 15)`` features and its presence mask ``(N, K)``.
+
+        Centre, radius; centre relative to the end-effector, the elbow and the
+        target; the surface's distance to the end-effector; link 1's and link 2's
+        clearance (link 2's also as a near-field ``exp(−c / 0.25 m)``) and link 2's
+        away vector. Lengths are divided by the reach.
+        """
+        slots = obs[:, HEAD_SIZE:].reshape(-1, self.max_obstacles, len(SLOT_FIELDS))
+        present = slots[..., _SLOT["present"]] > 0.5
+        centre = slots[..., [_SLOT["x"], _SLOT["y"]]]
+        radius = slots[..., _SLOT["radius"]]
+        end = obs[:, None, [_ARM["end_effector_x"], _ARM["end_effector_y"]]]
+        elbow = obs[:, None, [_ARM["elbow_x"], _ARM["elbow_y"]]]
+        target = obs[:, None, [_TASK["target_x"], _TASK["target_y"]]]
+        # Link 1 runs from the base (origin) to the elbow.
+        along = ((centre * elbow).sum(-1) / (elbow * elbow).sum(-1).clamp_min(1e-9)).clamp(0.0, 1.0)
+        link1 = torch.linalg.vector_norm(centre - along[..., None] * elbow, dim=-1) - radius
+        link2 = slots[..., _SLOT["clearance"]]
+        surface = torch.linalg.vector_norm(centre - end, dim=-1) - radius
+        lengths = torch.cat(
+            (
+                centre,
+                radius[..., None],
+                centre - end,
+                centre - elbow,
+                centre - target,
+                surface[..., None],
+                link1[..., None],
+                link2[..., None],
+            ),
+            dim=-1,
+        )
+        near = torch.exp(-link2.clamp_min(0.0) / 0.25)[..., None]
+        away = slots[..., [_SLOT["away_x"], _SLOT["away_y"]]]
+        away = away / torch.linalg.vector_norm(away, dim=-1, keepdim=True).clamp_min(1e-6)
+        features = torch.cat(
+            (lengths.clamp(-4 * self.reach, 4 * self.reach) / self.reach, near, away), dim=-1
+        )
+        return features, present
+
+    def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        features, present = self.obstacle_features(observations)
+        embedded = self.obstacle_net(features)
+        mask = present[..., None].to(embedded.dtype)
+        count = mask.sum(1).clamp_min(1.0)
+        mean = (embedded * mask).sum(1) / count
+        # Embeddings are >= 0 (ReLU), so masking by 0 leaves the max over the present ones (0 if none).
+        largest = (embedded * mask).amax(1)
+        return torch.cat((self.arm_features(observations), largest, mean), dim=-1)

@@ -1,0 +1,438 @@
+"""Behaviour cloning from the planner with DAgger: a PPO policy that starts where the ceiling is.
+
+Stage 1 of the shipped model (stage 2 fine-tunes it with ``train.ppo --resume``).
+The expert is :class:`baselines.PlannerPolicy` keeping ``demo_margin`` from every
+obstacle (falling back to the planner's default margin, then to none, where the
+wider one finds no path). Round 0 rolls the expert out on the training mixture;
+each DAgger round rolls the *learner* out and labels the states it visits with
+the expert's action from there (a fresh plan from the visited pose), so the
+policy learns to recover from its own mistakes. After the last round the critic
+is fitted to the learner's normalised discounted returns, so PPO's first updates
+start from a sensible value function. The result is an SB3 ``PPO`` model with its
+``VecNormalize`` statistics, which ``train.ppo --resume`` continues::
+
+    python -m train.imitate --out runs/imitate
+    python -m train.ppo --resume runs/imitate/model.zip --out runs/finetune ...
+
+The held-out families (:data:`HELD_OUT`) never appear in training; every round is
+evaluated on a fixed set of every family (``evaluations.csv``).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import shlex
+import sys
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+TRAINING_FAMILIES = ("random", "clutter", "near-start")
+"""The families the shipped model trains on (``random`` with 0–4 obstacles, so counts 0–8 are covered)."""
+HELD_OUT = ("tiny", "unassumed")
+"""Families no stage of the shipped model trains on: their rows of ``arm-nav compare`` measure generalisation."""
+FINETUNE_HYPERPARAMS = Path(__file__).with_name("hyperparams") / "ppo-finetune.yml"
+
+
+@dataclass
+class Args:
+    """Command-line options of ``python -m train.imitate``."""
+
+    out: Path = Path("runs/imitate")
+    """Run folder: config, command, checkpoints per round, evaluations.csv, the final model."""
+    force: bool = False
+    """Reuse a run folder that is not empty."""
+    family: list[str] = field(default_factory=lambda: list(TRAINING_FAMILIES))
+    """Scenario families of the training mixture (equal weights)."""
+    min_random_obstacles: int = 0
+    """Fewest obstacles of the random family in training."""
+    demo_scenarios: int = 5000
+    """Scenarios the expert is rolled out on in round 0."""
+    rounds: int = 2
+    """DAgger rounds after round 0."""
+    round_scenarios: int = 1500
+    """Scenarios the learner is rolled out on per DAgger round."""
+    label_every: int = 3
+    """Label every this many visited steps of a learner's episode (each label is a fresh plan)."""
+    rollout_steps: int = 400
+    """Longest episode of a DAgger round, steps."""
+    demo_margin: float = 0.1
+    """Clearance the expert keeps to every obstacle, m."""
+    epochs: int = 10
+    """Passes over the demonstrations after round 0."""
+    round_epochs: int = 4
+    """Passes over the aggregated data after each DAgger round (the network is warm by then)."""
+    batch_size: int = 2048
+    """Samples per gradient step."""
+    learning_rate: float = 1e-3
+    """Adam's step size for the actor and the critic."""
+    log_std: float = -1.6
+    """The Gaussian's log standard deviation the saved policy explores with in PPO."""
+    eval_episodes: int = 200
+    """Scenarios per family of the fixed evaluation sets (seed train.ppo.EVAL_SEED)."""
+    seed: int = 0
+    """Seed of the scenarios, the network and the sampling."""
+    torch_threads: int = 0
+    """Torch CPU threads (0: torch's default); pin it to reproduce a run."""
+    hyperparams: Path = FINETUNE_HYPERPARAMS
+    """The PPO hyperparameters (and network) the saved model carries into fine-tuning."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Keyword arguments of the env (rewards for the critic), as train.ppo's ``--env-kwarg``."""
+
+
+def _problem(args: Args) -> str | None:
+    from arm_nav_env.files import OutputExistsError
+    from arm_nav_env.scenario import FAMILIES
+
+    for name in ("demo_scenarios", "round_scenarios", "label_every", "rollout_steps", "epochs", "round_epochs",
+                 "batch_size", "eval_episodes"):  # fmt: skip
+        if getattr(args, name) < 1:
+            return f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}"
+    for name in ("rounds", "torch_threads", "min_random_obstacles"):
+        if getattr(args, name) < 0:
+            return f"--{name.replace('_', '-')} must be >= 0, got {getattr(args, name)}"
+    if not (args.demo_margin >= 0 and np.isfinite(args.demo_margin)):
+        return f"--demo-margin must be finite and >= 0, got {args.demo_margin}"
+    if not (args.learning_rate > 0 and np.isfinite(args.learning_rate)):
+        return f"--learning-rate must be finite and > 0, got {args.learning_rate}"
+    for name in args.family:
+        if name not in FAMILIES:
+            return f"--family {name}: not a scenario family; known: {', '.join(sorted(FAMILIES))}"
+    if "scenario" in args.env_kwargs:
+        return "--env-kwarg scenario=...: the training scenarios are set by --family"
+    out = Path(args.out)
+    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not args.force)):
+        return str(
+            OutputExistsError(f"--out {out} already exists and is not empty; pass --force to reuse it")
+        )
+    return None
+
+
+def parse_args(argv: list[str] | None = None) -> Args:
+    """:class:`Args` from the command line, checked before anything runs."""
+    from train.options import parse_options
+
+    return parse_options(
+        Args,
+        argv,
+        prog="python -m train.imitate",
+        description=__doc__.split("\n\n")[0],
+        kinds={"out": Path, "hyperparams": Path},
+        problem=_problem,
+    )
+
+
+def training_env_kwargs(args: Args) -> dict[str, Any]:
+    """The env's keyword arguments in training: the mixture of ``--family`` plus ``--env-kwarg``."""
+    from arm_nav_env.scenario import FAMILIES
+
+    kwargs: dict[str, Any] = {
+        "scenario": {name: 1.0 for name in args.family},
+        "min_random_obstacles": args.min_random_obstacles,
+        **args.env_kwargs,
+    }
+    if not all(FAMILIES[name].assumption_1 for name in args.family):
+        kwargs["enforce_assumption_1"] = False
+    return kwargs
+
+
+class Expert:
+    """The planner's action from any pose: a fresh plan from where the arm is, widest margin first."""
+
+    def __init__(self, params: Any, margin: float) -> None:
+        from baselines.planner import Planner
+
+        arm = {"l1": params.l1, "l2": params.l2, "singularity_margin": params.singularity_margin,
+               "v_max": params.v_max}  # fmt: skip
+        default = Planner()
+        margins = sorted({margin, default.margin, 0.0}, reverse=True)
+        # Only the default margin refines its grid where no path is found: a wider or a zero margin
+        # that fails gives way at once (a failed search at h/2 costs up to half a second).
+        self.planners = [
+            Planner(**arm, margin=m, refinements=default.refinements if m == default.margin else 0)
+            for m in margins
+        ]
+        self.step = params.v_max * params.dt
+        self.max_obstacles = params.max_obstacles
+
+    def plans(self, scenarios: list[Any]) -> list[Any]:
+        """Plans of ``scenarios`` from their starts."""
+        from baselines.planner import plan_with_fallback
+
+        return plan_with_fallback(self.planners, scenarios)
+
+    def label(self, observations: np.ndarray) -> np.ndarray:
+        """The expert's action for each observation row; NaN rows where no margin finds a path."""
+        from arm_nav_env.observation import unpack_observation
+        from baselines.planner import follow_paths, scenario_of_observation
+
+        fields = unpack_observation(observations, self.max_obstacles)
+        positions = np.stack((fields.end_effector_x, fields.end_effector_y), axis=-1).astype(np.float64)
+        scenarios = [
+            replace(scenario_of_observation(fields, row), start=tuple(positions[row]))
+            for row in range(len(observations))
+        ]
+        plans = self.plans(scenarios)
+        actions = follow_paths(plans, positions, self.step)
+        actions[[not plan.solvable for plan in plans]] = np.nan
+        return actions
+
+
+@dataclass
+class Rollouts:
+    """What one round recorded: observations, the acting policy's actions, rewards, episode ends."""
+
+    observations: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    episode: np.ndarray
+    """Index of each row's episode (rows of one episode are consecutive in time)."""
+    steps: int
+
+
+def roll_out(policy: Any, scenarios: list[Any], env_kwargs: dict[str, Any], max_steps: int) -> Rollouts:
+    """Run ``policy`` once on each scenario (deterministic), recording every step of every episode."""
+    from gymnasium.vector import AutoresetMode
+
+    from arm_nav_env import TwoLinkArmObstaclesVectorEnv
+
+    observations, actions, rewards, episodes = [], [], [], []
+    for first in range(0, len(scenarios), 512):
+        chunk = scenarios[first : first + 512]
+        env = TwoLinkArmObstaclesVectorEnv(
+            num_envs=len(chunk), autoreset_mode=AutoresetMode.SAME_STEP,
+            **{**env_kwargs, "scenario": "random", "max_episode_steps": max_steps},
+        )  # fmt: skip
+        obs, _ = env.reset(seed=0, options={"scenario": chunk})
+        active = np.ones(len(chunk), dtype=bool)
+        while active.any():
+            action, _ = policy.predict(obs, deterministic=True)
+            action = np.asarray(action, dtype=np.float32).reshape(len(chunk), 2)
+            rows = np.flatnonzero(active)
+            next_obs, reward, terminated, truncated, _ = env.step(action)
+            observations.append(obs[rows])
+            actions.append(action[rows])
+            rewards.append(reward[rows])
+            episodes.append(first + rows)
+            active &= ~(terminated | truncated)
+            obs = next_obs
+        env.close()
+    order = np.argsort(np.concatenate(episodes), kind="stable")  # episode-major, time order kept
+    return Rollouts(
+        np.concatenate(observations)[order],
+        np.concatenate(actions)[order],
+        np.concatenate(rewards)[order],
+        np.concatenate(episodes)[order],
+        sum(len(rows) for rows in episodes),
+    )
+
+
+def discounted(rewards: np.ndarray, episode: np.ndarray, gamma: float, *, forward: bool) -> np.ndarray:
+    """Per-row discounted sums within each episode: of the rewards to come (``forward=False``, the
+    return-to-go a critic predicts) or of those so far (``forward=True``, VecNormalize's running return)."""
+    out = np.empty(len(rewards))
+    rows = range(len(rewards)) if forward else range(len(rewards) - 1, -1, -1)
+    total, previous = 0.0, -1
+    for row in rows:
+        if episode[row] != previous:
+            total, previous = 0.0, episode[row]
+        total = gamma * total + rewards[row]
+        out[row] = total
+    return out
+
+
+def fit(
+    model: Any, inputs: np.ndarray, targets: np.ndarray, *, part: str, epochs: int, batch_size: int,
+    learning_rate: float, rng: np.random.Generator,
+) -> float:  # fmt: skip
+    """Regress the policy's mean action (``part="actor"``) or its value (``"critic"``) on ``targets``
+    by mean squared error; returns the last epoch's mean loss."""
+    import torch
+
+    policy = model.policy
+    actor = part == "actor"
+    extractor = (
+        policy.features_extractor
+        if policy.share_features_extractor
+        else (policy.pi_features_extractor if actor else policy.vf_features_extractor)
+    )
+    head = (policy.mlp_extractor.policy_net, policy.action_net) if actor else (
+        policy.mlp_extractor.value_net, policy.value_net)  # fmt: skip
+    # A shared extractor belongs to the actor: fitting the critic must not move the policy.
+    trained = [*head, *([] if policy.share_features_extractor and not actor else [extractor])]
+    parameters = [parameter for module in trained for parameter in module.parameters()]
+    optimiser = torch.optim.Adam(parameters, lr=learning_rate)
+    x_all = torch.as_tensor(inputs, dtype=torch.float32)
+    y_all = torch.as_tensor(targets, dtype=torch.float32)
+    loss_sum = 0.0
+    for _ in range(epochs):
+        order = torch.as_tensor(rng.permutation(len(inputs)))
+        loss_sum, batches = 0.0, 0
+        for begin in range(0, len(inputs), batch_size):
+            pick = order[begin : begin + batch_size]
+            with torch.set_grad_enabled(actor or not policy.share_features_extractor):
+                features = extractor(x_all[pick])
+            if actor:
+                prediction = policy.action_net(policy.mlp_extractor.forward_actor(features))
+            else:
+                prediction = policy.value_net(policy.mlp_extractor.forward_critic(features)).squeeze(-1)
+            loss = torch.nn.functional.mse_loss(prediction, y_all[pick])
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            loss_sum, batches = loss_sum + float(loss.detach()), batches + 1
+        loss_sum /= max(batches, 1)
+    return loss_sum
+
+
+def evaluate(policy: Any, count: int, env_kwargs: dict[str, Any]) -> dict[str, dict[str, float]]:
+    """Success, collision and stalled rate of ``policy`` on every family's fixed evaluation set."""
+    from arm_nav_env.evaluation import run_episodes, summarize
+    from arm_nav_env.scenario import FAMILIES
+    from train.ppo import eval_scenarios, family_env_kwargs
+
+    rates = {}
+    for name in FAMILIES:
+        scenarios = eval_scenarios(count, env_kwargs, name)
+        summary = summarize(run_episodes(policy, scenarios, env_kwargs=family_env_kwargs(env_kwargs, name)))
+        rates[name] = {key: summary[f"{key}_rate"]["value"] for key in ("success", "collision", "stalled")}
+    return rates
+
+
+def imitate(args: Args) -> Path:
+    """Run round 0 and the DAgger rounds; returns the path of the saved model."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from arm_nav_env.core import EnvParams
+    from arm_nav_env.files import prepare_output_dir, write_atomically, write_text
+    from arm_nav_env.sb3 import make_sb3_vec_env
+    from baselines.planner import PlannerPolicy
+    from train.policy import MODEL_FILE, NORMALIZATION_FILE, NormalizedPolicy
+    from train.ppo import _versions, load_hyperparams
+
+    if args.torch_threads:
+        torch.set_num_threads(args.torch_threads)
+    torch.manual_seed(args.seed)
+    rng = np.random.default_rng(args.seed)
+    out = prepare_output_dir(args.out, args.force)
+    env_kwargs = training_env_kwargs(args)
+    params = EnvParams(**env_kwargs)
+    hyper = load_hyperparams(args.hyperparams, "TwoLinkArmObstacles-v0")
+    n_envs = int(hyper.pop("n_envs", 16))
+    hyper.pop("n_timesteps", None)
+    normalize = hyper.pop("normalize", None) or {}
+    normalize = {"norm_obs": True, "norm_reward": True} if normalize is True else dict(normalize)
+    policy_name = hyper.pop("policy", "MlpPolicy")
+    gamma = float(hyper.get("gamma", 0.99))
+    config = {
+        "args": {**asdict(args), "out": str(args.out), "hyperparams": str(args.hyperparams)},
+        "resolved": {
+            "env_kwargs": env_kwargs,
+            "normalize": normalize,
+            "held_out": list(HELD_OUT),
+            "torch_threads": torch.get_num_threads(),
+        },
+        "versions": _versions(),
+    }
+    write_text(out / "config.json", json.dumps(config, indent=2, default=str) + "\n", force=True)
+    write_text(out / "command.txt", shlex.join([sys.executable, "-m", "train.imitate", *sys.argv[1:]]) + "\n",
+               force=True)  # fmt: skip
+
+    venv = VecNormalize(
+        VecMonitor(make_sb3_vec_env(n_envs, seed=args.seed, **env_kwargs)), gamma=gamma, **normalize
+    )
+    model = PPO(policy_name, venv, seed=args.seed, device="cpu", verbose=0, **hyper)
+    with torch.no_grad():
+        model.policy.log_std.fill_(args.log_std)
+
+    expert = Expert(params, args.demo_margin)
+    draw = [params.scenario]
+    began = time.perf_counter()
+
+    # Round 0: the expert's own rollouts.
+    scenarios = params.draw(draw * args.demo_scenarios, rng)
+    teacher = PlannerPolicy(expert.planners[0], dt=params.dt, max_obstacles=params.max_obstacles)
+    teacher.add_plans(scenarios, expert.plans(scenarios))
+    demos = roll_out(teacher, scenarios, env_kwargs, args.rollout_steps)
+    inputs, labels, collected = demos.observations, demos.actions, demos.steps
+    stats = None
+    if venv.norm_obs:  # fixed at the demonstrations' statistics while imitating
+        stats = RunningMeanStd(shape=inputs.shape[1:])
+        stats.update(inputs.astype(np.float64))
+        venv.obs_rms = stats
+    frozen = NormalizedPolicy(model, stats, venv.clip_obs, venv.epsilon)
+    rows: list[dict[str, Any]] = []
+    for round_index in range(args.rounds + 1):
+        if round_index > 0:
+            scenarios = params.draw(draw * args.round_scenarios, rng)
+            visited = roll_out(frozen, scenarios, env_kwargs, args.rollout_steps)
+            within = np.arange(len(visited.episode)) - np.searchsorted(visited.episode, visited.episode)
+            picked = visited.observations[within % args.label_every == 0]
+            new_labels = expert.label(picked)
+            kept = np.isfinite(new_labels).all(axis=1)
+            inputs = np.concatenate((inputs, picked[kept]))
+            labels = np.concatenate((labels, new_labels[kept]))
+            collected += visited.steps
+        loss = fit(
+            model, frozen.normalize(inputs), labels, part="actor", epochs=args.round_epochs if round_index else args.epochs,
+            batch_size=args.batch_size, learning_rate=args.learning_rate, rng=rng,
+        )  # fmt: skip
+        rates = evaluate(frozen, args.eval_episodes, env_kwargs)
+        row = {"round": round_index, "timesteps": collected, "samples": len(inputs), "actor_loss": loss,
+               "seconds": round(time.perf_counter() - began, 1)}  # fmt: skip
+        for name, values in rates.items():
+            row.update({f"{name}/{key}_rate": value for key, value in values.items()})
+        rows.append(row)
+        print(
+            f"round {round_index}: {len(inputs):,d} samples, loss {loss:.4f}, "
+            + ", ".join(f"{n} {v['success']:.3f}/{v['collision']:.3f}" for n, v in rates.items())
+            + f" ({row['seconds']:.0f} s)",
+            flush=True,
+        )
+        model.num_timesteps = collected
+        checkpoint = out / "checkpoints" / f"ppo_{collected}_steps.zip"
+        write_atomically(checkpoint, lambda tmp: model.save(tmp), force=True)
+        write_atomically(checkpoint.with_name(f"ppo_vecnormalize_{collected}_steps.pkl"),
+                         lambda tmp: venv.save(str(tmp)), force=True)  # fmt: skip
+
+    # The critic: the learner's normalised discounted returns, as PPO's VecNormalize will scale them.
+    scenarios = params.draw(draw * args.round_scenarios, rng)
+    own = roll_out(frozen, scenarios, env_kwargs, args.rollout_steps)
+    returns = RunningMeanStd(shape=())
+    returns.update(discounted(own.rewards, own.episode, gamma, forward=True))
+    venv.ret_rms = returns
+    scaled = np.clip(own.rewards / np.sqrt(returns.var + venv.epsilon), -venv.clip_reward, venv.clip_reward)
+    targets = discounted(scaled, own.episode, gamma, forward=False)
+    value_loss = fit(
+        model, frozen.normalize(own.observations), targets, part="critic", epochs=args.epochs,
+        batch_size=args.batch_size, learning_rate=args.learning_rate, rng=rng,
+    )  # fmt: skip
+    print(f"critic: {len(targets):,d} returns, loss {value_loss:.4f}", flush=True)
+
+    path = out / "evaluations.csv"
+    with path.open("w", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    model.num_timesteps = collected  # fine-tuning counts on from the steps imitation collected
+    write_atomically(out / MODEL_FILE, lambda tmp: model.save(tmp), force=True)
+    write_atomically(out / NORMALIZATION_FILE, lambda tmp: venv.save(str(tmp)), force=True)
+    venv.close()
+    print(f"imitated the planner on {collected:,d} steps; model at {out / MODEL_FILE}")
+    return out / MODEL_FILE
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command-line entry point."""
+    imitate(parse_args(argv))
+
+
+if __name__ == "__main__":
+    main()
