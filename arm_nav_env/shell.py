@@ -29,6 +29,7 @@ class ArmNavShell:
     render_mode: str | None
     metadata: dict[str, Any]
     _state: State | None
+    _renderer: Any = None  # a class default, so closing a half-built env (Gymnasium 1.2's __del__) is a no-op
 
     def _setup_shell(self, params: EnvParams, render_mode: str | None) -> None:
         if render_mode is not None and render_mode not in RENDER_MODES:

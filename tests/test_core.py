@@ -158,8 +158,11 @@ def test_gymnasium_vector_normalize_observation_runs_in_next_step_mode():
     for _ in range(30):
         obs, *_ = env.step(np.random.default_rng(0).uniform(-1, 1, (4, 2)))
     assert obs.shape == (4, 75) and np.isfinite(obs).all()
-    with pytest.raises(ValueError, match="NEXT_STEP"):
+    # Gymnasium refuses a SAME_STEP env under it: 1.4 with a ValueError naming NEXT_STEP, 1.2 by an assert.
+    with pytest.raises((ValueError, AssertionError), match="NEXT_STEP" if gym.__version__ >= "1.3" else None):
         NormalizeObservation(TwoLinkArmObstaclesVectorEnv(num_envs=2, autoreset_mode=AutoresetMode.SAME_STEP))
+    # The mode is each env's own: a SAME_STEP env leaves the next NEXT_STEP env's metadata alone.
+    assert TwoLinkArmObstaclesVectorEnv(num_envs=2).metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
 
 
 def test_info_arrays_are_fresh_and_masks_are_separate():
