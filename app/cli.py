@@ -58,8 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--policy",
         action="append",
         default=None,
-        help="policy to evaluate: lyapunov, lyapunov-as-printed, planner, random, ppo (the shipped model) or a "
-        "model path, each optionally followed by +filter (the safety filter); repeat for several (default: "
+        help="policy to evaluate: lyapunov, lyapunov-as-printed, planner, random, ppo (the shipped model), ppo-plain (the earlier one, plain PPO) or a "
+        "model path (an SB3 .zip or run folder, an RLlib checkpoint), each optionally followed by +filter (the safety filter); repeat for several (default: "
         "lyapunov, ppo, planner, lyapunov+filter, ppo+filter)",
     )
     c.add_argument(
@@ -104,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--policy",
         default="lyapunov",
-        help="lyapunov, lyapunov-as-printed, planner, random, ppo (the shipped model) or a saved SB3 model "
+        help="lyapunov, lyapunov-as-printed, planner, random, ppo (the shipped model), ppo-plain (the earlier one, plain PPO) or a saved SB3 model "
         "(.zip or run folder), each optionally followed by +filter (default: lyapunov)",
     )
     r.add_argument(

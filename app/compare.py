@@ -185,12 +185,12 @@ def _run_and_write(
 
 def _described(spec: str, policy: Any) -> str:
     """What ``results.json`` records of a policy: a model's path, else its parameters (``repr``)."""
-    from app.policies import FILTER_SUFFIX, shipped_model
+    from app.policies import FILTER_SUFFIX, SHIPPED_MODELS, shipped_model
 
     base = spec.removesuffix(FILTER_SUFFIX)
     suffix = spec[len(base) :]
-    if base == "ppo":
-        return str(shipped_model()) + suffix
+    if base in SHIPPED_MODELS:
+        return str(shipped_model(base)) + suffix
     return spec if Path(base).exists() else repr(policy)
 
 

@@ -7,18 +7,24 @@ from pathlib import Path
 from typing import Any
 
 
-def shipped_model() -> Path:
-    """The PPO run folder shipped with the package, in rl-zoo3's layout
-    (``train/models/ppo/TwoLinkArmObstacles-v0_1``, installed as package data)."""
-    return Path(str(files("train") / "models" / "ppo" / "TwoLinkArmObstacles-v0_1"))
+SHIPPED_MODELS = {"ppo": 2, "ppo-plain": 1}
+"""The shipped PPO models by policy name: their rl-zoo3 experiment ids (``train/models/ppo/ENV_<id>``).
+``ppo`` imitates the planner and is fine-tuned by PPO on a mixture of families; ``ppo-plain`` is plain PPO
+trained on the random family only (the model shipped before it)."""
+
+
+def shipped_model(name: str = "ppo") -> Path:
+    """The run folder of shipped model ``name`` (a key of :data:`SHIPPED_MODELS`), in rl-zoo3's layout
+    (``train/models/ppo/TwoLinkArmObstacles-v0_<id>``, installed as package data)."""
+    return Path(str(files("train") / "models" / "ppo" / f"TwoLinkArmObstacles-v0_{SHIPPED_MODELS[name]}"))
 
 
 FILTER_SUFFIX = "+filter"
 
 
 def make_policy(spec: str, env: Any) -> tuple[str, Any]:
-    """``(name, policy)`` for ``lyapunov``, ``lyapunov-as-printed``, ``planner``, ``random``, ``ppo`` (the
-    shipped model), a saved SB3 model's path, an RLlib checkpoint folder (``train.rllib_ppo``), or any of those followed by ``+filter`` (wrapped in
+    """``(name, policy)`` for ``lyapunov``, ``lyapunov-as-printed``, ``planner``, ``random``, ``ppo`` and
+    ``ppo-plain`` (the shipped models, :data:`SHIPPED_MODELS`), a saved SB3 model's path, an RLlib checkpoint folder (``train.rllib_ppo``), or any of those followed by ``+filter`` (wrapped in
     :class:`baselines.SafetyFilter`)."""
     if spec.endswith(FILTER_SUFFIX) and len(spec) > len(FILTER_SUFFIX):
         from baselines import SafetyFilter
@@ -38,11 +44,11 @@ def make_policy(spec: str, env: Any) -> tuple[str, Any]:
         return "planner", PlannerPolicy.from_env(env)
     if spec == "random":
         return "random", RandomPolicy(seed=0)
-    path = shipped_model() if spec == "ppo" else Path(spec)
+    path = shipped_model(spec) if spec in SHIPPED_MODELS else Path(spec)
     if not path.exists():
         raise SystemExit(
-            f"--policy {spec!r}: not 'lyapunov', 'lyapunov-as-printed', 'planner', 'random', 'ppo' or an "
-            f"existing model path (any of them may end in {FILTER_SUFFIX!r})"
+            f"--policy {spec!r}: not 'lyapunov', 'lyapunov-as-printed', 'planner', 'random', 'ppo', 'ppo-plain' "
+            f"or an existing model path (any of them may end in {FILTER_SUFFIX!r})"
         )
     from train.rllib_ppo import is_checkpoint
 
@@ -56,10 +62,8 @@ def make_policy(spec: str, env: Any) -> tuple[str, Any]:
         raise SystemExit(
             f"model {path} expects observations of shape {policy.observation_shape}, the env gives {expected}"
         )
-    return (
-        "ppo" if path.resolve() == shipped_model().resolve() else path.stem if path.is_file() else path.name,
-        policy,
-    )
+    shipped = {shipped_model(key).resolve(): key for key in SHIPPED_MODELS}
+    return shipped.get(path.resolve(), path.stem if path.is_file() else path.name), policy
 
 
 def _rllib_policy(path: Path, env: Any) -> Any:

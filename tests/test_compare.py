@@ -102,12 +102,14 @@ def test_the_shipped_model_is_found_through_the_installed_package():
 
     from app.policies import shipped_model
 
-    folder = shipped_model()
-    assert folder == Path(str(files("train"))) / "models" / "ppo" / "TwoLinkArmObstacles-v0_1"
-    # rl-zoo3's layout: ENV.zip, and ENV/ holding the statistics and config.yml.
-    assert (folder / "TwoLinkArmObstacles-v0.zip").is_file()
-    assert (folder / "TwoLinkArmObstacles-v0" / "vecnormalize.pkl").is_file()
-    assert (folder / "TwoLinkArmObstacles-v0" / "config.yml").is_file()
+    models = Path(str(files("train"))) / "models" / "ppo"
+    assert shipped_model() == models / "TwoLinkArmObstacles-v0_2"
+    assert shipped_model("ppo-plain") == models / "TwoLinkArmObstacles-v0_1"
+    for folder in (shipped_model(), shipped_model("ppo-plain")):
+        # rl-zoo3's layout: ENV.zip, and ENV/ holding the statistics and config.yml.
+        assert (folder / "TwoLinkArmObstacles-v0.zip").is_file()
+        assert (folder / "TwoLinkArmObstacles-v0" / "vecnormalize.pkl").is_file()
+        assert (folder / "TwoLinkArmObstacles-v0" / "config.yml").is_file()
 
 
 def test_compare_measures_every_policy_against_the_planners_ceiling(tmp_path, capsys):

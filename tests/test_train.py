@@ -197,9 +197,10 @@ def test_a_short_run_evaluates_once_at_the_end_and_a_resume_keeps_the_better_bes
 def test_a_model_without_its_normalisation_or_with_broken_files_is_named(tmp_path):
     import shutil
 
-    # The shipped model in rl-zoo3's layout, without its statistics.
+    # The plain shipped model (it normalises observations) in rl-zoo3's layout, without its statistics.
+    plain = shipped_model("ppo-plain")
     zoo = tmp_path / "TwoLinkArmObstacles-v0_1"
-    shutil.copytree(shipped_model(), zoo, ignore=shutil.ignore_patterns("stage*"))
+    shutil.copytree(plain, zoo, ignore=shutil.ignore_patterns("stage*"))
     (zoo / "TwoLinkArmObstacles-v0" / "vecnormalize.pkl").unlink()
     with pytest.raises(
         ValueError, match=r"was trained with VecNormalize, but its vecnormalize.pkl is missing"
@@ -208,8 +209,8 @@ def test_a_model_without_its_normalisation_or_with_broken_files_is_named(tmp_pat
     # The same in our run folders' layout, then with broken files.
     run = tmp_path / "ppo"
     run.mkdir()
-    shutil.copy(shipped_model() / "TwoLinkArmObstacles-v0.zip", run / "model.zip")
-    shutil.copy(shipped_model() / "config.json", run / "config.json")
+    shutil.copy(plain / "TwoLinkArmObstacles-v0.zip", run / "model.zip")
+    shutil.copy(plain / "config.json", run / "config.json")
     with pytest.raises(
         ValueError, match=r"was trained with VecNormalize, but its vecnormalize.pkl is missing"
     ):
@@ -217,7 +218,23 @@ def test_a_model_without_its_normalisation_or_with_broken_files_is_named(tmp_pat
     (run / "vecnormalize.pkl").write_bytes(b"not a pickle")
     with pytest.raises(ValueError, match=r"vecnormalize.pkl is not readable VecNormalize statistics"):
         load_policy(run)
-    data = (shipped_model() / "TwoLinkArmObstacles-v0.zip").read_bytes()
+    data = (plain / "TwoLinkArmObstacles-v0.zip").read_bytes()
     (run / "model.zip").write_bytes(data[: len(data) // 2])
     with pytest.raises(ValueError, match=r"model.zip is not a readable SB3 model"):
         load_policy(run)
+
+
+def test_the_shipped_model_needs_no_statistics_so_a_bare_ppo_load_acts_as_load_policy_does():
+    from stable_baselines3 import PPO
+
+    folder = shipped_model()
+    bare = PPO.load(folder / "TwoLinkArmObstacles-v0.zip", device="cpu")
+    env = gym.make_vec("TwoLinkArmObstacles-v0", num_envs=8, vectorization_mode="vector_entry_point")
+    obs, _ = env.reset(seed=3)
+    np.testing.assert_array_equal(bare.predict(obs, deterministic=True)[0], load_policy(folder).predict(obs)[0])
+    # Its VecNormalize file scales rewards only (for fine-tuning); observations are scaled inside the policy.
+    import pickle
+
+    with (folder / "TwoLinkArmObstacles-v0" / "vecnormalize.pkl").open("rb") as handle:
+        stats = pickle.load(handle)
+    assert not stats.norm_obs and stats.norm_reward

@@ -11,19 +11,22 @@ pytest.importorskip("rl_zoo3", reason="needs the 'zoo' extra")
 from app.policies import shipped_model
 
 
-def test_zoo_enjoy_runs_the_shipped_model_with_its_normalisation(tmp_path):
-    folder = shipped_model().parent.parent  # zoo's -f: the folder holding ppo/ENV_1
+@pytest.mark.parametrize("name", ["ppo", "ppo-plain"])
+def test_zoo_enjoy_runs_the_shipped_models_with_their_normalisation(tmp_path, name):
+    from app.policies import SHIPPED_MODELS
+
+    folder = shipped_model(name).parent.parent  # zoo's -f: the folder holding ppo/ENV_<id>
     command = [
         sys.executable, "-m", "rl_zoo3.enjoy", "--algo", "ppo", "--env", "TwoLinkArmObstacles-v0",
-        "--gym-packages", "arm_nav_env", "-f", str(folder), "--exp-id", "1", "-n", "3000",
+        "--gym-packages", "arm_nav_env", "-f", str(folder), "--exp-id", str(SHIPPED_MODELS[name]), "-n", "3000",
         "--no-render", "--deterministic", "--seed", "0", "--num-threads", "1",
     ]  # fmt: skip
     result = subprocess.run(command, capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-3000:]
     episodes = int(re.search(r"(\d+) Episodes", result.stdout).group(1))
     success = float(re.search(r"Success rate: ([\d.]+)%", result.stdout).group(1))
-    # Random scenarios, the shipped model's own distribution (94% in arm-nav compare); without the
-    # statistics it succeeds in almost none.
+    # Random scenarios, a training family of both (ppo-plain: 94% in arm-nav compare; without its
+    # statistics it succeeds in almost none).
     assert episodes >= 20 and success >= 80.0, result.stdout[-2000:]
 
 
@@ -33,7 +36,7 @@ def test_zoo_record_video_runs_through_train_zoo(tmp_path):
     folder = shipped_model().parent.parent
     command = [
         sys.executable, "-m", "train.zoo", "record_video", "--algo", "ppo", "--env", "TwoLinkArmObstacles-v0",
-        "-f", str(folder), "--exp-id", "1", "-n", "60", "--deterministic", "--seed", "0", "-o", str(tmp_path),
+        "-f", str(folder), "--exp-id", "2", "-n", "60", "--deterministic", "--seed", "0", "-o", str(tmp_path),
     ]  # fmt: skip
     result = subprocess.run(command, capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-3000:]

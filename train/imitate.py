@@ -69,7 +69,7 @@ class Args:
     batch_size: int = 2048
     """Samples per gradient step."""
     learning_rate: float = 1e-3
-    """Adam's step size for the actor and the critic."""
+    """Adam's initial step size for the actor and the critic (decayed linearly to 0 within each fit)."""
     log_std: float = -1.6
     """The Gaussian's log standard deviation the saved policy explores with in PPO."""
     eval_episodes: int = 200
@@ -266,6 +266,9 @@ def fit(
     trained = [*head, *([] if policy.share_features_extractor and not actor else [extractor])]
     parameters = [parameter for module in trained for parameter in module.parameters()]
     optimiser = torch.optim.Adam(parameters, lr=learning_rate)
+    steps = epochs * -(-len(inputs) // batch_size)
+    # Linear decay to 0: the last iterate is what is saved, so it must not carry a full step's noise.
+    schedule = torch.optim.lr_scheduler.LambdaLR(optimiser, lambda step: 1.0 - step / steps)
     x_all = torch.as_tensor(inputs, dtype=torch.float32)
     y_all = torch.as_tensor(targets, dtype=torch.float32)
     loss_sum = 0.0
@@ -284,6 +287,7 @@ def fit(
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
+            schedule.step()
             loss_sum, batches = loss_sum + float(loss.detach()), batches + 1
         loss_sum /= max(batches, 1)
     return loss_sum

@@ -5,7 +5,7 @@ env id up in its own table (a prefixed ``arm_nav_env:...`` id raises
 ``KeyError``), so it cannot import the package. This runs any of its scripts
 (``record_video``, ``enjoy``, ``train``) after importing ``arm_nav_env``::
 
-    python -m train.zoo record_video --algo ppo --env TwoLinkArmObstacles-v0 -f train/models --exp-id 1 -n 500
+    python -m train.zoo record_video --algo ppo --env TwoLinkArmObstacles-v0 -f train/models --exp-id 2 -n 500
 """
 
 from __future__ import annotations
