@@ -6,7 +6,6 @@ from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
-
 SHIPPED_MODELS = {"ppo": 2, "ppo-plain": 1}
 """The shipped PPO models by policy name: their rl-zoo3 experiment ids (``train/models/ppo/ENV_<id>``).
 ``ppo`` imitates the planner and is fine-tuned by PPO on a mixture of families; ``ppo-plain`` is plain PPO

@@ -100,7 +100,10 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         self.num_threads = num_threads
         self.autoreset_mode = autoreset_mode_of(autoreset_mode)
         self._setup_shell(EnvParams(scenario=scenario, **params), render_mode)
-        self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}  # this env's, not the class's
+        self.metadata = {
+            **self.metadata,
+            "autoreset_mode": self.autoreset_mode,
+        }  # this env's, not the class's
         self.max_episode_steps = self.params.max_episode_steps
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         low, high = self.params.observation_bounds()

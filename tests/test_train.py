@@ -231,7 +231,9 @@ def test_the_shipped_model_needs_no_statistics_so_a_bare_ppo_load_acts_as_load_p
     bare = PPO.load(folder / "TwoLinkArmObstacles-v0.zip", device="cpu")
     env = gym.make_vec("TwoLinkArmObstacles-v0", num_envs=8, vectorization_mode="vector_entry_point")
     obs, _ = env.reset(seed=3)
-    np.testing.assert_array_equal(bare.predict(obs, deterministic=True)[0], load_policy(folder).predict(obs)[0])
+    np.testing.assert_array_equal(
+        bare.predict(obs, deterministic=True)[0], load_policy(folder).predict(obs)[0]
+    )
     # Its VecNormalize file scales rewards only (for fine-tuning); observations are scaled inside the policy.
     import pickle
 

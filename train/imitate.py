@@ -85,8 +85,8 @@ class Args:
 
 
 def _problem(args: Args) -> str | None:
-    from arm_nav_env.files import OutputExistsError
     from arm_nav_env.scenario import FAMILIES
+    from train.options import output_problem
 
     for name in ("demo_scenarios", "round_scenarios", "label_every", "rollout_steps", "epochs", "round_epochs",
                  "batch_size", "eval_episodes"):  # fmt: skip
@@ -104,12 +104,7 @@ def _problem(args: Args) -> str | None:
             return f"--family {name}: not a scenario family; known: {', '.join(sorted(FAMILIES))}"
     if "scenario" in args.env_kwargs:
         return "--env-kwarg scenario=...: the training scenarios are set by --family"
-    out = Path(args.out)
-    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not args.force)):
-        return str(
-            OutputExistsError(f"--out {out} already exists and is not empty; pass --force to reuse it")
-        )
-    return None
+    return output_problem(args.out, args.force)
 
 
 def parse_args(argv: list[str] | None = None) -> Args:

@@ -8,6 +8,7 @@ import inspect
 import itertools
 from collections.abc import Callable
 from dataclasses import fields
+from pathlib import Path
 from typing import Any, TypeVar
 
 import yaml
@@ -84,3 +85,15 @@ def field_docs(cls: type) -> dict[str, str]:
             text = " ".join(str(following.value.value).split()).replace("``", "")  # type: ignore[attr-defined]
             docs[node.target.id] = text  # type: ignore[union-attr]
     return docs
+
+
+def output_problem(out: Path, force: bool) -> str | None:
+    """The refusal of an existing, non-empty ``--out`` without ``--force`` (nothing a user wrote is lost)."""
+    from arm_nav_env.files import OutputExistsError
+
+    out = Path(out)
+    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not force)):
+        return str(
+            OutputExistsError(f"--out {out} already exists and is not empty; pass --force to reuse it")
+        )
+    return None

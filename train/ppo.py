@@ -93,7 +93,7 @@ def _problem(args: Args) -> str | None:
     from dataclasses import fields as dataclass_fields
 
     from arm_nav_env.core import EnvParams
-    from arm_nav_env.files import OutputExistsError
+    from train.options import output_problem
 
     for name, value, minimum in (
         ("--n-envs", args.n_envs, 1),
@@ -115,14 +115,7 @@ def _problem(args: Args) -> str | None:
         EnvParams(**{k: v for k, v in args.env_kwargs.items() if k not in VECTOR_ENV_ONLY})
     except ValueError as error:
         return f"--env-kwarg: {error}"
-    out = Path(args.out)
-    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not args.force)):
-        return str(
-            OutputExistsError(
-                f"--out {out} already exists and is not empty; pass --force to reuse it (to resume)"
-            )
-        )
-    return None
+    return output_problem(args.out, args.force)
 
 
 def load_hyperparams(path: Path, env_id: str) -> dict[str, Any]:

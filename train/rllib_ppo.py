@@ -67,7 +67,7 @@ class Args:
 
 def _problem(args: Args) -> str | None:
     from arm_nav_env.core import EnvParams
-    from arm_nav_env.files import OutputExistsError
+    from train.options import output_problem
 
     for name in ("iterations", "num_envs_per_runner", "train_batch_size", "minibatch_size", "num_epochs"):
         if getattr(args, name) < 1:
@@ -80,12 +80,7 @@ def _problem(args: Args) -> str | None:
         EnvParams(**args.env_kwargs)
     except (TypeError, ValueError) as error:
         return f"--env-kwarg: {error}"
-    out = Path(args.out)
-    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not args.force)):
-        return str(
-            OutputExistsError(f"--out {out} already exists and is not empty; pass --force to reuse it")
-        )
-    return None
+    return output_problem(args.out, args.force)
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
