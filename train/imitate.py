@@ -358,11 +358,8 @@ def imitate(args: Args) -> Path:
     # Round 0: the expert's own rollouts.
     scenarios = params.draw(draw * args.demo_scenarios, rng)
     teacher = PlannerPolicy(expert.planners[0], dt=params.dt, max_obstacles=params.max_obstacles)
-    plans = expert.plans(scenarios)
-    teacher.add_plans(scenarios, plans)
-    # An unsolvable scenario's demonstration is standing still for a whole episode: not a lesson.
-    solvable = [scenario for scenario, plan in zip(scenarios, plans, strict=True) if plan.solvable]
-    demos = roll_out(teacher, solvable, env_kwargs, args.rollout_steps)
+    teacher.add_plans(scenarios, expert.plans(scenarios))
+    demos = roll_out(teacher, scenarios, env_kwargs, args.rollout_steps)
     inputs, labels, collected = demos.observations, demos.actions, demos.steps
     stats = None
     if venv.norm_obs:  # fixed at the demonstrations' statistics while imitating
