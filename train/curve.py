@@ -48,12 +48,11 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     families = args.family or ["random"]
 
-    from arm_nav_env.evaluation import run_episodes, summarize
     from arm_nav_env.files import check_writable, write_text
     from arm_nav_env.plotting import plt, save_figure
     from baselines import LyapunovPolicy
     from train.policy import load_policy
-    from train.ppo import eval_scenarios, family_env_kwargs
+    from train.ppo import eval_scenarios, family_rates
 
     check_writable(args.out, args.force)
     found = checkpoints_in(args.checkpoints)
@@ -62,8 +61,8 @@ def main(argv: list[str] | None = None) -> None:
     sets = {name: eval_scenarios(args.episodes, {}, name) for name in families}
 
     def rates(policy: object, name: str) -> tuple[float, float]:
-        summary = summarize(run_episodes(policy, sets[name], env_kwargs=family_env_kwargs({}, name)))
-        return summary["success_rate"]["value"], summary["collision_rate"]["value"]
+        found = family_rates(policy, sets[name], {}, name)
+        return found["success"], found["collision"]
 
     rows = []
     for steps, path in found:

@@ -44,14 +44,16 @@ class ObstacleSetExtractor(BaseFeaturesExtractor):
         self.obstacle_net = nn.Sequential(
             nn.Linear(OBSTACLE_FEATURES, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU()
         )
+        scale = torch.full((HEAD_SIZE,), self.reach)
+        scale[[_ARM[name] for name in ARM_FIELDS if name.startswith(("cos", "sin", "target_direction"))]] = (
+            1.0
+        )
+        # Derived from the reach, so not saved: models saved before it load unchanged.
+        self.register_buffer("head_scale", scale, persistent=False)
 
     def arm_features(self, obs: torch.Tensor) -> torch.Tensor:
         """The 19 head fields with lengths in units of the reach."""
-        head = obs[:, :HEAD_SIZE].clone()
-        unitless = [_ARM[name] for name in ARM_FIELDS if name.startswith(("cos", "sin", "target_direction"))]
-        scale = torch.full((HEAD_SIZE,), self.reach, dtype=obs.dtype, device=obs.device)
-        scale[unitless] = 1.0
-        return head / scale
+        return obs[:, :HEAD_SIZE] / self.head_scale
 
     def obstacle_features(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Per slot ``(N, K, 15)`` features and its presence mask ``(N, K)``.

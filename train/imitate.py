@@ -289,17 +289,14 @@ def fit(
 
 
 def evaluate(policy: Any, count: int, env_kwargs: dict[str, Any]) -> dict[str, dict[str, float]]:
-    """Success, collision and stalled rate of ``policy`` on every family's fixed evaluation set."""
-    from arm_nav_env.evaluation import run_episodes, summarize
+    """Every outcome's rate for ``policy`` on every family's fixed evaluation set."""
     from arm_nav_env.scenario import FAMILIES
-    from train.ppo import eval_scenarios, family_env_kwargs
+    from train.ppo import eval_scenarios, family_rates
 
-    rates = {}
-    for name in FAMILIES:
-        scenarios = eval_scenarios(count, env_kwargs, name)
-        summary = summarize(run_episodes(policy, scenarios, env_kwargs=family_env_kwargs(env_kwargs, name)))
-        rates[name] = {key: summary[f"{key}_rate"]["value"] for key in ("success", "collision", "stalled")}
-    return rates
+    return {
+        name: family_rates(policy, eval_scenarios(count, env_kwargs, name), env_kwargs, name)
+        for name in FAMILIES
+    }
 
 
 def imitate(args: Args) -> Path:
@@ -388,7 +385,7 @@ def imitate(args: Args) -> Path:
         row = {"round": round_index, "timesteps": collected, "samples": len(inputs), "actor_loss": loss,
                "seconds": round(time.perf_counter() - began, 1)}  # fmt: skip
         for name, values in rates.items():
-            row.update({f"{name}/{key}_rate": value for key, value in values.items()})
+            row.update({f"{name}/{key}_rate": values[key] for key in ("success", "collision", "stalled")})
         rows.append(row)
         print(
             f"round {round_index}: {len(inputs):,d} samples, loss {loss:.4f}, "

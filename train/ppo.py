@@ -160,6 +160,14 @@ def eval_scenarios(count: int, env_kwargs: dict[str, Any], family: str = "random
     return params.draw([family] * count, family_rng(EVAL_SEED, family))
 
 
+def family_rates(policy: Any, scenarios: list, env_kwargs: dict[str, Any], family: str) -> dict[str, float]:
+    """Each outcome's rate for ``policy`` (deterministic) on ``scenarios`` of ``family``."""
+    from arm_nav_env.evaluation import OUTCOMES, run_episodes, summarize
+
+    summary = summarize(run_episodes(policy, scenarios, env_kwargs=family_env_kwargs(env_kwargs, family)))
+    return {name: summary[f"{name}_rate"]["value"] for name in OUTCOMES}
+
+
 def family_env_kwargs(env_kwargs: dict[str, Any], family: str) -> dict[str, Any]:
     """``env_kwargs`` for evaluating on ``family``'s fixed set (its scenarios given per episode)."""
     from arm_nav_env.scenario import FAMILIES
