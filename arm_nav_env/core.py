@@ -281,7 +281,7 @@ class EnvParams:
         """A preset name resolved, a mixture built and a :class:`Scenario` validated against the arm;
         ``"random"`` and family names pass (a family that lifts Assumption 1 needs
         ``enforce_assumption_1=False``)."""
-        if isinstance(spec, Mapping) or (isinstance(spec, list | tuple) and not isinstance(spec, Scenario)):
+        if isinstance(spec, Mapping | list | tuple):
             spec = ScenarioMixture.of(spec, where)
         if isinstance(spec, ScenarioMixture) or (isinstance(spec, str) and spec in FAMILIES):
             lifted = not (
@@ -338,7 +338,7 @@ class EnvParams:
                 names[row] = str(spec)
         for mixture, rows in mixtures.items():
             names.update(zip(rows, mixture.choose(rng, len(rows)), strict=True))
-        families: dict[str, list[int]] = {"random": []}  # the random stream draws first, as before mixtures
+        families: dict[str, list[int]] = {}
         for row in sorted(names):
             families.setdefault(names[row], []).append(row)
         for name, rows in families.items():
