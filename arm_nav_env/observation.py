@@ -49,6 +49,19 @@ def _bound(text: str, l1: float, l2: float) -> float:
     return -scale if sign else scale
 
 
+OBSERVATION_ROUNDING = 2.0**-24
+"""Relative error of an observation entry: each is the env's float64 value rounded to float32 (half an ulp)."""
+
+
+def rounding_bound(values: NDArray[np.floating]) -> NDArray[np.float64]:
+    """How far the float64 values behind float32 observation entries ``values`` may lie from them; broadcasts.
+
+    ``|v − v₃₂| ≤ 2⁻²⁴ |v|`` for round-to-nearest, so ``|v| ≤ |v₃₂| / (1 − 2⁻²⁴)``; a margin of 2 on top
+    covers the float64 arithmetic that uses the bound, and a floor the subnormals.
+    """
+    return 2.0 * OBSERVATION_ROUNDING * np.abs(np.asarray(values, dtype=np.float64)) + 1e-40
+
+
 OBSTACLE_CENTRE_BOUND = 2.0
 """Obstacle centres lie within ``±2L`` (scenario validation keeps them there)."""
 CLEARANCE_BOUND = 4.0

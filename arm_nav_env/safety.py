@@ -37,7 +37,7 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
-from arm_nav_env.collision import sweep_is_clear_scalar
+from arm_nav_env.collision import CONTACT_TOLERANCE, sweep_is_clear_scalar
 from arm_nav_env.core import OBSTACLE_COUNT, PARALLEL_MIN_ROWS, TASK_COLUMNS, EnvParams, real_number
 from arm_nav_env.geometry import link_gaps_scalar, singularity_free_radii
 from arm_nav_env.kinematics import elbow_of_cosine_sine_scalar, pose_scalar
@@ -55,9 +55,11 @@ INTERVENTION_THRESHOLD = 1e-6
 """An action the filter moved by more than this (units of ``v_max``) counts as an intervention."""
 SWEEP_MARGIN = 1e-5
 """Clearance (m) the exact sweep keeps, for the float32 rounding of poses read from observations."""
+HUGE_ACTION = 1e30
+"""Entries above this are clipped to norm 1 (the env's clip) before the float32 rounding, which would overflow."""
 _FIRST = len(TASK_COLUMNS)  # where a table row's obstacles start
 # The filter's numbers, in one array: see FilterParams.constants.
-L1, L2, DT, V_MAX, GAMMA, MARGIN, SINGULAR_LEVEL, R_LOW, R_HIGH = range(9)
+L1, L2, DT, V_MAX, GAMMA, MARGIN, SINGULAR_LEVEL, R_LOW, R_HIGH, SIN_FLOOR = range(10)
 
 
 @dataclass(frozen=True)
@@ -108,7 +110,7 @@ class FilterParams:
         return np.array(
             [
                 self.l1, self.l2, self.dt, self.v_max, self.gamma, self.margin,
-                self.singularity_margin + self.singularity_spare, r_low, r_high,
+                self.singularity_margin + self.singularity_spare, r_low, r_high, self.singularity_margin / self.l2,
             ]
         )  # fmt: skip
 
@@ -188,17 +190,28 @@ def closest_feasible_scalar(
 @njit(cache=True)
 def step_is_safe_scalar(
     x: float, y: float, u1: float, u2: float, table: Array, row: int, constants: Array, now: Array, count: int,
-    after: Array,
+    after: Array, position_error: float,
 ) -> bool:  # fmt: skip
-    """Whether holding ``u`` for ``dt`` from ``(x, y)`` sweeps clear and keeps every barrier (``now``: their values)."""
+    """Whether holding ``u`` for ``dt`` from ``(x, y)`` sweeps clear and keeps every barrier (``now``: their values).
+
+    ``position_error`` bounds how far the arm's true end-effector may lie from ``(x, y)`` (0 for the env's own
+    state; the float32 rounding for one read from an observation): every link point then lies within
+    ``position_error / sin_floor`` of where the filter puts it, so the sweep keeps that much more clearance
+    and the annulus shrinks by ``position_error``. An arm whose clearance is within that error of contact
+    cannot be told from one in contact: only ``u = 0`` is safe for it.
+    """
     dt = constants[DT]
+    link_error = position_error / constants[SIN_FLOOR]
     smallest = math.inf
     for k in range(count - 1):
         smallest = min(smallest, now[k] + constants[MARGIN])
-    sweep_margin = min(SWEEP_MARGIN, 0.5 * smallest)
+    spare = smallest - link_error
+    if not spare > CONTACT_TOLERANCE:
+        return False
+    sweep_margin = link_error + min(SWEEP_MARGIN, 0.5 * spare)
     if not sweep_is_clear_scalar(
         x, y, u1, u2, dt, table, row, _FIRST, int(table[row, OBSTACLE_COUNT]), sweep_margin,
-        constants[R_LOW], constants[R_HIGH], constants[L1], constants[L2],
+        constants[R_LOW] + position_error, constants[R_HIGH] - position_error, constants[L1], constants[L2],
     ):  # fmt: skip
         return False
     barriers_scalar(x + u1 * dt, y + u2 * dt, table, row, constants, after)
@@ -226,18 +239,26 @@ def _as_sent(value: float) -> float:
 
 @njit(cache=True)
 def filter_row(
-    constants: Array, table: Array, row: int, x: float, y: float, a1: float, a2: float
+    constants: Array, table: Array, row: int, x: float, y: float, a1: float, a2: float, position_error: float
 ) -> tuple[float, float]:
-    """The filtered action (in units of ``v_max``, float32 values) for the arm at ``(x, y)`` in ``table[row]``."""
+    """The filtered action (in units of ``v_max``, float32 values) for the arm at ``(x, y)`` in ``table[row]``.
+
+    ``position_error``: see :func:`step_is_safe_scalar`.
+    """
     if not (math.isfinite(a1) and math.isfinite(a2)):
         return a1, a2  # the env refuses it with its own message
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(position_error)):
+        return 0.0, 0.0  # where the arm is, is unknown: only stopping is safe
     v_max, dt, gamma = constants[V_MAX], constants[DT], constants[GAMMA]
+    if max(abs(a1), abs(a2)) > HUGE_ACTION:  # its float32 form would overflow: clip it as the env does
+        size = math.hypot(a1, a2)
+        a1, a2 = a1 / size, a2 / size
     a1, a2 = _as_sent(a1), _as_sent(a2)
     want1, want2 = _velocity_of(a1, a2, v_max)
     slots = 2 * int(table[row, OBSTACLE_COUNT]) + 1
     now, after = np.empty(slots), np.empty(slots)
     count = barriers_scalar(x, y, table, row, constants, now)
-    if step_is_safe_scalar(x, y, want1, want2, table, row, constants, now, count, after):
+    if step_is_safe_scalar(x, y, want1, want2, table, row, constants, now, count, after, position_error):
         return a1, a2
     # Half-planes ∇h·u ≥ −γ h / dt (≥ 0 inside the margin) from central differences of the barriers.
     gradients, bounds = np.empty((count, 2)), np.empty(count)
@@ -254,59 +275,76 @@ def filter_row(
     for _ in range(SHRINKS):
         b1, b2 = _as_sent(u1 / v_max), _as_sent(u2 / v_max)
         sent1, sent2 = _velocity_of(b1, b2, v_max)
-        if step_is_safe_scalar(x, y, sent1, sent2, table, row, constants, now, count, after):
+        if step_is_safe_scalar(x, y, sent1, sent2, table, row, constants, now, count, after, position_error):
             return b1, b2
         u1, u2 = SHRINK * u1, SHRINK * u2
     return 0.0, 0.0
 
 
 @njit(cache=True)
-def _filter_serial(constants: Array, table: Array, positions: Array, actions: Array) -> Array:
+def _filter_serial(constants: Array, table: Array, positions: Array, actions: Array, errors: Array) -> Array:
     out = np.empty((len(actions), 2))
     for i in range(len(actions)):
         out[i, 0], out[i, 1] = filter_row(
-            constants, table, i, positions[i, 0], positions[i, 1], actions[i, 0], actions[i, 1]
+            constants, table, i, positions[i, 0], positions[i, 1], actions[i, 0], actions[i, 1], errors[i]
         )
     return out
 
 
 @njit(cache=True, parallel=True)
-def _filter_parallel(constants: Array, table: Array, positions: Array, actions: Array) -> Array:
+def _filter_parallel(constants: Array, table: Array, positions: Array, actions: Array, errors: Array) -> Array:
     out = np.empty((len(actions), 2))
     for i in prange(len(actions)):
         out[i, 0], out[i, 1] = filter_row(
-            constants, table, i, positions[i, 0], positions[i, 1], actions[i, 0], actions[i, 1]
+            constants, table, i, positions[i, 0], positions[i, 1], actions[i, 0], actions[i, 1], errors[i]
         )
     return out
 
 
 def filter_actions(
-    params: FilterParams, table: Array, positions: Array, actions: Array
+    params: FilterParams, table: Array, positions: Array, actions: Array, position_errors: Array | None = None
 ) -> tuple[NDArray[np.float32], Array]:
     """Filtered actions ``(N, 2)`` (float32, units of ``v_max``) and how far each moved from its input.
 
     ``table`` is a :class:`arm_nav_env.core.ScenarioBatch` table ``(N, 7 + 3M)``
     (only the obstacle count and the obstacles are read), ``positions`` the
     end-effectors ``(N, 2)`` in m and ``actions`` the wanted actions ``(N, 2)``.
+    ``position_errors`` ``(N,)`` bounds how far each true end-effector may lie from ``positions`` (m; zero,
+    the default, for the env's own state; :func:`scenario_table_of_observations` gives the bound for
+    positions read from float32 observations, with the obstacles grown by theirs).
     The distance is between the two actions' clipped forms (``min(1, 1/|a|) a``),
     zero where the action was already safe; a safe action comes back as it
-    came (as float32).
+    came (as float32; clipped to norm 1 first where an entry exceeds :data:`HUGE_ACTION`).
     """
     table = np.ascontiguousarray(table, dtype=np.float64)
     positions = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
     wanted = np.ascontiguousarray(actions, dtype=np.float64).reshape(-1, 2)
+    errors = (
+        np.zeros(len(wanted))
+        if position_errors is None
+        else np.ascontiguousarray(position_errors, dtype=np.float64).reshape(len(wanted))
+    )
     kernel = _filter_parallel if len(wanted) >= PARALLEL_MIN_ROWS else _filter_serial
-    filtered = kernel(params.constants(), table, positions, wanted)
-    sent = wanted.astype(np.float32).astype(np.float64)
-    clipped = sent / np.maximum(np.hypot(sent[:, 0], sent[:, 1]), 1.0)[:, None]
-    moved = np.hypot(*(filtered / np.maximum(np.hypot(*filtered.T), 1.0)[:, None] - clipped).T)
+    with np.errstate(invalid="ignore", over="ignore"):
+        filtered = kernel(params.constants(), table, positions, wanted, errors)
+        huge = np.abs(wanted).max(axis=1) > HUGE_ACTION
+        sent = np.where(huge[:, None], wanted / np.hypot(*wanted.T)[:, None], wanted)
+        sent = sent.astype(np.float32).astype(np.float64)
+        clipped = sent / np.maximum(np.hypot(*sent.T), 1.0)[:, None]
+        moved = np.hypot(*(filtered / np.maximum(np.hypot(*filtered.T), 1.0)[:, None] - clipped).T)
     return filtered.astype(np.float32), moved
 
 
-def scenario_table_of_observations(observation: np.ndarray, max_obstacles: int) -> tuple[Array, Array]:
-    """``(table, positions)`` for :func:`filter_actions` from observations ``(N, D)``: the present obstacle
-    slots packed first in a :class:`arm_nav_env.core.ScenarioBatch`-shaped table, and the end-effectors."""
-    from arm_nav_env.observation import unpack_observation
+def scenario_table_of_observations(observation: np.ndarray, max_obstacles: int) -> tuple[Array, Array, Array]:
+    """``(table, positions, position_errors)`` for :func:`filter_actions` from observations ``(N, D)``: the
+    present obstacle slots packed first in a :class:`arm_nav_env.core.ScenarioBatch`-shaped table, and the
+    end-effectors.
+
+    Observations are the env's float64 values rounded to float32, so each obstacle is grown by the bound on
+    its centre's and radius's rounding (:func:`arm_nav_env.observation.rounding_bound`), and each position
+    comes with the bound on its own.
+    """
+    from arm_nav_env.observation import rounding_bound, unpack_observation
 
     fields = unpack_observation(np.asarray(observation).reshape(-1, observation.shape[-1]), max_obstacles)
     present = fields.obstacle_present > 0.5
@@ -314,8 +352,13 @@ def scenario_table_of_observations(observation: np.ndarray, max_obstacles: int) 
     order = np.argsort(~present, axis=1, kind="stable")
     table = np.zeros((len(present), _FIRST + 3 * max_obstacles))
     obstacles = table[:, _FIRST:].reshape(len(present), max_obstacles, 3)
-    for column, values in enumerate((fields.obstacle_x, fields.obstacle_y, fields.obstacle_radius)):
+    ox, oy, radius = (f.astype(np.float64) for f in (fields.obstacle_x, fields.obstacle_y, fields.obstacle_radius))
+    grown = radius + rounding_bound(np.hypot(ox, oy)) + rounding_bound(radius)
+    for column, values in enumerate((ox, oy, grown)):
         obstacles[:, :, column] = np.take_along_axis(np.where(present, values, 0.0), order, axis=1)
     table[:, OBSTACLE_COUNT] = present.sum(axis=1)
     positions = np.stack((fields.end_effector_x, fields.end_effector_y), axis=-1).astype(np.float64)
-    return table, positions
+    errors = rounding_bound(np.hypot(positions[:, 0], positions[:, 1]))
+    # A row whose arm or obstacles are not finite gets an unknown error: the filter stops that arm.
+    errors[~np.isfinite(table).all(axis=1) | ~np.isfinite(positions).all(axis=1)] = np.nan
+    return table, positions, errors

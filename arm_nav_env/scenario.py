@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from arm_nav_env.collision import CONTACT_TOLERANCE
 from arm_nav_env.geometry import link_clearances, norm, singularity_free_radii
 from arm_nav_env.kinematics import elbow_position, inverse_kinematics
 
@@ -264,10 +265,10 @@ def validate_scenario(
                 f"{singularity_margin} m (|P| must lie in ({safe_low:.3f}, {safe_high:.3f}) m)"
             )
         clearance = arm_clearance_at(point, scenario.obstacles, l1, l2)
-        if clearance <= 0.0:
+        if not clearance > CONTACT_TOLERANCE:  # the env's own contact rule
             raise ValueError(
-                f"{name}.{field}={point} puts the arm in collision with an obstacle "
-                f"(clearance {clearance:.3f} m)"
+                f"{name}.{field}={point} puts the arm in collision with an obstacle: its clearance "
+                f"{clearance:.3g} m must exceed the contact tolerance {CONTACT_TOLERANCE:g} m"
             )
 
 

@@ -45,7 +45,7 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
-from arm_nav_env.collision import arm_clearance_scalar, sweep_is_clear_scalar
+from arm_nav_env.collision import CONTACT_TOLERANCE, arm_clearance_scalar, sweep_is_clear_scalar
 from arm_nav_env.geometry import (
     disk_entry_time_scalar,
     norm_scalar,
@@ -53,7 +53,13 @@ from arm_nav_env.geometry import (
     singularity_free_radii,
 )
 from arm_nav_env.kinematics import pose_scalar
-from arm_nav_env.observation import HEAD_SIZE, TASK_FIELDS, checked_observation, unpack_observation
+from arm_nav_env.observation import (
+    HEAD_SIZE,
+    TASK_FIELDS,
+    checked_observation,
+    rounding_bound,
+    unpack_observation,
+)
 from arm_nav_env.scenario import Scenario
 
 Array = NDArray[np.float64]
@@ -69,6 +75,9 @@ _MOVES = np.array(
     ],
     dtype=np.int64,
 )  # fmt: skip
+FOLLOW_STRAY = 3.0
+"""How many position errors an arm following a path may stray from it: each step aims from a position off by
+at most one error and lands off by at most one more, so it stays within two of the path (one more spare)."""
 CONNECT_CELLS = 3.0
 """The start and the target join grid cells within this many cell widths, by exactly checked segments."""
 
@@ -105,21 +114,25 @@ def _segment_clear(
 def _plan_kernel(
     start_x: float, start_y: float, target_x: float, target_y: float, table: Array, count: int, h: float,
     margin: float, r_low: float, r_high: float, end_low: float, end_high: float, l1: float, l2: float,
+    floor: float,
 ) -> Array:  # fmt: skip
     """The path's vertices ``(K, 2)`` from the start to the target's centre; ``(0, 2)`` if none is found.
 
     ``r_low``/``r_high`` bound the grid's end-effector radius; segments that
     touch the start or the target may use the wider ``end_low``/``end_high``
-    and a margin no larger than half the arm's clearance there.
+    and a margin no larger than ``floor`` plus half the arm's clearance beyond ``floor`` there. ``floor``
+    (m) is the clearance no segment may go below: how far the arm that follows the path may stray from it
+    (:meth:`Planner.follow_error`).
     """
     _, _, c1, s1, _, _ = pose_scalar(start_x, start_y, l1, l2, math.nan)
-    start_margin = min(
-        margin, 0.5 * arm_clearance_scalar(c1, s1, start_x, start_y, table, 0, 0, count, l1, l2)
-    )
+    start_spare = arm_clearance_scalar(c1, s1, start_x, start_y, table, 0, 0, count, l1, l2) - floor
     _, _, c1, s1, _, _ = pose_scalar(target_x, target_y, l1, l2, math.nan)
-    target_margin = min(
-        margin, 0.5 * arm_clearance_scalar(c1, s1, target_x, target_y, table, 0, 0, count, l1, l2)
-    )
+    target_spare = arm_clearance_scalar(c1, s1, target_x, target_y, table, 0, 0, count, l1, l2) - floor
+    if not (start_spare > CONTACT_TOLERANCE and target_spare > CONTACT_TOLERANCE):
+        return np.empty((0, 2))  # within the follower's error of contact: no step from there is certain
+    margin = max(margin, floor)
+    start_margin = min(margin, floor + 0.5 * start_spare)
+    target_margin = min(margin, floor + 0.5 * target_spare)
     both = min(start_margin, target_margin)
     if _segment_clear(start_x, start_y, target_x, target_y, table, count, both, end_low, end_high, l1, l2):
         path = np.empty((2, 2))
@@ -331,6 +344,22 @@ class Planner:
             **kwargs,
         )
 
+    def follow_error(self, scenario: Scenario) -> float:
+        """How far (m) any link point of an arm following a plan of ``scenario`` may stray from the plan.
+
+        :class:`PlannerPolicy` aims from the float32 position an observation gives, at most
+        :func:`~arm_nav_env.observation.rounding_bound` of ``l1 + l2`` from the true one, so the arm stays
+        within :data:`FOLLOW_STRAY` times that of the path, and a link point within that over the smallest
+        ``sin θ2`` of the annulus; the obstacles are read from float32 too, so each may be off by its own
+        rounding. Every segment keeps this much clearance more than its margin's floor.
+        """
+        position_error = FOLLOW_STRAY * float(rounding_bound(self.l1 + self.l2))
+        obstacle_error = max(
+            (float(rounding_bound(math.hypot(ox, oy)) + rounding_bound(r)) for ox, oy, r in scenario.obstacles),
+            default=0.0,
+        )
+        return position_error * self.l2 / self.singularity_margin + obstacle_error
+
     def plan(self, scenario: Scenario) -> Plan:
         """The shortest path for ``scenario`` at the planner's resolution, refined where none is found."""
         return self.plan_all([scenario], threads=False)[0]
@@ -344,15 +373,20 @@ class Planner:
         began = time.perf_counter()
         count = len(scenarios)
         slots = max((len(s.obstacles) for s in scenarios), default=0)
-        tasks = np.array([(*s.start, *s.target) for s in scenarios], dtype=np.float64).reshape(count, 4)
+        tasks = np.array(
+            [(*s.start, *s.target, self.follow_error(s)) for s in scenarios], dtype=np.float64
+        ).reshape(count, 5)
         tables = np.zeros((count, 3 * slots))
         counts = np.zeros(count, dtype=np.int64)
         for row, scenario in enumerate(scenarios):
             counts[row] = len(scenario.obstacles)
             tables[row, : 3 * counts[row]] = [value for obstacle in scenario.obstacles for value in obstacle]
+        # The follower may stray from the path by its position's error: the end annulus shrinks by that.
+        position_error = FOLLOW_STRAY * float(rounding_bound(self.l1 + self.l2))
+        end_low, end_high = self.end_radii[0] + position_error, self.end_radii[1] - position_error
         kernel = _plan_batch_parallel if threads and count > 1 else _plan_batch
         paths, sizes, used, seconds = kernel(
-            tasks, tables, counts, self.resolution, self.refinements, self.margin, *self.radii, *self.end_radii,
+            tasks, tables, counts, self.resolution, self.refinements, self.margin, *self.radii, end_low, end_high,
             self.l1, self.l2,
         )  # fmt: skip
         share = (time.perf_counter() - began) / max(count, 1)
@@ -383,7 +417,7 @@ def _plan_row(
     for refinement in range(refinements + 1):
         path = _plan_kernel(
             tasks[i, 0], tasks[i, 1], tasks[i, 2], tasks[i, 3], tables[i : i + 1], counts[i], step, margin,
-            r_low, r_high, end_low, end_high, l1, l2,
+            r_low, r_high, end_low, end_high, l1, l2, tasks[i, 4],
         )  # fmt: skip
         if len(path) or refinement == refinements:
             break

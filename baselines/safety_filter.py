@@ -55,11 +55,11 @@ class SafetyFilter:
         actions, state = self.policy.predict(
             observation, state=state, episode_start=episode_start, deterministic=deterministic
         )
-        table, positions = scenario_table_of_observations(
+        table, positions, errors = scenario_table_of_observations(
             observation.reshape(-1, observation.shape[-1]), self.max_obstacles
         )
         filtered, correction = filter_actions(
-            self.params, table, positions, np.asarray(actions).reshape(-1, 2)
+            self.params, table, positions, np.asarray(actions).reshape(-1, 2), errors
         )
         self.last_correction = correction
         return filtered.reshape(np.shape(actions)), state

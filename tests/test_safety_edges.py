@@ -1,0 +1,154 @@
+"""The safety filter and the planner where their guarantees are weakest: starts within a hair of contact.
+
+Validation accepts any start whose clearance exceeds the env's contact tolerance
+(:data:`arm_nav_env.collision.CONTACT_TOLERANCE`), so the starts here reach down to it, on either link, with
+Assumption 1 lifted; the actions are adversarial (tangent to the obstacle at the nearest point, straight at
+it, tiny, and huge up to 1e39). Both forms of the filter (the env wrapper on the float64 state, the policy
+wrapper on the float32 observation) are run through the env's own exact step. The arm's geometry is built
+here from ``test_collision``'s own kinematics, not the package's.
+"""
+
+import math
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+from test_collision import L1, L2, elbow_of
+
+import arm_nav_env  # noqa: F401
+from arm_nav_env.collision import CONTACT_TOLERANCE
+from arm_nav_env.scenario import Scenario
+from arm_nav_env.wrappers import SafetyFilterWrapper
+from baselines import PlannerPolicy, SafetyFilter
+
+STEP_SECONDS = 5.0
+"""A filtered step that took this long would be a hang (a step takes well under a millisecond)."""
+
+
+class Constant:
+    """A policy that always wants the same action."""
+
+    def __init__(self, action):
+        self.action = np.asarray(action, dtype=np.float64)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.broadcast_to(self.action, (*np.shape(observation)[:-1], 2)).copy(), state
+
+
+@st.composite
+def near_contact(draw):
+    """A start, one obstacle at a clearance from 1e-9 m (just above the contact tolerance) to 1e-3 m off a
+    point of link 1 or link 2, and an adversarial action."""
+    radius = draw(st.floats(1.5, 11.0))
+    angle = draw(st.floats(-math.pi, math.pi))
+    x, y = radius * math.cos(angle), radius * math.sin(angle)
+    ex, ey = (float(v[0]) for v in elbow_of(np.array([x]), np.array([y])))
+    on_link_2 = draw(st.booleans())
+    lam = draw(st.floats(0.05, 1.0))
+    ax, ay, bx, by = (ex, ey, x, y) if on_link_2 else (0.0, 0.0, ex, ey)
+    px, py = ax + lam * (bx - ax), ay + lam * (by - ay)
+    # The obstacle's centre off the link's side (perpendicular), so the clearance is the chosen one.
+    length = math.hypot(bx - ax, by - ay)
+    nx, ny = -(by - ay) / length, (bx - ax) / length
+    side = draw(st.sampled_from([-1.0, 1.0]))
+    r = draw(st.floats(0.05, 1.0))
+    clearance = 10.0 ** draw(st.floats(-8.999, -3.0))
+    centre = (px + side * (r + clearance) * nx, py + side * (r + clearance) * ny)
+    kind = draw(st.sampled_from(["tangent", "towards", "random", "huge"]))
+    if kind == "tangent":  # along the obstacle's surface at the nearest point, either way
+        action = np.array([ny, -nx]) * draw(st.sampled_from([-1.0, 1.0]))
+    elif kind == "towards":
+        action = np.array([side * nx, side * ny])
+    elif kind == "random":
+        turn = draw(st.floats(-math.pi, math.pi))
+        action = np.array([math.cos(turn), math.sin(turn)])
+    else:
+        action = np.array([draw(st.sampled_from([1e39, -1e39, 1e300, 3e38])), draw(st.floats(-1e39, 1e39))])
+    if kind != "huge":
+        action = action * 10.0 ** draw(st.floats(-6.0, 0.3))
+    return (x, y), (*centre, r), action
+
+
+def _scenario(case):
+    start, obstacle, _ = case
+    try:
+        return Scenario(start=start, target=(-start[0] * 0.5, -start[1] * 0.5), obstacles=(obstacle,))
+    except ValueError:
+        return None
+
+
+def _run(env, choose, steps=3):
+    """Steps of ``choose(obs)``; the outcomes and the longest time one filtered action took."""
+    obs, _ = env.reset(seed=0)
+    reasons, longest = [], 0.0
+    for _ in range(steps):
+        began = time.perf_counter()
+        action = choose(obs)
+        obs, _, terminated, truncated, info = env.step(action)
+        longest = max(longest, time.perf_counter() - began)
+        reasons.append(info.get("termination_reason"))
+        if terminated or truncated:
+            break
+    return reasons, longest
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(near_contact())
+def test_both_filters_keep_an_arm_a_hair_from_contact_out_of_collision(case):
+    scenario = _scenario(case)
+    assume(scenario is not None)
+    action = case[2]
+    kwargs = {"scenario": scenario, "enforce_assumption_1": False}
+    try:
+        env = gym.make("TwoLinkArmObstacles-v0", **kwargs)
+        env.reset()
+    except ValueError:  # validation refused the start (contact, singular)
+        assume(False)
+    policy = SafetyFilter.from_env(Constant(action), env)
+    reasons, longest = _run(env, lambda obs: policy.predict(obs)[0])
+    assert "collision" not in reasons and "singularity" not in reasons, (reasons, case)
+    assert longest < STEP_SECONDS
+    wrapped = SafetyFilterWrapper(gym.make("TwoLinkArmObstacles-v0", **kwargs))
+    reasons, longest = _run(wrapped, lambda obs: action)
+    assert "collision" not in reasons and "singularity" not in reasons, (reasons, case)
+    assert longest < STEP_SECONDS
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(near_contact())
+def test_an_accepted_start_can_be_held_and_the_planners_first_step_from_it_is_safe(case):
+    scenario = _scenario(case)
+    assume(scenario is not None)
+    try:
+        env = gym.make("TwoLinkArmObstacles-v0", scenario=scenario, enforce_assumption_1=False)
+        env.reset()
+    except ValueError:
+        assume(False)
+    reasons, _ = _run(env, lambda obs: np.zeros(2, dtype=np.float32), steps=2)
+    assert reasons == [None, None]
+    planner = PlannerPolicy.from_env(env)
+    reasons, _ = _run(env, lambda obs: planner.predict(obs)[0], steps=2)
+    assert "collision" not in reasons and "singularity" not in reasons, (reasons, case)
+
+
+def test_the_contact_tolerance_is_the_acceptance_rule():
+    # Link 2 points along +x from the elbow at (6, 0)... placed 0.5·tolerance and 2·tolerance off its side.
+    start = (6.0, 6.0)  # elbow (6, 0) for l1 = l2 = 6 on the paper's branch? measured below instead
+    ex, ey = (float(v[0]) for v in elbow_of(np.array([start[0]]), np.array([start[1]])))
+    mx, my = (ex + start[0]) / 2, (ey + start[1]) / 2
+    length = math.hypot(start[0] - ex, start[1] - ey)
+    nx, ny = -(start[1] - ey) / length, (start[0] - ex) / length
+    r = 0.5
+
+    def at(clearance):
+        return Scenario(start=start, target=(-3.0, -3.0), obstacles=((mx + (r + clearance) * nx, my + (r + clearance) * ny, r),))
+
+    with pytest.raises(ValueError, match=r"scenario\.start=.*contact tolerance 1e-09 m"):
+        gym.make("TwoLinkArmObstacles-v0", scenario=at(0.5 * CONTACT_TOLERANCE), enforce_assumption_1=False).reset()
+    env = gym.make("TwoLinkArmObstacles-v0", scenario=at(3.0 * CONTACT_TOLERANCE), enforce_assumption_1=False)
+    env.reset()
+    assert env.step(np.zeros(2, dtype=np.float32))[4].get("termination_reason") is None
+    assert L1 == L2 == 6.0
