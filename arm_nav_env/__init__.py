@@ -38,6 +38,7 @@ if ENV_IDS[1] not in registry:
         id=ENV_IDS[1],
         entry_point="arm_nav_env.goal_env:TwoLinkArmObstaclesGoalEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
+        vector_entry_point="arm_nav_env.goal_env:TwoLinkArmObstaclesGoalVectorEnv",
     )
 
 __all__ = [

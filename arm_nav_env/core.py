@@ -71,6 +71,8 @@ from arm_nav_env.scenario import (
 Array = NDArray[np.float64]
 ScenarioSpec = str | Scenario | ScenarioMixture | Mapping[str, float]
 
+MAX_OBSTACLE_SLOTS = 256
+"""Most obstacle slots an env may have (the observation grows by 7 entries a slot)."""
 MAX_EPISODE_STEPS = 1000
 """Default episode limit: 100 s at ``dt = 0.1`` s, room for the paper's exponential approach (E8)."""
 
@@ -203,6 +205,8 @@ class EnvParams:
         put(self, "safety_margin", real_number("safety_margin", self.safety_margin, minimum=0.0))
         singularity_free_radii(self.l1, self.l2, self.singularity_margin)  # margin < l2
         put(self, "max_obstacles", whole_number("max_obstacles", self.max_obstacles, minimum=1))
+        if self.max_obstacles > MAX_OBSTACLE_SLOTS:
+            raise ValueError(f"max_obstacles must be <= {MAX_OBSTACLE_SLOTS}, got {self.max_obstacles}")
         put(
             self,
             "min_random_obstacles",
@@ -292,6 +296,13 @@ class EnvParams:
                     f"{where}={spec!r} draws obstacles that break Assumption 1; "
                     "pass enforce_assumption_1=False to allow them"
                 )
+            for name in spec.names if isinstance(spec, ScenarioMixture) else (spec,):
+                config = self.random_config if name == "random" else FAMILIES[name].config(self.l1, self.l2)
+                if config.most_obstacles > self.max_obstacles:
+                    raise ValueError(
+                        f"{where}: family {name!r} draws up to {config.most_obstacles} obstacles, more than "
+                        f"max_obstacles={self.max_obstacles} observation slots"
+                    )
             return spec
         if isinstance(spec, str):
             if spec not in PRESETS:

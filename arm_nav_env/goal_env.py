@@ -21,11 +21,14 @@ from typing import Any, SupportsFloat
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from arm_nav_env.core import COLLISION, SINGULARITY, real_number
+from arm_nav_env import core
+from arm_nav_env.core import COLLISION, SINGULARITY, SUCCESS, real_number
 from arm_nav_env.env import TwoLinkArmObstaclesEnv
-from arm_nav_env.observation import ARM_FIELDS, END_EFFECTOR, TASK_FIELDS
+from arm_nav_env.observation import ARM_FIELDS, END_EFFECTOR, TASK_FIELDS, rounding_bound
+from arm_nav_env.scenario import Scenario
 from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
 
 GOAL_DEPENDENT = (
@@ -43,12 +46,18 @@ _DROPPED = [_HEAD.index(name) for name in GOAL_DEPENDENT]
 _TARGET = [len(ARM_FIELDS) + TASK_FIELDS.index("target_x"), len(ARM_FIELDS) + TASK_FIELDS.index("target_y")]
 
 
-def _codes(info: Any, count: int) -> np.ndarray:
-    """``termination_code`` of one info dict, an array/list of them (SB3's HER passes arrays), or a
-    vector env's batched info (a dict whose ``termination_code`` is an array)."""
+def _entries(info: Any, key: str, default: float, count: int) -> np.ndarray:
+    """``info[key]`` of one info dict, an array/list of them (SB3's HER passes arrays), or a vector env's
+    batched info (a dict whose entries are arrays), as ``count`` float64 values; ``default`` where absent
+    (``info=None``: absent everywhere)."""
+    if info is None:
+        return np.full(count, default)
     if isinstance(info, dict):
-        return np.broadcast_to(np.asarray(info.get("termination_code", 0), dtype=np.int64), (count,))
-    return np.array([int(item.get("termination_code", 0)) for item in np.asarray(info).reshape(-1)])
+        return np.broadcast_to(np.asarray(info.get(key, default), dtype=np.float64), (count,))
+    items = np.asarray(info, dtype=object).reshape(-1)
+    if not all(isinstance(item, dict) for item in items):
+        raise ValueError(f"info must be a dict, a sequence of dicts or None, got {type(info).__name__}")
+    return np.array([float(item.get(key, default)) for item in items])
 
 
 def goal_observation(obs: np.ndarray) -> dict[str, np.ndarray]:
@@ -79,35 +88,67 @@ class GoalRewards:
     """The batched reward functions of both goal envs (see the module docstring)."""
 
     failure_penalty: float
-    target_radius: float
+    target_radius: float | None
 
-    def _set_goal_rewards(self, failure_penalty: float, target_radius: float) -> None:
+    def _set_goal_rewards(self, failure_penalty: float, target_radius: float | None) -> None:
         self.failure_penalty = real_number("failure_penalty", failure_penalty, minimum=0.0)
-        self.target_radius = real_number("target_radius", target_radius, above=0.0)
+        self.target_radius = (
+            None if target_radius is None else real_number("target_radius", target_radius, above=0.0)
+        )
 
-    def _distance_and_failure(
+    def _scenario_target_radius(self) -> float:
+        """The target radius of the env's scenarios where ``info`` does not say: a fixed scenario's own, else
+        that of random scenarios (every family draws the same one for the arm)."""
+        params = self.params  # type: ignore[attr-defined]
+        spec = params.scenario
+        return spec.target_radius if isinstance(spec, Scenario) else params.random_config.target_radius
+
+    def _reached_and_failed(
         self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any
     ) -> tuple[np.ndarray, np.ndarray]:
-        achieved, desired = (
-            np.asarray(achieved_goal, dtype=np.float64),
-            np.asarray(desired_goal, dtype=np.float64),
-        )
+        """Whether each achieved goal is within the success radius of its desired goal, and whether its step
+        ended in collision or singularity.
+
+        The radius is ``target_radius`` if given, else the episode's own (``info["target_radius"]``, or the
+        scenario's where ``info`` lacks it). The
+        goals are float32 observations: a step that ended on the disk's edge (the env's success) may read
+        a hair outside it, and one that stopped a hair outside may read inside. So a distance within the
+        goals' rounding of the radius counts as reached exactly where the step's own outcome says success.
+        """
+        achieved = np.asarray(achieved_goal, dtype=np.float64)
+        desired = np.asarray(desired_goal, dtype=np.float64)
+        if achieved.shape != desired.shape or achieved.shape[-1:] != (2,):
+            raise ValueError(
+                f"achieved_goal and desired_goal must have one shape (..., 2), got {achieved.shape} and "
+                f"{desired.shape}"
+            )
         distance = np.linalg.norm(achieved - desired, axis=-1)
-        failed = np.isin(_codes(info, distance.size), (COLLISION, SINGULARITY)).reshape(distance.shape)
-        return distance, failed
+        count = distance.size
+        code = _entries(info, "termination_code", 0, count).reshape(distance.shape)
+        if self.target_radius is not None:
+            radius = np.full(distance.shape, self.target_radius)
+        else:
+            radius = _entries(info, "target_radius", self._scenario_target_radius(), count).reshape(
+                distance.shape
+            )
+        slack = rounding_bound(np.abs(achieved).sum(-1) + np.abs(desired).sum(-1))
+        success = code == SUCCESS
+        reached = (distance <= radius - slack) | (success & (distance <= radius + slack))
+        return reached, np.isin(code, (COLLISION, SINGULARITY))
 
     def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
-        """−1 per step away from the goal, 0 within ``target_radius``, ``−failure_penalty`` more on a
-        collision or singularity; batched over the goals' leading axes (``info``: a dict or an array of them)."""
-        distance, failed = self._distance_and_failure(achieved_goal, desired_goal, info)
-        return -(distance > self.target_radius).astype(np.float64) - self.failure_penalty * failed
+        """−1 per step away from the goal, 0 within the target radius, ``−failure_penalty`` more on a
+        collision or singularity; batched over the goals' leading axes (``info``: a dict or an array of them).
+        A NaN goal is never reached."""
+        reached, failed = self._reached_and_failed(achieved_goal, desired_goal, info)
+        return -(~reached).astype(np.float64) - self.failure_penalty * failed
 
     def compute_terminated(
         self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any
     ) -> np.ndarray:
         """Whether the goal is reached, or the step ended in collision or singularity; batched."""
-        distance, failed = self._distance_and_failure(achieved_goal, desired_goal, info)
-        return (distance <= self.target_radius) | failed
+        reached, failed = self._reached_and_failed(achieved_goal, desired_goal, info)
+        return reached | failed
 
     def compute_truncated(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
         """Never by the goals: the time limit truncates (``max_episode_steps``); batched."""
@@ -119,11 +160,14 @@ class TwoLinkArmObstaclesGoalEnv(GoalRewards, TwoLinkArmObstaclesEnv):
 
     Takes the base env's arguments plus ``failure_penalty`` (added cost of a
     collision or singularity, default 100) and ``target_radius`` (the success
-    radius of ``compute_reward``, m; default 0.2, Table I's target). See the
-    module docstring for the observation and the reward.
+    radius of ``compute_reward``, m; default ``None``: each episode's own, which
+    ``info["target_radius"]`` reports, so ``compute_reward`` agrees with
+    ``is_success``). See the module docstring for the observation and the reward.
     """
 
-    def __init__(self, *args: Any, failure_penalty: float = 100.0, target_radius: float = 0.2, **kwargs: Any):
+    def __init__(
+        self, *args: Any, failure_penalty: float = 100.0, target_radius: float | None = None, **kwargs: Any
+    ):
         super().__init__(*args, **kwargs)
         self._set_goal_rewards(failure_penalty, target_radius)
         self.observation_space = goal_observation_space(self.observation_space)
@@ -132,12 +176,14 @@ class TwoLinkArmObstaclesGoalEnv(GoalRewards, TwoLinkArmObstaclesEnv):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         obs, info = super().reset(seed=seed, options=options)
+        info["target_radius"] = self.scenario.target_radius
         return goal_observation(obs), info
 
     def step(
         self, action: np.ndarray
     ) -> tuple[dict[str, np.ndarray], SupportsFloat, bool, bool, dict[str, Any]]:
         obs, _, terminated, truncated, info = super().step(action)
+        info["target_radius"] = self.scenario.target_radius
         goal = goal_observation(obs)
         reward = float(self.compute_reward(goal["achieved_goal"], goal["desired_goal"], info))
         return goal, reward, terminated, truncated, info
@@ -152,27 +198,40 @@ class TwoLinkArmObstaclesGoalVectorEnv(GoalRewards, TwoLinkArmObstaclesVectorEnv
     SB3's ``HerReplayBuffer`` calls its batched ``compute_reward`` via ``env_method``.
     """
 
-    def __init__(self, *args: Any, failure_penalty: float = 100.0, target_radius: float = 0.2, **kwargs: Any):
+    def __init__(
+        self, *args: Any, failure_penalty: float = 100.0, target_radius: float | None = None, **kwargs: Any
+    ):
         super().__init__(*args, **kwargs)
         self._set_goal_rewards(failure_penalty, target_radius)
         self.single_observation_space = goal_observation_space(self.single_observation_space)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
 
+    def _target_radii(self) -> np.ndarray:
+        return self._require_reset().batch.table[:, core.TARGET_RADIUS].copy()
+
     def reset(self, **kwargs: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         obs, info = super().reset(**kwargs)
+        info.update(self._masked({"target_radius": self._target_radii()}))
         return goal_observation(obs), info
 
     def step(
         self, actions: np.ndarray
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict]:
+        radii_before = self._target_radii()
+        restarting = self._needs_reset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else None
         obs, _, terminated, truncated, info = super().step(actions)
+        info.update(self._masked({"target_radius": self._target_radii()}))
         goals = goal_observation(obs)
         # Each row's reward is that of its step: the ended episode's last step where one ended now.
         achieved, desired = goals["achieved_goal"].copy(), goals["desired_goal"].copy()
         codes = np.asarray(info["termination_code"]).copy()
+        radii = info["target_radius"].copy()
         for row in np.flatnonzero(info.get("_final_obs", ())):
             final = info["final_obs"][row] = goal_observation(info["final_obs"][row])
             achieved[row], desired[row] = final["achieved_goal"], final["desired_goal"]
             codes[row] = info["final_info"]["termination_code"][row]
-        rewards = self.compute_reward(achieved, desired, {"termination_code": codes})
+            radii[row] = radii_before[row]
+        rewards = self.compute_reward(achieved, desired, {"termination_code": codes, "target_radius": radii})
+        if restarting is not None:
+            rewards[restarting] = 0.0  # a reset step earns nothing, as in the base env
         return goals, rewards, terminated, truncated, info

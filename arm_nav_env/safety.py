@@ -292,7 +292,9 @@ def _filter_serial(constants: Array, table: Array, positions: Array, actions: Ar
 
 
 @njit(cache=True, parallel=True)
-def _filter_parallel(constants: Array, table: Array, positions: Array, actions: Array, errors: Array) -> Array:
+def _filter_parallel(
+    constants: Array, table: Array, positions: Array, actions: Array, errors: Array
+) -> Array:
     out = np.empty((len(actions), 2))
     for i in prange(len(actions)):
         out[i, 0], out[i, 1] = filter_row(
@@ -352,7 +354,9 @@ def scenario_table_of_observations(observation: np.ndarray, max_obstacles: int) 
     order = np.argsort(~present, axis=1, kind="stable")
     table = np.zeros((len(present), _FIRST + 3 * max_obstacles))
     obstacles = table[:, _FIRST:].reshape(len(present), max_obstacles, 3)
-    ox, oy, radius = (f.astype(np.float64) for f in (fields.obstacle_x, fields.obstacle_y, fields.obstacle_radius))
+    ox, oy, radius = (
+        f.astype(np.float64) for f in (fields.obstacle_x, fields.obstacle_y, fields.obstacle_radius)
+    )
     grown = radius + rounding_bound(np.hypot(ox, oy)) + rounding_bound(radius)
     for column, values in enumerate((ox, oy, grown)):
         obstacles[:, :, column] = np.take_along_axis(np.where(present, values, 0.0), order, axis=1)

@@ -315,6 +315,11 @@ class RandomScenarioConfig:
                 scaled[key] = (low * scale, high * scale)
         return cls(**{**scaled, **changes})
 
+    @property
+    def most_obstacles(self) -> int:
+        """The most obstacles a scenario drawn by these rules can have (the count's range plus the extras)."""
+        return self.max_obstacles + self.inner_obstacles + (self.near_start_clearance is not None)
+
     def __post_init__(self) -> None:
         if not 0 <= self.min_obstacles <= self.max_obstacles:
             raise ValueError(

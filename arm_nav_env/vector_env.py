@@ -150,9 +150,14 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
     def _advance(
         self, state: State, actions: np.ndarray
     ) -> tuple[State, core.Transition, np.ndarray, np.ndarray]:
-        if self.num_threads is not None:
-            numba.set_num_threads(self.num_threads)
-        return core.step(self.params, state, actions)
+        if self.num_threads is None:
+            return core.step(self.params, state, actions)
+        previous = numba.get_num_threads()
+        numba.set_num_threads(self.num_threads)
+        try:  # this env's thread count, not the process's: the others keep theirs
+            return core.step(self.params, state, actions)
+        finally:
+            numba.set_num_threads(previous)
 
     def _fresh(self, count: int) -> State:
         """``count`` new episodes of the env's scenario; random ones come from a pool of new episodes

@@ -355,7 +355,10 @@ class Planner:
         """
         position_error = FOLLOW_STRAY * float(rounding_bound(self.l1 + self.l2))
         obstacle_error = max(
-            (float(rounding_bound(math.hypot(ox, oy)) + rounding_bound(r)) for ox, oy, r in scenario.obstacles),
+            (
+                float(rounding_bound(math.hypot(ox, oy)) + rounding_bound(r))
+                for ox, oy, r in scenario.obstacles
+            ),
             default=0.0,
         )
         return position_error * self.l2 / self.singularity_margin + obstacle_error

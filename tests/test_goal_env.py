@@ -147,3 +147,85 @@ def test_her_learns_to_reach_targets_without_obstacles(one_torch_thread):
     before = _successes(model, test_env, held_out)
     model.learn(15_000)
     assert _successes(model, test_env, held_out) >= before + 5
+
+
+def _drive_to_target(env):
+    """Head straight for the target at full speed until the episode ends; the rewards and the last info."""
+    goal, info = env.reset(seed=0)
+    rewards = []
+    while True:
+        heading = goal["desired_goal"].astype(np.float64) - goal["achieved_goal"]
+        goal, reward, terminated, truncated, info = env.step(
+            (heading / np.linalg.norm(heading)).astype(np.float32)
+        )
+        rewards.append(reward)
+        if terminated or truncated:
+            return rewards, info
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"scenario": arm_nav_env.Scenario(start=(6.0, 7.0), target=(8.0, -6.0), target_radius=1.0)},
+        {"scenario": "random", "l1": 12.0, "l2": 12.0, "min_random_obstacles": 0, "max_random_obstacles": 0},
+    ],
+)
+def test_the_reward_uses_the_episodes_own_target_radius(kwargs):
+    import gymnasium as gym
+
+    env = gym.make("TwoLinkArmObstaclesGoal-v0", **kwargs)
+    rewards, info = _drive_to_target(env)
+    assert info["is_success"] and rewards[-1] == 0.0 and set(rewards[:-1]) == {-1.0}
+    radius = env.unwrapped.scenario.target_radius
+    assert radius in (1.0, 0.4) and info["target_radius"] == radius
+    # HER's relabelled call with the stored infos: the same radius.
+    assert (
+        env.unwrapped.compute_reward(np.float32([[0.0, 0.9 * radius]]), np.float32([[0.0, 0.0]]), [info])[0]
+        == 0.0
+    )
+
+
+def test_compute_reward_at_the_disks_edge_follows_the_steps_own_outcome_and_refuses_nan():
+    env = TwoLinkArmObstaclesGoalEnv(target_radius=0.2)
+    desired = np.float32([[5.0, 8.0]] * 4)
+    slack = 2.0**-24 * 26.0  # the goals' float32 rounding near (5, 8)
+    achieved = desired + np.float32(
+        [[0.2 - 0.5 * slack, 0], [0.2 + 0.5 * slack, 0], [0.2 - 3 * slack, 0], [np.nan, 0]]
+    )
+    infos = [
+        {"termination_code": 0},
+        {"termination_code": 1},
+        {"termination_code": 0},
+        {"termination_code": 0},
+    ]
+    # Within rounding of the edge: reached only where the step succeeded; well inside: reached; NaN: never.
+    np.testing.assert_array_equal(env.compute_reward(achieved, desired, infos), [-1.0, 0.0, 0.0, -1.0])
+    np.testing.assert_array_equal(env.compute_reward(achieved, desired, None), [-1.0, -1.0, 0.0, -1.0])
+    with pytest.raises(ValueError, match="info must be a dict"):
+        env.compute_reward(achieved, desired, [1, 2, 3, 4])
+
+
+def test_the_goal_vector_env_is_registered_and_its_reset_step_earns_nothing():
+    import gymnasium as gym
+
+    vec = gym.make_vec(
+        "TwoLinkArmObstaclesGoal-v0",
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        scenario="paper-ex1",
+    )
+    base = gym.make_vec(
+        "TwoLinkArmObstacles-v0", num_envs=2, vectorization_mode="vector_entry_point", scenario="paper-ex1"
+    )
+    goal, _ = vec.reset(seed=0)
+    base.reset(seed=0)
+    towards = np.float32([[-0.2, 1.0], [-0.2, 1.0]])  # Example 1's start (8, -5) into its obstacle at (6, 4)
+    ended = False
+    for _ in range(200):
+        _, reward, terminated, truncated, _ = vec.step(towards)
+        _, base_reward, *_ = base.step(towards)
+        if ended:  # the step after an end resets that row: 0 in both
+            assert reward[0] == base_reward[0] == 0.0
+            break
+        ended = bool(terminated[0] or truncated[0])
+    assert ended

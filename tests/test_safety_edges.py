@@ -144,10 +144,16 @@ def test_the_contact_tolerance_is_the_acceptance_rule():
     r = 0.5
 
     def at(clearance):
-        return Scenario(start=start, target=(-3.0, -3.0), obstacles=((mx + (r + clearance) * nx, my + (r + clearance) * ny, r),))
+        return Scenario(
+            start=start,
+            target=(-3.0, -3.0),
+            obstacles=((mx + (r + clearance) * nx, my + (r + clearance) * ny, r),),
+        )
 
     with pytest.raises(ValueError, match=r"scenario\.start=.*contact tolerance 1e-09 m"):
-        gym.make("TwoLinkArmObstacles-v0", scenario=at(0.5 * CONTACT_TOLERANCE), enforce_assumption_1=False).reset()
+        gym.make(
+            "TwoLinkArmObstacles-v0", scenario=at(0.5 * CONTACT_TOLERANCE), enforce_assumption_1=False
+        ).reset()
     env = gym.make("TwoLinkArmObstacles-v0", scenario=at(3.0 * CONTACT_TOLERANCE), enforce_assumption_1=False)
     env.reset()
     assert env.step(np.zeros(2, dtype=np.float32))[4].get("termination_reason") is None

@@ -252,3 +252,47 @@ def test_bad_mixtures_are_named():
         with pytest.raises(ValueError, match=message):
             EnvParams(scenario=scenario)
     assert EnvParams(scenario={"unassumed": 1}, enforce_assumption_1=False).scenario.names == ("unassumed",)
+
+
+@pytest.mark.parametrize(
+    ("scenario", "max_obstacles", "family", "most"),
+    [
+        ("clutter", 4, "clutter", 8),
+        ("tiny", 7, "tiny", 8),
+        ("near-start", 4, "near-start", 5),
+        ("unassumed", 4, "unassumed", 5),
+        ({"random": 1, "clutter": 1}, 6, "clutter", 8),
+    ],
+)
+def test_a_family_that_draws_more_obstacles_than_slots_is_refused_at_construction(
+    scenario, max_obstacles, family, most
+):
+    import gymnasium as gym
+
+    message = f"family '{family}' draws up to {most} obstacles, more than max_obstacles={max_obstacles}"
+    with pytest.raises(ValueError, match=message):
+        gym.make(
+            "TwoLinkArmObstacles-v0",
+            scenario=scenario,
+            max_obstacles=max_obstacles,
+            enforce_assumption_1=False,
+        )
+    env = gym.make(
+        "TwoLinkArmObstacles-v0", max_obstacles=max_obstacles, max_random_obstacles=min(4, max_obstacles)
+    )
+    with pytest.raises(ValueError, match=message):
+        env.reset(options={"scenario": scenario})
+    # One more slot than needed is accepted, and every seed's episode fits.
+    env = gym.make(
+        "TwoLinkArmObstacles-v0", scenario=scenario, max_obstacles=most, enforce_assumption_1=False
+    )
+    for seed in range(20):
+        env.reset(seed=seed)
+
+
+def test_slots_beyond_the_limit_are_refused_before_anything_is_built():
+    from arm_nav_env.core import MAX_OBSTACLE_SLOTS, EnvParams
+
+    with pytest.raises(ValueError, match=f"max_obstacles must be <= {MAX_OBSTACLE_SLOTS}, got 1000000"):
+        EnvParams(max_obstacles=10**6)
+    assert EnvParams(max_obstacles=MAX_OBSTACLE_SLOTS).observation_size > 0

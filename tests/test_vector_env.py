@@ -179,3 +179,13 @@ def test_a_failed_constructor_leaves_nothing_for_the_destructor_to_raise():
     )
     result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0 and "Exception ignored" not in result.stderr, result.stderr
+
+
+def test_an_envs_thread_count_does_not_change_the_processs():
+    import numba
+
+    before = numba.get_num_threads()
+    env = TwoLinkArmObstaclesVectorEnv(num_envs=4, num_threads=1)
+    env.reset(seed=0)
+    env.step(np.zeros((4, 2), dtype=np.float32))
+    assert numba.get_num_threads() == before
