@@ -278,7 +278,10 @@ def test_a_family_that_draws_more_obstacles_than_slots_is_refused_at_constructio
             enforce_assumption_1=False,
         )
     env = gym.make(
-        "TwoLinkArmObstacles-v0", max_obstacles=max_obstacles, max_random_obstacles=min(4, max_obstacles)
+        "TwoLinkArmObstacles-v0",
+        max_obstacles=max_obstacles,
+        max_random_obstacles=min(4, max_obstacles),
+        enforce_assumption_1=False,
     )
     with pytest.raises(ValueError, match=message):
         env.reset(options={"scenario": scenario})
