@@ -240,3 +240,36 @@ def test_the_shipped_model_needs_no_statistics_so_a_bare_ppo_load_acts_as_load_p
     with (folder / "TwoLinkArmObstacles-v0" / "vecnormalize.pkl").open("rb") as handle:
         stats = pickle.load(handle)
     assert not stats.norm_obs and stats.norm_reward
+
+
+def test_a_model_that_reads_normalised_observations_says_so_inside_its_zip(tmp_path):
+    import json
+    import shutil
+
+    from train.policy import NORMALIZED_OBSERVATIONS
+
+    plain, shipped = shipped_model("ppo-plain"), shipped_model()
+    # The plain model's zip alone, with no config.json anywhere near: still refused without its statistics.
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    shutil.copy(plain / "TwoLinkArmObstacles-v0.zip", alone / "model.zip")
+    with pytest.raises(
+        ValueError, match=r"was trained with VecNormalize, but its vecnormalize.pkl is missing"
+    ):
+        load_policy(alone / "model.zip")
+    # A config.json without its resolved entry does not make it pass either.
+    (alone / "config.json").write_text(json.dumps({"args": {}}))
+    with pytest.raises(
+        ValueError, match=r"was trained with VecNormalize, but its vecnormalize.pkl is missing"
+    ):
+        load_policy(alone)
+    # The shipped model needs none, and says so; an unmarked zip whose config.json cannot tell is named.
+    from stable_baselines3 import PPO
+
+    assert getattr(PPO.load(shipped / "TwoLinkArmObstacles-v0.zip"), NORMALIZED_OBSERVATIONS) is False
+    assert getattr(PPO.load(plain / "TwoLinkArmObstacles-v0.zip"), NORMALIZED_OBSERVATIONS) is True
+    unmarked = PPO.load(plain / "TwoLinkArmObstacles-v0.zip")
+    delattr(unmarked, NORMALIZED_OBSERVATIONS)
+    unmarked.save(alone / "model.zip")
+    with pytest.raises(ValueError, match=r"has no readable resolved.normalize entry"):
+        load_policy(alone)

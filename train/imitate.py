@@ -310,7 +310,7 @@ def imitate(args: Args) -> Path:
     from arm_nav_env.files import prepare_output_dir, write_atomically, write_text
     from arm_nav_env.sb3 import make_sb3_vec_env
     from baselines.planner import PlannerPolicy
-    from train.policy import MODEL_FILE, NORMALIZATION_FILE, NormalizedPolicy
+    from train.policy import MODEL_FILE, NORMALIZATION_FILE, NormalizedPolicy, mark_normalization
     from train.ppo import _versions, load_hyperparams
 
     if args.torch_threads:
@@ -345,6 +345,7 @@ def imitate(args: Args) -> Path:
         VecMonitor(make_sb3_vec_env(n_envs, seed=args.seed, **env_kwargs)), gamma=gamma, **normalize
     )
     model = PPO(policy_name, venv, seed=args.seed, device="cpu", verbose=0, **hyper)
+    mark_normalization(model, venv.norm_obs)
     with torch.no_grad():
         model.policy.log_std.fill_(args.log_std)
 

@@ -10,6 +10,14 @@ import numpy as np
 
 MODEL_FILE = "model.zip"
 NORMALIZATION_FILE = "vecnormalize.pkl"
+NORMALIZED_OBSERVATIONS = "arm_nav_normalized_observations"
+"""The attribute a model carries inside its zip (SB3 saves it with the model's data): whether its network reads
+VecNormalize-scaled observations, so that it cannot travel without its statistics unnoticed."""
+
+
+def mark_normalization(model: Any, norm_obs: bool) -> None:
+    """Record in ``model`` (and so in every zip it saves) whether it reads normalised observations."""
+    setattr(model, NORMALIZED_OBSERVATIONS, bool(norm_obs))
 
 
 class NormalizedPolicy:
@@ -79,7 +87,10 @@ def load_policy(path: str | Path, device: str = "cpu") -> NormalizedPolicy:
         ) from None
     stats_path = _normalization_beside(model_path)
     if stats_path is None:
-        if _trained_with_normalized_observations(model_path):
+        needs = getattr(model, NORMALIZED_OBSERVATIONS, None)
+        if needs is None:  # a model from before the mark, or from elsewhere: its run's config.json says
+            needs = _trained_with_normalized_observations(model_path)
+        if needs:
             raise ValueError(
                 f"{model_path} was trained with VecNormalize, but its vecnormalize.pkl is missing (looked "
                 f"for {model_path.with_name(NORMALIZATION_FILE)} and {model_path.parent / model_path.stem / NORMALIZATION_FILE}); "
@@ -109,7 +120,8 @@ def _model_in(folder: Path) -> Path:
 
 
 def _trained_with_normalized_observations(model_path: Path) -> bool:
-    """Whether the run folder's ``config.json`` (beside the model, or one level up) records ``norm_obs``."""
+    """Whether the run folder's ``config.json`` (beside the model, or one level up) records ``norm_obs``;
+    ``ValueError`` if it exists but does not say (false only where no ``config.json`` is found)."""
     import json
 
     for folder in (model_path.parent, model_path.parent.parent):
@@ -117,8 +129,11 @@ def _trained_with_normalized_observations(model_path: Path) -> bool:
         if config.is_file():
             try:
                 normalize = json.loads(config.read_text(encoding="utf-8"))["resolved"]["normalize"]
-            except (ValueError, KeyError, TypeError):
-                return False
+            except (ValueError, KeyError, TypeError, UnicodeDecodeError):
+                raise ValueError(
+                    f"{model_path} does not record whether it reads normalised observations, and {config} "
+                    "has no readable resolved.normalize entry to tell"
+                ) from None
             return bool(normalize.get("norm_obs", False)) if isinstance(normalize, dict) else bool(normalize)
     return False
 

@@ -189,7 +189,7 @@ def train(args: Args) -> Path:
     from arm_nav_env.evaluation import OUTCOMES, run_episodes, summarize
     from arm_nav_env.files import prepare_output_dir, write_atomically, write_text
     from arm_nav_env.sb3 import make_sb3_vec_env
-    from train.policy import MODEL_FILE, NORMALIZATION_FILE, NormalizedPolicy
+    from train.policy import MODEL_FILE, NORMALIZATION_FILE, NormalizedPolicy, mark_normalization
 
     params = load_hyperparams(args.hyperparams, args.env_id)
     n_envs = args.n_envs or int(params.pop("n_envs", 16))
@@ -245,6 +245,7 @@ def train(args: Args) -> Path:
             **params,
         )
 
+    mark_normalization(model, getattr(env, "norm_obs", False))
     if args.resume is not None:  # a checkpoint brings its own hyperparameters, not the file's
         config["resolved"].update(
             {
