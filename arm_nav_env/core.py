@@ -71,6 +71,8 @@ from arm_nav_env.scenario import (
 Array = NDArray[np.float64]
 ScenarioSpec = str | Scenario | ScenarioMixture | Mapping[str, float]
 
+MAX_LINK_LENGTH = 1e4
+"""Longest link, m: beyond it float32 observations lose the millimetres a step of the arm moves by."""
 MAX_OBSTACLE_SLOTS = 256
 """Most obstacle slots an env may have (the observation grows by 7 entries a slot)."""
 MAX_EPISODE_STEPS = 1000
@@ -201,6 +203,9 @@ class EnvParams:
         put = object.__setattr__
         for name in ("l1", "l2", "dt", "v_max"):
             put(self, name, real_number(name, getattr(self, name), above=0.0))
+        for name in ("l1", "l2"):
+            if getattr(self, name) > MAX_LINK_LENGTH:
+                raise ValueError(f"{name} must be <= {MAX_LINK_LENGTH:g} m, got {getattr(self, name)!r}")
         put(self, "singularity_margin", real_number("singularity_margin", self.singularity_margin, above=0.0))
         put(self, "safety_margin", real_number("safety_margin", self.safety_margin, minimum=0.0))
         singularity_free_radii(self.l1, self.l2, self.singularity_margin)  # margin < l2
@@ -298,6 +303,7 @@ class EnvParams:
                 )
             for name in spec.names if isinstance(spec, ScenarioMixture) else (spec,):
                 config = self.random_config if name == "random" else FAMILIES[name].config(self.l1, self.l2)
+                config.start_radii(self.l1, self.l2, self.singularity_margin)
                 if config.most_obstacles > self.max_obstacles:
                     raise ValueError(
                         f"{where}: family {name!r} draws up to {config.most_obstacles} obstacles, more than "

@@ -14,6 +14,7 @@ import shutil
 import signal
 import tempfile
 import threading
+import zlib
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -24,13 +25,74 @@ class OutputExistsError(FileExistsError):
     """Raised instead of overwriting a user's file or folder without ``force``."""
 
 
+class OutputPathError(ValueError):
+    """An output path that cannot be written, or that must not be replaced (the folder you are in, your home)."""
+
+
+NAME_MAX = 255
+"""Longest file name (bytes) the usual file systems take."""
+_ASIDE_NAME = 120
+"""Longest part of a target's name kept in the names of the lock and temporary files beside it."""
+
+
+def _resolved(path: str | os.PathLike[str]) -> Path:
+    """``path`` absolute with ``..`` collapsed, a symlink followed to what it names (so the link stays);
+    ``OutputPathError`` for a dangling symlink or a name no file system takes."""
+    target = Path(os.path.abspath(path))
+    if target.is_symlink():
+        followed = Path(os.path.realpath(target))
+        if not followed.exists():
+            raise OutputPathError(f"{path} is a symlink to {os.readlink(target)}, which does not exist")
+        target = followed
+    if len(target.name.encode()) > NAME_MAX:
+        raise OutputPathError(f"{path}: its name is longer than {NAME_MAX} bytes")
+    return target
+
+
+def _probe(folder: Path, path: str | os.PathLike[str]) -> None:
+    """``OutputPathError`` unless a file can really be made in ``folder`` (``os.access`` says yes to root
+    everywhere, /proc included)."""
+    try:
+        handle, name = tempfile.mkstemp(dir=folder, prefix=".arm-nav-probe-")
+        os.close(handle)
+        os.unlink(name)
+    except OSError as error:
+        raise OutputPathError(f"cannot write {path}: {folder}: {error.strerror or error}") from None
+
+
+def _nearest_existing(target: Path) -> Path:
+    existing = target.parent
+    while not existing.exists():  # the folder that the missing ones would be made in
+        existing = existing.parent
+    return existing
+
+
+def _aside(target: Path, kind: str) -> str:
+    """The name of a ``kind`` file beside ``target`` (lock, building, old), short enough for any name."""
+    name = target.name
+    if len(name.encode()) > _ASIDE_NAME:
+        name = f"{name[:40]}-{zlib.crc32(name.encode()):08x}"
+    return f".{name}.{kind}"
+
+
 def check_writable(path: str | os.PathLike[str], force: bool) -> Path:
-    """Refuse an existing ``path`` unless ``force``; create its parent folder."""
-    path = Path(path)
-    if path.exists() and not force:
+    """Refuse an existing ``path`` (a symlink too) unless ``force``, and one that cannot be written; create its
+    parent folder. Returns the path to write: a symlink's target, so the link stays."""
+    link = Path(path)
+    if (link.exists() or link.is_symlink()) and not force:
         raise OutputExistsError(f"{path} already exists; pass --force (force=True) to overwrite it")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return path
+    target = _resolved(path) if link.exists() or not link.is_symlink() else Path(os.path.abspath(path))
+    if target.is_dir():
+        raise OutputPathError(f"{path} is a folder, not a file")
+    existing = _nearest_existing(target)
+    if not existing.is_dir():
+        raise OutputPathError(f"cannot write {path}: {existing} is not a folder")
+    _probe(existing, path)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise OutputPathError(f"cannot write {path}: {error.strerror or error}") from None
+    return target
 
 
 def write_atomically(
@@ -43,7 +105,10 @@ def write_atomically(
     (matplotlib, imageio) work.
     """
     path = check_writable(path, force)
-    handle, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}-", suffix=path.suffix)
+    try:
+        handle, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=_aside(path, ""), suffix=path.suffix)
+    except OSError as error:
+        raise OutputPathError(f"cannot write {path}: {error.strerror or error}") from None
     os.close(handle)
     tmp = Path(tmp_name)
     try:
@@ -129,9 +194,12 @@ class _Interrupts:
         if self.received is not None:
             raise SystemExit(128 + self.received)
 
+    def note(self, signum: int, frame: FrameType | None) -> None:
+        self.received = signum
+
     @contextmanager
     def deferred(self) -> Iterator[None]:
-        """Hold SIGINT and SIGTERM back while the block runs; they arrive after it."""
+        """Hold SIGINT and SIGTERM back while the block runs; one that arrives meanwhile is only noted."""
         if not self.active:
             yield
             return
@@ -139,6 +207,8 @@ class _Interrupts:
         try:
             yield
         finally:
+            for signum in self.SIGNALS:
+                signal.signal(signum, self.note)
             signal.pthread_sigmask(signal.SIG_UNBLOCK, self.SIGNALS)
 
     def restore(self) -> None:
@@ -146,21 +216,36 @@ class _Interrupts:
             signal.signal(signum, handler)
 
 
+def _protected(target: Path) -> str | None:
+    """What ``target`` is, if replacing it would take a folder a user lives in: the working folder, the
+    home folder, the root, or a folder holding one of them."""
+    for folder, what in (
+        (Path.cwd().resolve(), "the folder you are in"),
+        (Path.home().resolve(), "your home folder"),
+    ):
+        if target == folder or target in folder.parents:
+            return what if target == folder else f"a folder holding {what}"
+    return "the file system's root" if target == Path(target.anchor) else None
+
+
 def check_output_folder(path: str | os.PathLike[str], force: bool) -> Path:
-    """``path`` made absolute, or ``OutputExistsError`` if it is a file, a non-empty folder without
-    ``force``, or cannot be made (its nearest existing folder is not writable)."""
-    target = Path(path).absolute()
+    """``path`` made absolute (``..`` collapsed, a symlink followed), or ``OutputExistsError`` if it is a
+    non-empty folder without ``force``, or ``OutputPathError`` if it is a file, the folder you are in, your
+    home (or holds one), a dangling symlink, or cannot be made where it would be made."""
+    target = _resolved(path)
     if target.exists() and not target.is_dir():
-        raise OutputExistsError(f"{path} is a file, not a folder")
+        raise OutputPathError(f"{path} is a file, not a folder")
+    protected = _protected(target)
+    if protected:
+        raise OutputPathError(f"refusing to write the output folder {path}: it is {protected}")
     if target.is_dir() and any(target.iterdir()) and not force:
         raise OutputExistsError(
             f"output folder {path} already exists and is not empty; pass --force to replace it"
         )
-    existing = target.parent
-    while not existing.exists():  # the folder that the missing ones would be made in
-        existing = existing.parent
+    existing = _nearest_existing(target)
     if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
-        raise OutputExistsError(f"cannot write {path}: {existing} is not a writable folder")
+        raise OutputPathError(f"cannot write {path}: {existing} is not a writable folder")
+    _probe(existing, path)
     return target
 
 
@@ -176,25 +261,30 @@ def output_folder(path: str | os.PathLike[str], force: bool) -> Iterator[Path]:
     """
     target = check_output_folder(path, force)
     parent = target.parent
-    parent.mkdir(parents=True, exist_ok=True)
-    lock = parent / f".{target.name}.lock"
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise OutputPathError(f"cannot write {path}: {error.strerror or error}") from None
+    lock = parent / _aside(target, "lock")
     _take_lock(lock, target)
     interrupts = _Interrupts()
-    building = Path(tempfile.mkdtemp(dir=parent, prefix=f".{target.name}.building-"))
+    building = Path(tempfile.mkdtemp(dir=parent, prefix=_aside(target, "building-")))
     try:
         yield building
         interrupts.check()
         os.chmod(building, 0o777 & ~_umask())  # mkdtemp makes 0700; give the folder the usual mode
-        with interrupts.deferred():  # the two renames are not split by a signal
+        # From here the results are complete: a signal can no longer cancel them, so one that arrives
+        # during the swap is noted and the swap and its clean-up finish.
+        with interrupts.deferred():
             if target.exists():
-                retired = Path(tempfile.mkdtemp(dir=parent, prefix=f".{target.name}.old-"))
+                retired = Path(tempfile.mkdtemp(dir=parent, prefix=_aside(target, "old-")))
                 os.replace(target, retired / target.name)
                 os.replace(building, target)
             else:
                 retired = None
                 os.replace(building, target)
-        if retired is not None:
-            shutil.rmtree(retired, ignore_errors=True)
+            if retired is not None:
+                shutil.rmtree(retired, ignore_errors=True)
     finally:
         shutil.rmtree(building, ignore_errors=True)
         interrupts.restore()

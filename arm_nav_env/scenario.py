@@ -315,6 +315,19 @@ class RandomScenarioConfig:
                 scaled[key] = (low * scale, high * scale)
         return cls(**{**scaled, **changes})
 
+    def start_radii(self, l1: float, l2: float, singularity_margin: float) -> tuple[float, float]:
+        """The radii between which starts and targets are drawn (``edge_margin`` inside the singularity-free
+        annulus), or a ``ValueError`` if the arm leaves no room there."""
+        safe_low, safe_high = singularity_free_radii(l1, l2, singularity_margin)
+        radius_low, radius_high = safe_low + self.edge_margin, safe_high - self.edge_margin
+        if not radius_low < radius_high:
+            raise ValueError(
+                f"random scenarios need room for starts and targets: singularity_margin={singularity_margin} "
+                f"with l1={l1}, l2={l2} leaves the annulus ({safe_low:.3f}, {safe_high:.3f}) m, narrower than "
+                f"twice the edge margin {self.edge_margin:.3f} m"
+            )
+        return radius_low, radius_high
+
     @property
     def most_obstacles(self) -> int:
         """The most obstacles a scenario drawn by these rules can have (the count's range plus the extras)."""
@@ -535,14 +548,7 @@ def random_scenarios(
     ``[min_obstacles, max_obstacles]``. Rejection sampling runs on ``candidates``
     draws per scenario at once; rows that find none draw again.
     """
-    safe_low, safe_high = singularity_free_radii(l1, l2, singularity_margin)
-    radius_low, radius_high = safe_low + config.edge_margin, safe_high - config.edge_margin
-    if radius_low >= radius_high:
-        raise ValueError(
-            f"random scenarios need room for starts and targets: singularity_margin={singularity_margin} "
-            f"with l1={l1}, l2={l2} leaves the annulus ({safe_low:.3f}, {safe_high:.3f}) m, narrower than "
-            f"twice the edge margin {config.edge_margin:.3f} m"
-        )
+    radius_low, radius_high = config.start_radii(l1, l2, singularity_margin)
     r_min, r_max = config.obstacle_radius
 
     def sample_points(shape: tuple[int, ...]) -> np.ndarray:

@@ -217,7 +217,7 @@ def test_the_goal_vector_env_is_registered_and_its_reset_step_earns_nothing():
     base = gym.make_vec(
         "TwoLinkArmObstacles-v0", num_envs=2, vectorization_mode="vector_entry_point", scenario="paper-ex1"
     )
-    goal, _ = vec.reset(seed=0)
+    vec.reset(seed=0)
     base.reset(seed=0)
     towards = np.float32([[-0.2, 1.0], [-0.2, 1.0]])  # Example 1's start (8, -5) into its obstacle at (6, 4)
     ended = False

@@ -86,7 +86,13 @@ class Args:
 
 def _problem(args: Args) -> str | None:
     from arm_nav_env.scenario import FAMILIES
-    from train.options import output_problem
+    from train.options import (
+        env_kwargs_problem,
+        first_problem,
+        hyperparams_problem,
+        output_problem,
+        seed_problem,
+    )
 
     for name in ("demo_scenarios", "round_scenarios", "label_every", "rollout_steps", "epochs", "round_epochs",
                  "batch_size", "eval_episodes"):  # fmt: skip
@@ -104,7 +110,18 @@ def _problem(args: Args) -> str | None:
             return f"--family {name}: not a scenario family; known: {', '.join(sorted(FAMILIES))}"
     if "scenario" in args.env_kwargs:
         return "--env-kwarg scenario=...: the training scenarios are set by --family"
-    return output_problem(args.out, args.force)
+    if not np.isfinite(args.log_std):
+        return f"--log-std must be finite, got {args.log_std}"
+    return first_problem(
+        lambda: seed_problem(args.seed),
+        lambda: hyperparams_problem(args.hyperparams, "TwoLinkArmObstacles-v0"),
+        lambda: env_kwargs_problem(args.env_kwargs),
+        # --min-random-obstacles and --family join --env-kwarg in the training env's arguments.
+        lambda: env_kwargs_problem(
+            training_env_kwargs(args), flag="the training env (--family, --min-random-obstacles, --env-kwarg)"
+        ),
+        lambda: output_problem(args.out, args.force),
+    )
 
 
 def parse_args(argv: list[str] | None = None) -> Args:

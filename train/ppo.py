@@ -90,10 +90,16 @@ VECTOR_ENV_ONLY = ("num_threads",)
 
 def _problem(args: Args) -> str | None:
     """What is wrong with ``args``, if anything, as a message naming the option."""
-    from dataclasses import fields as dataclass_fields
-
-    from arm_nav_env.core import EnvParams
-    from train.options import output_problem
+    from arm_nav_env import ENV_IDS
+    from train.options import (
+        checkpoint_problem,
+        device_problem,
+        env_kwargs_problem,
+        first_problem,
+        hyperparams_problem,
+        output_problem,
+        seed_problem,
+    )
 
     for name, value, minimum in (
         ("--n-envs", args.n_envs, 1),
@@ -105,17 +111,16 @@ def _problem(args: Args) -> str | None:
     ):
         if value is not None and value < minimum:
             return f"{name} must be >= {minimum}, got {value}"
-    if args.resume is not None and not args.resume.is_file():
-        return f"--resume {args.resume}: no such checkpoint file"
-    known = {item.name for item in dataclass_fields(EnvParams)} | set(VECTOR_ENV_ONLY)
-    for key in args.env_kwargs:
-        if key not in known:
-            return f"--env-kwarg {key}=...: not an env argument; known: {', '.join(sorted(known))}"
-    try:
-        EnvParams(**{k: v for k, v in args.env_kwargs.items() if k not in VECTOR_ENV_ONLY})
-    except ValueError as error:
-        return f"--env-kwarg: {error}"
-    return output_problem(args.out, args.force)
+    if args.env_id != ENV_IDS[0]:
+        return f"--env-id must be {ENV_IDS[0]} (this command trains the arm env; the id keys the hyperparameters), got {args.env_id!r}"
+    return first_problem(
+        lambda: seed_problem(args.seed),
+        lambda: device_problem(args.device),
+        lambda: checkpoint_problem(args.resume) if args.resume is not None else None,
+        lambda: hyperparams_problem(args.hyperparams, args.env_id),
+        lambda: env_kwargs_problem(args.env_kwargs, VECTOR_ENV_ONLY),
+        lambda: output_problem(args.out, args.force),
+    )
 
 
 def load_hyperparams(path: Path, env_id: str) -> dict[str, Any]:

@@ -18,6 +18,7 @@ On a cluster, start Ray there (``ray start --head`` on one node, ``ray start
 from __future__ import annotations
 
 import json
+import math
 import os
 import shlex
 import sys
@@ -66,8 +67,7 @@ class Args:
 
 
 def _problem(args: Args) -> str | None:
-    from arm_nav_env.core import EnvParams
-    from train.options import output_problem
+    from train.options import env_kwargs_problem, first_problem, output_problem, seed_problem
 
     for name in ("iterations", "num_envs_per_runner", "train_batch_size", "minibatch_size", "num_epochs"):
         if getattr(args, name) < 1:
@@ -76,11 +76,36 @@ def _problem(args: Args) -> str | None:
         return f"--num-env-runners must be >= 0, got {args.num_env_runners}"
     if args.minibatch_size > args.train_batch_size:
         return f"--minibatch-size {args.minibatch_size} exceeds --train-batch-size {args.train_batch_size}"
+    if not (math.isfinite(args.learning_rate) and args.learning_rate > 0):
+        return f"--learning-rate must be finite and > 0, got {args.learning_rate}"
+    return first_problem(
+        lambda: seed_problem(args.seed),
+        lambda: env_kwargs_problem(args.env_kwargs),
+        lambda: address_problem(args.address or os.environ.get("RAY_ADDRESS", "")),
+        lambda: output_problem(args.out, args.force),
+    )
+
+
+ADDRESS_TIMEOUT = 5.0
+"""Seconds to wait for a Ray head's port to answer before refusing ``--address`` (Ray itself retries for
+minutes)."""
+
+
+def address_problem(address: str) -> str | None:
+    """The refusal of a Ray address ``HOST:PORT`` (or ``ray://HOST:PORT``) whose port does not answer;
+    ``""``, ``auto`` and ``local`` are left to Ray."""
+    import socket
+
+    if address in ("", "auto", "local"):
+        return None
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        return f"--address {address}: not HOST:PORT (or auto)"
     try:
-        EnvParams(**args.env_kwargs)
-    except (TypeError, ValueError) as error:
-        return f"--env-kwarg: {error}"
-    return output_problem(args.out, args.force)
+        socket.create_connection((host.strip("[]"), int(port)), timeout=ADDRESS_TIMEOUT).close()
+    except OSError as error:
+        return f"--address {address}: no Ray head answers there ({error.strerror or error})"
+    return None
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
