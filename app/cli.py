@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from app.compare import RANDOM_SET_SEED
-from arm_nav_env.scenario import FAMILIES
+from arm_nav_env.scenario import FAMILIES, PRESETS
 
 
 def _count(minimum: int, maximum: int | None = None) -> Callable[[str], int]:
@@ -110,7 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--scenario",
         default="paper-ex1",
-        help="random, paper-sim1, paper-ex1 or paper-ex2 (default: paper-ex1)",
+        help=f"a preset ({', '.join(sorted(PRESETS))}) or a scenario family ({', '.join(FAMILIES)}) (default: paper-ex1)",
     )
     r.add_argument("--seed", type=_count(0), default=0, help="reset seed (default: 0)")
     r.add_argument("--video", type=Path, default=None, help="mp4 file to write")

@@ -29,8 +29,20 @@ def rollout(args: argparse.Namespace) -> dict[str, Any]:
     for target in (args.video, args.plot):
         if target is not None:
             check_writable(target, args.force)
+    from arm_nav_env.scenario import FAMILIES, PRESETS
+
+    choices = ["random", *sorted(set(FAMILIES) - {"random"}), *sorted(PRESETS)]
+    if args.scenario not in choices:
+        raise SystemExit(
+            f"arm-nav rollout: --scenario must be one of {', '.join(choices)}, got {args.scenario!r}"
+        )
+    # A family that lifts Assumption 1 was asked for by name: the env allows its obstacles.
+    lifted = args.scenario in FAMILIES and not FAMILIES[args.scenario].assumption_1
     env = gym.make(
-        "TwoLinkArmObstacles-v0", scenario=args.scenario, render_mode="rgb_array" if args.video else None
+        "TwoLinkArmObstacles-v0",
+        scenario=args.scenario,
+        render_mode="rgb_array" if args.video else None,
+        enforce_assumption_1=not lifted,
     )
     name, policy = make_policy(args.policy, env)
     episode = run_single_episode(env, policy, seed=args.seed, record=args.video is not None)

@@ -85,7 +85,10 @@ def real_number(name: str, value: Any, *, minimum: float | None = None, above: f
     """``value`` as a finite float, or a ``ValueError`` naming ``name`` and the rule."""
     if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer | np.floating):
         raise ValueError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
-    number = float(value)
+    try:
+        number = float(value)
+    except OverflowError:  # an int too large for a float
+        number = math.inf
     if not math.isfinite(number):
         raise ValueError(f"{name} must be finite, got {value!r}")
     if minimum is not None and number < minimum:
@@ -102,6 +105,18 @@ def whole_number(name: str, value: Any, *, minimum: int) -> int:
     if value < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
     return int(value)
+
+
+def params_of(env: Any) -> EnvParams:
+    """The :class:`EnvParams` of a ``TwoLinkArmObstacles`` env (single or vector, wrapped or not), or a
+    ``ValueError`` naming what was given instead (the policies' ``from_env``)."""
+    params = getattr(getattr(env, "unwrapped", env), "params", None)
+    if not isinstance(params, EnvParams):
+        raise ValueError(
+            "from_env needs a TwoLinkArmObstacles env (single or vector, wrapped or not), got "
+            f"{type(getattr(env, 'unwrapped', env)).__name__}"
+        )
+    return params
 
 
 def boolean(name: str, value: Any) -> bool:
@@ -947,6 +962,48 @@ def moved_to(params: EnvParams, state: State, x: ArrayLike, y: ArrayLike) -> Sta
     return State(state.scenarios, state.batch, arm)
 
 
+RESET_OPTIONS = ("scenario",)
+"""The keys ``reset(options=...)`` takes, in every shell."""
+
+
+def reset_options(options: Any) -> dict[str, Any]:
+    """``options`` of a ``reset`` as a dict (``None``: empty), or a ``ValueError`` if it is not a dict or has a
+    key other than :data:`RESET_OPTIONS`."""
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise ValueError(
+            f"reset options must be a dict such as {{'scenario': ...}} or None, got {type(options).__name__}"
+        )
+    unknown = sorted(set(options) - set(RESET_OPTIONS), key=str)
+    if unknown:
+        raise ValueError(
+            f"reset options has unknown keys {unknown}; only {', '.join(map(repr, RESET_OPTIONS))} is accepted"
+        )
+    return dict(options)
+
+
+def real_array(value: Any, name: str) -> Array:
+    """``value`` as a float64 array, or a ``ValueError`` naming ``name`` unless it holds real numbers only
+    (complex numbers, strings, dicts, ragged or object arrays are refused, not cast or half-read)."""
+    try:
+        array = np.asarray(value)
+    except (ValueError, TypeError):  # ragged nesting
+        array = None
+    if array is None or array.dtype.kind not in "iuf" or isinstance(value, dict):
+        kind = type(value).__name__ if array is None else f"{type(value).__name__} of {array.dtype}"
+        raise ValueError(f"{name} must be real numbers, got {kind}")
+    return np.ascontiguousarray(array, dtype=np.float64)
+
+
+def _checked_actions(action: ArrayLike, num_envs: int, name: str) -> Array:
+    """``action`` as a float64 ``(num_envs, 2)`` array, or a ``ValueError`` naming ``name``."""
+    actions = real_array(action, name)
+    if actions.shape != (num_envs, 2):
+        raise ValueError(f"{name} must have shape ({num_envs}, 2), got {actions.shape}")
+    return actions
+
+
 def _refuse_non_finite(actions: Array, name: str) -> None:
     """Raise ``ValueError`` naming the rows of ``actions`` with a non-finite entry (at most five shown)."""
     bad = np.flatnonzero(~np.isfinite(actions).all(axis=1))
@@ -990,9 +1047,7 @@ def transition(
     it, row by row; batches of :data:`PARALLEL_MIN_ROWS` or more use numba's
     threads (``numba.set_num_threads`` or ``NUMBA_NUM_THREADS`` sets how many).
     """
-    actions = np.ascontiguousarray(action, dtype=np.float64)
-    if actions.shape != (state.num_envs, 2):
-        raise ValueError(f"{name} must have shape ({state.num_envs}, 2), got {actions.shape}")
+    actions = _checked_actions(action, state.num_envs, name)
     kernel = _transition_parallel if _use_threads(state.num_envs) else _transition_serial
     finite, arm, earned = kernel(params.constants, state.batch.table, state.arm, actions)
     if not finite:
@@ -1008,9 +1063,7 @@ def step(
     One kernel runs over the rows once (the vector env's step); the results
     equal those of the separate functions.
     """
-    actions = np.ascontiguousarray(action, dtype=np.float64)
-    if actions.shape != (state.num_envs, 2):
-        raise ValueError(f"{name} must have shape ({state.num_envs}, 2), got {actions.shape}")
+    actions = _checked_actions(action, state.num_envs, name)
     kernel = _step_parallel if _use_threads(state.num_envs) else _step_serial
     finite, arm, earned, obs, measured = kernel(
         params.constants, state.batch.table, state.arm, actions, params.observation_size

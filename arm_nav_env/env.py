@@ -187,10 +187,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        options = options or {}
-        unknown = set(options) - {"scenario"}
-        if unknown:
-            raise ValueError(f"reset options has unknown keys {sorted(unknown)}; only 'scenario' is accepted")
+        options = core.reset_options(options)
         spec = options.get("scenario", self.params.scenario)
         state = core.initial(self.params, [spec], self.np_random)
         self._set_state(state)
@@ -205,7 +202,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         if self._ended:
             reason = core.TERMINATION_REASONS[int(state.outcome[0])] or "truncated"
             raise gym.error.ResetNeeded(f"the episode has ended ({reason}); call reset() before step()")
-        action = np.asarray(action, dtype=np.float64)
+        action = core.real_array(action, "action")
         if action.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {action.shape}")
         state, step = core.transition(self.params, state, action.reshape(1, 2), name="action")

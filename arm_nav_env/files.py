@@ -39,13 +39,13 @@ def _resolved(path: str | os.PathLike[str]) -> Path:
     """``path`` absolute with ``..`` collapsed, a symlink followed to what it names (so the link stays);
     ``OutputPathError`` for a dangling symlink or a name no file system takes."""
     target = Path(os.path.abspath(path))
+    if any(len(part.encode()) > NAME_MAX for part in target.parts):
+        raise OutputPathError(f"{path}: a name in it is longer than {NAME_MAX} bytes")
     if target.is_symlink():
         followed = Path(os.path.realpath(target))
         if not followed.exists():
             raise OutputPathError(f"{path} is a symlink to {os.readlink(target)}, which does not exist")
         target = followed
-    if len(target.name.encode()) > NAME_MAX:
-        raise OutputPathError(f"{path}: its name is longer than {NAME_MAX} bytes")
     return target
 
 
@@ -76,12 +76,11 @@ def _aside(target: Path, kind: str) -> str:
 
 
 def check_writable(path: str | os.PathLike[str], force: bool) -> Path:
-    """Refuse an existing ``path`` (a symlink too) unless ``force``, and one that cannot be written; create its
-    parent folder. Returns the path to write: a symlink's target, so the link stays."""
-    link = Path(path)
-    if (link.exists() or link.is_symlink()) and not force:
+    """Refuse an existing ``path`` unless ``force``, and one that cannot be written (a dangling symlink too);
+    create its parent folder. Returns the path to write: a symlink's target, so the link stays."""
+    target = _resolved(path)
+    if target.exists() and not force:
         raise OutputExistsError(f"{path} already exists; pass --force (force=True) to overwrite it")
-    target = _resolved(path) if link.exists() or not link.is_symlink() else Path(os.path.abspath(path))
     if target.is_dir():
         raise OutputPathError(f"{path} is a folder, not a file")
     existing = _nearest_existing(target)
@@ -199,17 +198,13 @@ class _Interrupts:
 
     @contextmanager
     def deferred(self) -> Iterator[None]:
-        """Hold SIGINT and SIGTERM back while the block runs; one that arrives meanwhile is only noted."""
-        if not self.active:
-            yield
-            return
-        signal.pthread_sigmask(signal.SIG_BLOCK, self.SIGNALS)
-        try:
-            yield
-        finally:
+        """From here until :meth:`restore`, SIGINT and SIGTERM are only noted (Python runs handlers in the main
+        thread between bytecodes, whichever thread the signal arrived in, so this holds where blocking the
+        main thread's signal mask would not)."""
+        if self.active:
             for signum in self.SIGNALS:
                 signal.signal(signum, self.note)
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, self.SIGNALS)
+        yield
 
     def restore(self) -> None:
         for signum, handler in self.previous.items():

@@ -189,7 +189,23 @@ def checked_observation(observation: np.ndarray, max_obstacles: int, owner: str 
             f"observation must have shape ({expected},) or (N, {expected}) for {owner} "
             f"(max_obstacles={max_obstacles}), got {obs.shape}"
         )
+    if obs.dtype.kind not in "iuf":
+        raise ValueError(f"observation must hold real numbers for {owner}, got dtype {obs.dtype}")
+    if not np.isfinite(obs).all():
+        row, column = np.argwhere(~np.isfinite(obs.reshape(-1, expected)))[0]
+        raise ValueError(
+            f"observation must be finite for {owner}: row {row}, entry {column} ({entry_name(int(column))}) "
+            f"is {obs.reshape(-1, expected)[row, column]}"
+        )
     return obs
+
+
+def entry_name(index: int) -> str:
+    """The name of observation entry ``index``: a head field, or ``slot_k.field``."""
+    if index < HEAD_SIZE:
+        return (*ARM_FIELDS, *TASK_FIELDS)[index]
+    slot, field = divmod(index - HEAD_SIZE, len(SLOT_FIELDS))
+    return f"slot_{slot}.{SLOT_FIELDS[field]}"
 
 
 def unpack_observation(observation: np.ndarray, max_obstacles: int = 8) -> ObservationFields:

@@ -19,7 +19,7 @@ try:
 except ImportError as error:  # pragma: no cover - only without the train extra
     raise ImportError('stable-baselines3 is not installed; run `pip install "arm-nav-env[train]"`') from error
 
-from arm_nav_env.core import TERMINATION_REASONS
+from arm_nav_env.core import TERMINATION_REASONS, reset_options
 from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
 
 
@@ -48,9 +48,7 @@ class ArmNavVecEnv(VecEnv):
     def set_options(self, options: list[dict] | dict | None = None) -> None:
         """SB3's ``set_options``; like the env's ``reset``, only the ``scenario`` key is accepted."""
         for entry in options if isinstance(options, list) else [options]:
-            unknown = sorted(set(entry or {}) - {"scenario"})
-            if unknown:
-                raise ValueError(f"reset options has unknown keys {unknown}; only 'scenario' is accepted")
+            reset_options(entry)
         super().set_options(options)
 
     def reset(self) -> np.ndarray:

@@ -37,7 +37,10 @@ def _numbers(field: str, value: Any, count: int, what: str) -> tuple[float, ...]
         raise ValueError(f"scenario.{field} must be {what}, got {value!r}")
     if not all(_is_real(v) for v in value):
         raise ValueError(f"scenario.{field} must be {what}, got {value!r}")
-    numbers = tuple(float(v) for v in value)
+    try:
+        numbers = tuple(float(v) for v in value)
+    except OverflowError:  # an int too large for a float
+        raise ValueError(f"scenario.{field} must be finite, got a number too large for a float") from None
     if not all(math.isfinite(v) for v in numbers):
         raise ValueError(f"scenario.{field} must be finite, got {numbers}")
     return numbers
@@ -154,9 +157,13 @@ def scenarios_from_json(text: str, source: str = "scenario file") -> list[Scenar
     Errors are ``ValueError`` naming ``source``, the entry's index and the field.
     """
     try:
-        body = json.loads(text)
+        body = json.loads(text.removeprefix("\ufeff"))  # a UTF-8 byte order mark, as some editors write
     except json.JSONDecodeError as error:
         raise ValueError(f"{source} is not JSON: {error}") from None
+    except RecursionError:
+        raise ValueError(f"{source} is nested too deeply to be a scenario file") from None
+    except ValueError as error:  # e.g. an integer of more digits than Python converts
+        raise ValueError(f"{source} is not a scenario file: {error}") from None
     if isinstance(body, dict):
         if body.get("format") != SCENARIO_FORMAT:
             raise ValueError(f"{source}: format must be {SCENARIO_FORMAT!r}, got {body.get('format')!r}")
@@ -437,14 +444,24 @@ class ScenarioMixture:
                 raise ValueError(f"{where}: mixture family must be one of {sorted(FAMILIES)}, got {name!r}")
             if name in names:
                 raise ValueError(f"{where}: mixture family {name!r} is given twice")
-            if not (_is_real(weight) and math.isfinite(weight) and weight >= 0):
-                raise ValueError(f"{where}[{name!r}] must be a finite weight >= 0, got {weight!r}")
+            try:
+                finite = _is_real(weight) and math.isfinite(weight) and weight >= 0
+            except OverflowError:  # an int too large for a float
+                finite = False
+            if not finite:
+                shown = (
+                    repr(weight)
+                    if len(repr(weight)) <= 40
+                    else f"{repr(weight)[:20]}... ({len(repr(weight))} digits)"
+                )
+                raise ValueError(f"{where}[{name!r}] must be a finite weight >= 0, got {shown}")
             names.append(str(name))
             weights.append(float(weight))
-        total = sum(weights)
-        if total <= 0:
+        largest = max(weights)
+        if largest <= 0:
             raise ValueError(f"{where}: mixture weights must not all be 0, got {dict(pairs)}")
-        return cls(tuple(names), tuple(weight / total for weight in weights))
+        scaled = [weight / largest for weight in weights]  # the sum of huge weights would overflow
+        return cls(tuple(names), tuple(weight / sum(scaled) for weight in scaled))
 
     @property
     def assumption_1(self) -> bool:

@@ -121,10 +121,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         if isinstance(seed, list):
             raise ValueError("seed must be one int for this vector env (its scenarios are drawn together)")
-        options = options or {}
-        unknown = set(options) - {"scenario"}
-        if unknown:
-            raise ValueError(f"reset options has unknown keys {sorted(unknown)}; only 'scenario' is accepted")
+        options = core.reset_options(options)
         specs = self._specs(options.get("scenario"))
         rng_before = self._np_random
         super().reset(seed=seed)
@@ -142,10 +139,10 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         self, actions: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         state = self._require_reset()
-        clipped = np.asarray(actions)  # the transition clips and validates
+        # The transition checks, clips and converts the actions.
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            return self._step_next_step(state, clipped)
-        return self._step_same_step(state, clipped)
+            return self._step_next_step(state, actions)
+        return self._step_same_step(state, actions)
 
     def _advance(
         self, state: State, actions: np.ndarray

@@ -26,6 +26,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from arm_nav_env.core import params_of, real_number, whole_number
 from arm_nav_env.geometry import link_clearances, norm, singularity_distance
 from arm_nav_env.kinematics import elbow_position, forward_kinematics
 from arm_nav_env.observation import checked_observation, unpack_observation
@@ -151,11 +152,11 @@ class LyapunovPolicy:
     ) -> None:
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
-        for name, value in (("l1", l1), ("l2", l2), ("v0", v0), ("d_max", d_max), ("v_max", v_max)):
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be finite and > 0, got {value}")
-        self.l1, self.l2, self.v0, self.d_max, self.v_max = map(float, (l1, l2, v0, d_max, v_max))
-        self.max_obstacles = int(max_obstacles)
+        self.l1, self.l2, self.v0, self.d_max, self.v_max = (
+            real_number(name, value, above=0.0)
+            for name, value in (("l1", l1), ("l2", l2), ("v0", v0), ("d_max", d_max), ("v_max", v_max))
+        )
+        self.max_obstacles = whole_number("max_obstacles", max_obstacles, minimum=1)
         self.variant = variant
 
     @classmethod
@@ -165,7 +166,7 @@ class LyapunovPolicy:
         ``|v0|`` is set to the env's ``v_max``, the paper's 1 m/s by default;
         ``d_max`` is the controller's own sensing region (Table I: 1 m).
         """
-        params = env.unwrapped.params
+        params = params_of(env)
         return cls(
             l1=params.l1,
             l2=params.l2,
@@ -220,6 +221,9 @@ class LyapunovPolicy:
         action = np.stack((u1, u2), axis=-1) / self.v_max
         norm = np.linalg.norm(action, axis=-1, keepdims=True)
         action = action / np.maximum(norm, 1.0)
+        # Where the law is undefined (the end-effector exactly on the target or an obstacle's centre on the
+        # link), the arm stands still: stopping is always safe.
+        action[~np.isfinite(action).all(axis=-1)] = 0.0
         return action.astype(np.float32), None
 
     def _check_arm(self, fields: Any) -> None:

@@ -46,6 +46,7 @@ from numba import njit, prange
 from numpy.typing import NDArray
 
 from arm_nav_env.collision import CONTACT_TOLERANCE, arm_clearance_scalar, sweep_is_clear_scalar
+from arm_nav_env.core import params_of, real_number, whole_number
 from arm_nav_env.geometry import (
     disk_entry_time_scalar,
     norm_scalar,
@@ -309,18 +310,19 @@ class Planner:
         singularity_spare: float = 0.02,
         refinements: int = 1,
     ) -> None:
-        for name, value in (("l1", l1), ("l2", l2), ("v_max", v_max), ("resolution", resolution)):
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be finite and > 0, got {value}")
-        for name, value in (("margin", margin), ("singularity_spare", singularity_spare)):
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be finite and >= 0, got {value}")
-        if not (isinstance(refinements, int) and refinements >= 0):
-            raise ValueError(f"refinements must be a whole number >= 0, got {refinements!r}")
-        self.l1, self.l2, self.v_max = float(l1), float(l2), float(v_max)
-        self.singularity_margin = float(singularity_margin)
-        self.resolution, self.margin = float(resolution), float(margin)
-        self.singularity_spare, self.refinements = float(singularity_spare), refinements
+        positive = {
+            "l1": l1,
+            "l2": l2,
+            "v_max": v_max,
+            "resolution": resolution,
+            "singularity_margin": singularity_margin,
+        }
+        self.l1, self.l2, self.v_max, self.resolution, self.singularity_margin = (
+            real_number(name, value, above=0.0) for name, value in positive.items()
+        )
+        self.margin = real_number("margin", margin, minimum=0.0)
+        self.singularity_spare = real_number("singularity_spare", singularity_spare, minimum=0.0)
+        self.refinements = whole_number("refinements", refinements, minimum=0)
         self.end_radii = singularity_free_radii(self.l1, self.l2, self.singularity_margin)
         self.radii = singularity_free_radii(
             self.l1, self.l2, self.singularity_margin + self.singularity_spare
@@ -335,7 +337,7 @@ class Planner:
     @classmethod
     def from_env(cls, env: Any, **kwargs: Any) -> Planner:
         """A planner for an env's arm, singularity margin and speed (single or vector, wrapped or not)."""
-        params = env.unwrapped.params
+        params = params_of(env)
         return cls(
             l1=params.l1,
             l2=params.l2,
@@ -503,7 +505,10 @@ class PlannerPolicy:
     """
 
     def __init__(self, planner: Planner, *, dt: float = 0.1, max_obstacles: int = 8) -> None:
-        self.planner, self.dt, self.max_obstacles = planner, float(dt), int(max_obstacles)
+        if not isinstance(planner, Planner):
+            raise ValueError(f"planner must be a Planner, got {type(planner).__name__}")
+        self.planner, self.dt = planner, real_number("dt", dt, above=0.0)
+        self.max_obstacles = whole_number("max_obstacles", max_obstacles, minimum=1)
         self._plans: dict[bytes, Plan] = {}
         self._last_task: np.ndarray | None = None
         self._row_plans: list[Any] = []
@@ -511,7 +516,7 @@ class PlannerPolicy:
     @classmethod
     def from_env(cls, env: Any, **planner_kwargs: Any) -> PlannerPolicy:
         """A policy for an env's arm, step and slots."""
-        params = env.unwrapped.params
+        params = params_of(env)
         return cls(Planner.from_env(env, **planner_kwargs), dt=params.dt, max_obstacles=params.max_obstacles)
 
     def __repr__(self) -> str:

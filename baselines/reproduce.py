@@ -264,7 +264,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m baselines.reprodu
     args = parser.parse_args(argv)
     try:
         reproduce(None if args.no_files else args.out, force=args.force)
-    except (OutputExistsError, OutputBusyError) as error:
+    except (OutputExistsError, OutputBusyError, ValueError) as error:  # ours name the path and the rule
         parser.error(str(error))
 
 

@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from arm_nav_env.core import params_of, whole_number
 from arm_nav_env.observation import checked_observation
 from arm_nav_env.safety import FilterParams, filter_actions, scenario_table_of_observations
 
@@ -29,14 +30,17 @@ class SafetyFilter:
     def __init__(self, policy: Any, params: FilterParams, *, max_obstacles: int = 8) -> None:
         if not callable(getattr(policy, "predict", None)):
             raise ValueError(f"policy must have a predict method, got {type(policy).__name__}")
-        self.policy, self.params, self.max_obstacles = policy, params, int(max_obstacles)
+        if not isinstance(params, FilterParams):
+            raise ValueError(f"params must be a FilterParams, got {type(params).__name__}")
+        self.policy, self.params = policy, params
+        self.max_obstacles = whole_number("max_obstacles", max_obstacles, minimum=1)
         self.last_correction: np.ndarray | None = None
 
     @classmethod
     def from_env(cls, policy: Any, env: Any, **filter_kwargs: float) -> SafetyFilter:
         """A filter for ``policy`` on an env's arm (single or vector, wrapped or not); ``gamma``, ``margin``,
         ``singularity_spare`` may be given."""
-        params = env.unwrapped.params
+        params = params_of(env)
         return cls(policy, FilterParams.of_env(params, **filter_kwargs), max_obstacles=params.max_obstacles)
 
     def __repr__(self) -> str:

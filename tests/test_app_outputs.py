@@ -262,7 +262,9 @@ def test_a_scenario_file_named_like_a_preset_keeps_the_presets_row(tmp_path):
 def test_other_bad_input_gets_a_message_not_a_traceback(tmp_path):
     result = arm_nav("rollout", "--scenario", "nope", cwd=tmp_path)
     assert result.returncode != 0 and "Traceback" not in result.stderr
-    assert "scenario must be 'random', a family name" in result.stderr and "got 'nope'" in result.stderr
+    # Only what the command line can pass is offered (no mixtures, no Scenario objects).
+    assert "--scenario must be one of random, clutter" in result.stderr and "got 'nope'" in result.stderr
+    assert "mixture" not in result.stderr
     folder = tmp_path / "done"
     folder.mkdir()
     (folder / "table.md").write_text("mine")

@@ -54,7 +54,13 @@ def main(argv: list[str] | None = None) -> None:
     from train.policy import load_policy
     from train.ppo import eval_scenarios, family_rates
 
-    check_writable(args.out, args.force)
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {args.episodes}")
+    try:
+        check_writable(args.out, args.force)
+        check_writable(args.out.with_suffix(".csv"), args.force)
+    except (FileExistsError, ValueError) as error:
+        parser.error(str(error))
     found = checkpoints_in(args.checkpoints)
     if not found:
         parser.error(f"no ppo_<N>_steps.zip checkpoints in {', '.join(map(str, args.checkpoints))}")

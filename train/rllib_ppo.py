@@ -238,7 +238,13 @@ class RLlibPolicy:
         module_path = Path(checkpoint).joinpath(*MODULE_PATH)
         if not module_path.is_dir():
             raise ValueError(f"{checkpoint} is not an RLlib checkpoint: no {Path(*MODULE_PATH)} inside")
-        self.module = RLModule.from_checkpoint(str(module_path.resolve()))
+        try:
+            self.module = RLModule.from_checkpoint(str(module_path.resolve()))
+        except Exception as error:  # a truncated, empty or foreign module file raises any of many kinds
+            reason = str(error).splitlines()[0] if str(error) else ""
+            raise ValueError(
+                f"{checkpoint} is not a readable RLlib checkpoint ({type(error).__name__}: {reason})"
+            ) from None
         self.module.eval()
         low, high = observation_bounds(l1, l2, max_obstacles)
         self.low, self.high = low.astype(np.float64), high.astype(np.float64)
