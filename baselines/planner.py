@@ -311,18 +311,20 @@ class Planner:
         refinements: int = 1,
     ) -> None:
         positive = {
-            "l1": l1,
-            "l2": l2,
-            "v_max": v_max,
-            "resolution": resolution,
-            "singularity_margin": singularity_margin,
-        }
-        self.l1, self.l2, self.v_max, self.resolution, self.singularity_margin = (
-            real_number(name, value, above=0.0) for name, value in positive.items()
-        )
-        self.margin = real_number("margin", margin, minimum=0.0)
-        self.singularity_spare = real_number("singularity_spare", singularity_spare, minimum=0.0)
-        self.refinements = whole_number("refinements", refinements, minimum=0)
+            "l1": l1, "l2": l2, "v_max": v_max, "resolution": resolution, "singularity_margin": singularity_margin,
+        }  # fmt: skip
+        for name, value in (*positive.items(), ("margin", margin), ("singularity_spare", singularity_spare)):
+            number = real_number(name, value)  # a real, finite number: not a bool, not a string
+            if name in positive and not number > 0:
+                raise ValueError(f"{name} must be finite and > 0, got {value}")
+            if not number >= 0:
+                raise ValueError(f"{name} must be finite and >= 0, got {value}")
+        if isinstance(refinements, bool) or not (isinstance(refinements, int) and refinements >= 0):
+            raise ValueError(f"refinements must be a whole number >= 0, got {refinements!r}")
+        self.l1, self.l2, self.v_max = float(l1), float(l2), float(v_max)
+        self.singularity_margin = float(singularity_margin)
+        self.resolution, self.margin = float(resolution), float(margin)
+        self.singularity_spare, self.refinements = float(singularity_spare), refinements
         self.end_radii = singularity_free_radii(self.l1, self.l2, self.singularity_margin)
         self.radii = singularity_free_radii(
             self.l1, self.l2, self.singularity_margin + self.singularity_spare

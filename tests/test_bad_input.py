@@ -53,6 +53,16 @@ BAD_ENV_KWARG = st.one_of(
 )
 
 
+def bad_hyperparams(tmp: Path) -> st.SearchStrategy[str]:
+    """Hyperparameter files that are missing, folders, not YAML, without the env's key, or not zoo-format."""
+    (tmp / "bad.yml").write_text("a: [\n")
+    (tmp / "other.yml").write_text("CartPole-v1: {n_timesteps: 10}\n")
+    (tmp / "odd.yml").write_text("TwoLinkArmObstacles-v0: {policy_kwargs: 'dict(net_arch=nope)'}\n")
+    return st.sampled_from(
+        [str(tmp / n) for n in ("bad.yml", "other.yml", "odd.yml", "missing.yml", "a-file")] + [str(tmp)]
+    )
+
+
 def bad_paths(tmp: Path) -> st.SearchStrategy[str]:
     """Output paths that cannot or must not be written (made inside ``tmp`` where they need a file)."""
     (tmp / "a-file").write_text("mine")
@@ -137,7 +147,7 @@ def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.Se
                 "--torch-threads": BAD_COUNT,
                 "--device": st.sampled_from(["nonsense", "gpu", "cuda:x", "cpu:-1", ""]),
                 "--env-id": st.sampled_from(["CartPole-v1", "TwoLinkArmObstaclesGoal-v0", "x"]),
-                "--hyperparams": st.sampled_from([str(tmp), str(tmp / "missing.yml"), str(tmp / "a-file")]),
+                "--hyperparams": bad_hyperparams(tmp),
                 "--resume": st.sampled_from([str(tmp / "a-file"), str(tmp / "missing.zip"), str(tmp)]),
                 "--env-kwarg": BAD_ENV_KWARG,
                 "--out": paths,
@@ -155,7 +165,7 @@ def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.Se
                 "--learning-rate": st.one_of(BAD_FLOAT, st.just("0"), st.just("-1")),
                 "--demo-margin": st.one_of(BAD_FLOAT, st.just("-1")),
                 "--family": BAD_FAMILY,
-                "--hyperparams": st.sampled_from([str(tmp), str(tmp / "missing.yml"), str(tmp / "a-file")]),
+                "--hyperparams": bad_hyperparams(tmp),
                 "--env-kwarg": st.one_of(BAD_ENV_KWARG, st.just("max_obstacles=4")),
                 "--out": paths,
             },
@@ -302,9 +312,9 @@ def test_huge_mixture_weights_are_scaled_not_overflowed():
         (lambda b: b.LyapunovPolicy(max_obstacles=2.7), "max_obstacles must be an int, got 2.7"),
         (lambda b: b.LyapunovPolicy(d_max=math.nan), "d_max must be finite"),
         (lambda b: b.Planner(resolution="0.05"), "resolution must be a real number, got '0.05'"),
-        (lambda b: b.Planner(refinements=True), "refinements must be an int, got True"),
+        (lambda b: b.Planner(refinements=True), "refinements must be a whole number >= 0, got True"),
         (lambda b: b.Planner(l1=True), "l1 must be a real number, got True"),
-        (lambda b: b.Planner(singularity_margin=0.0), "singularity_margin must be > 0.0"),
+        (lambda b: b.Planner(singularity_margin=0.0), "singularity_margin must be finite and > 0"),
         (lambda b: b.PlannerPolicy(b.Planner(), dt=0), "dt must be > 0.0"),
         (lambda b: b.PlannerPolicy("planner"), "planner must be a Planner, got str"),
         (
@@ -454,3 +464,20 @@ def test_a_signal_during_the_final_swap_leaves_the_finished_results_and_no_old_f
     monkeypatch.setattr(files.os, "replace", real_replace)
     assert sorted(p.name for p in target.iterdir()) == ["new.txt"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no hidden old or lock file left
+
+
+def test_env_kwarg_values_read_exponents_as_numbers():
+    from train.options import yaml_value
+
+    assert yaml_value("1e300") == 1e300 and yaml_value("5E-3") == 5e-3 and yaml_value("-2e2") == -200.0
+    assert yaml_value("1.5") == 1.5 and yaml_value("7") == 7 and yaml_value("abc") == "abc"
+    assert yaml_value("{collision: 1e2}") == {"collision": 100.0}
+
+
+def test_rollout_of_a_family_that_lifts_assumption_1_runs(tmp_path, monkeypatch, capsys):
+    from app.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    main(["rollout", "--scenario", "unassumed", "--seed", "3"])
+    assert "lyapunov on unassumed (seed 3):" in capsys.readouterr().out
+    assert list(tmp_path.iterdir()) == []
