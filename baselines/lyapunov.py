@@ -217,7 +217,8 @@ class LyapunovPolicy:
         Returns ``(actions, None)``; actions are float32 with the batch shape plus ``(2,)``.
         """
         observation = checked_observation(observation, self.max_obstacles, "this policy")
-        u1, u2 = self.velocity(observation)
+        with np.errstate(divide="ignore", invalid="ignore"):  # undefined rows stand still, below
+            u1, u2 = self.velocity(observation)
         action = np.stack((u1, u2), axis=-1) / self.v_max
         norm = np.linalg.norm(action, axis=-1, keepdims=True)
         action = action / np.maximum(norm, 1.0)

@@ -21,6 +21,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import traceback
 from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
@@ -32,13 +33,16 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def api(call: Callable[[], object], bad_if_accepted: bool = True) -> str:
-    """The verdict of ``call()``: a ``ValueError`` is clean, any other exception a traceback, no exception
-    silently wrong (``call`` may return a verdict itself, for answers that are checked)."""
+    """The verdict of ``call()``: a ``ValueError`` raised by the project is clean, any other exception (or one
+    raised inside numpy or a library) a traceback, no exception silently wrong (``call`` may return a
+    verdict itself, for answers that are checked)."""
     try:
         result = call()
-    except ValueError as error:
-        return CLEAN if len(str(error).splitlines()) <= 2 else TRACEBACK
-    except Exception:
+    except ValueError as error:  # ours name the field; one raised deep inside numpy or a library does not
+        raised_in = Path(traceback.extract_tb(error.__traceback__)[-1].filename).resolve()
+        ours = ROOT in raised_in.parents and "site-packages" not in str(raised_in)
+        return CLEAN if ours and len(str(error).splitlines()) <= 2 else TRACEBACK
+    except Exception:  # what we measure
         return TRACEBACK
     if isinstance(result, str) and result in (CLEAN, TRACEBACK, WRONG, LOST):
         return result
@@ -421,6 +425,9 @@ def cli_cases(work: Path) -> list[tuple[str, str, str]]:
     run("scenario files", "compare --scenarios <100,000-deep nesting>", files, scenario_file("[" * 100_000))
     run("scenario files", "compare --scenarios <UTF-8 BOM>", files,
         scenario_file('\ufeff[{"start": [6, 7], "target": [8, -6]}]'), expect="succeed", failure=WRONG)  # fmt: skip
+    run("validation", "max_obstacles=10**6 (a hang past 30 s counts as a traceback)",
+        ["-c", "import gymnasium as gym, arm_nav_env; gym.make('TwoLinkArmObstacles-v0', max_obstacles=10**6).reset()"],
+        watch=None, timeout=30)  # fmt: skip
     run("smaller", "rollout --scenario unassumed", ["-m", "app.cli", "rollout", "--scenario", "unassumed"],
         expect="succeed", failure=WRONG)  # fmt: skip
     return found

@@ -16,8 +16,9 @@ import time
 from pathlib import Path
 
 import pytest
+from extras import needs
 
-pytest.importorskip("matplotlib", reason="arm-nav compare needs the 'plot' extra")
+needs("plot")
 
 
 def quick(videos: int = 0) -> list[str]:
@@ -94,8 +95,8 @@ def test_force_replaces_the_whole_folder(tmp_path, previous):
 def test_a_run_interrupted_while_writing_leaves_the_previous_results_byte_identical(
     tmp_path, previous, signum
 ):
-    pytest.importorskip("pygame", reason="videos need the 'render' extra")
-    pytest.importorskip("moviepy", reason="videos need the 'video' extra")
+    needs("render")
+    needs("video")
     out = tmp_path / "out"
     out.mkdir()
     _, before = previous

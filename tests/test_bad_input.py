@@ -8,6 +8,7 @@ traceback, and leave the folder it ran in as it was. The other tests take the co
 ``step``/``reset``, the policies, scenario files and output paths one class of bad input at a time.
 """
 
+import importlib
 import math
 import os
 import signal
@@ -17,6 +18,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from extras import needs
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -86,8 +88,16 @@ def bad_paths(tmp: Path) -> st.SearchStrategy[str]:
 def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.SearchStrategy[str]]]]:
     """Each entry point: its main, the arguments a run needs, and a strategy of bad values per option."""
     from app.cli import main as arm_nav
-    from train import curve, imitate, ppo, rllib_ppo
 
+    def entry(module: str) -> callable:
+        def run(argv):
+            return importlib.import_module(module).main(argv)
+
+        return run
+
+    ppo, imitate, rllib_ppo, curve = (
+        entry(f"train.{name}") for name in ("ppo", "imitate", "rllib_ppo", "curve")
+    )
     out = str(tmp / "out")
     paths = bad_paths(tmp)
     quick = [
@@ -136,7 +146,7 @@ def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.Se
         ),
         "arm-nav reproduce": (arm_nav, ["reproduce", "--out", out], {"--out": paths}),
         "train.ppo": (
-            ppo.main,
+            ppo,
             ["--out", out, "--total-timesteps", "64"],
             {
                 "--seed": BAD_TRAINING_SEED,
@@ -154,7 +164,7 @@ def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.Se
             },
         ),
         "train.imitate": (
-            imitate.main,
+            imitate,
             ["--out", out, "--demo-scenarios", "2"],
             {
                 "--seed": BAD_TRAINING_SEED,
@@ -171,7 +181,7 @@ def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.Se
             },
         ),
         "train.rllib_ppo": (
-            rllib_ppo.main,
+            rllib_ppo,
             ["--out", out, "--iterations", "1"],
             {
                 "--seed": BAD_TRAINING_SEED,
@@ -184,7 +194,7 @@ def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.Se
             },
         ),
         "train.curve": (
-            curve.main,
+            curve,
             [str(tmp), "--out", str(tmp / "curve.png")],
             {
                 "--episodes": BAD_POSITIVE,
@@ -207,6 +217,9 @@ def _snapshot(folder: Path) -> set[str]:
 def test_every_command_refuses_generated_bad_values_in_one_line_and_creates_nothing(
     command, tmp_path_factory, capsys
 ):
+    needs(*{"arm-nav compare": ["plot"], "arm-nav reproduce": ["plot"]}.get(command, []))
+    if command.startswith("train."):
+        needs("train")
     tmp = tmp_path_factory.mktemp("fuzz")
     work = tmp / "work"
     work.mkdir()
@@ -265,15 +278,20 @@ def test_a_bad_action_is_named_and_changes_nothing(action, message):
 
 @pytest.mark.parametrize("options", [["scenario"], "scenario", 3, ("a", 1)])
 def test_reset_options_that_are_not_a_dict_are_named_in_every_shell(options):
-    from arm_nav_env.sb3 import make_sb3_vec_env
-
     message = "reset options must be a dict"
     with pytest.raises(ValueError, match=message):
         gym.make("TwoLinkArmObstacles-v0").reset(options=options)
     vec = gym.make_vec("TwoLinkArmObstacles-v0", num_envs=2, vectorization_mode="vector_entry_point")
     with pytest.raises(ValueError, match=message):
         vec.reset(options=options)
-    with pytest.raises(ValueError, match=message):
+
+
+@pytest.mark.parametrize("options", [["scenario"], "scenario", 3])
+def test_the_sb3_adapter_names_reset_options_that_are_not_a_dict(options):
+    needs("train")
+    from arm_nav_env.sb3 import make_sb3_vec_env
+
+    with pytest.raises(ValueError, match="reset options must be a dict"):
         make_sb3_vec_env(2).set_options(options)
 
 
@@ -371,7 +389,7 @@ def test_the_filter_stops_an_arm_whose_position_it_cannot_know():
 
 
 def test_a_broken_rllib_checkpoint_is_named(tmp_path):
-    pytest.importorskip("ray.rllib", reason="Ray RLlib is not installed (CI runs it in the rllib venv)")
+    needs("rllib")
     from train.rllib_ppo import MODULE_PATH, RLlibPolicy
 
     module = tmp_path.joinpath("checkpoint", *MODULE_PATH)
@@ -467,6 +485,7 @@ def test_a_signal_during_the_final_swap_leaves_the_finished_results_and_no_old_f
 
 
 def test_env_kwarg_values_read_exponents_as_numbers():
+    needs("train")
     from train.options import yaml_value
 
     assert yaml_value("1e300") == 1e300 and yaml_value("5E-3") == 5e-3 and yaml_value("-2e2") == -200.0

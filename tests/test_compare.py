@@ -5,11 +5,12 @@ import json
 from pathlib import Path
 
 import pytest
+from extras import needs
 
 from app.cli import main
 
 # compare always draws outcomes.png
-pytest.importorskip("matplotlib", reason="arm-nav compare needs the 'plot' extra")
+needs("plot")
 from arm_nav_env.scenario import scenarios_from_json
 
 

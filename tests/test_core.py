@@ -6,6 +6,7 @@ import re
 import gymnasium as gym
 import numpy as np
 import pytest
+from extras import needs
 from gymnasium.vector import AutoresetMode
 
 import arm_nav_env
@@ -104,7 +105,7 @@ def test_terminated_and_truncated_on_the_same_step():
     with pytest.raises(gym.error.ResetNeeded, match="ended"):
         single.step(np.zeros(2))
 
-    pytest.importorskip("stable_baselines3")
+    needs("train")
     from arm_nav_env.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env(2, scenario="paper-sim1", max_episode_steps=SIM1_STEPS)

@@ -9,6 +9,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from extras import needs
 from gymnasium.utils.env_checker import check_env
 from test_geometry import link2_closest_point
 
@@ -52,7 +53,7 @@ def test_registration_and_fresh_interpreter_make():
 
 @pytest.mark.parametrize("scenario", ["random", "paper-sim1", "paper-ex1", "paper-ex2"])
 def test_gymnasium_check_env_passes_without_warnings(scenario):
-    pytest.importorskip("pygame", reason="check_env renders in every render mode: needs the 'render' extra")
+    needs("render")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(gym.make(ENV_ID, scenario=scenario).unwrapped)
@@ -60,7 +61,9 @@ def test_gymnasium_check_env_passes_without_warnings(scenario):
 
 
 def test_sb3_check_env_passes_without_warnings():
-    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    needs("train")
+    import stable_baselines3.common.env_checker as sb3_checker
+
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         sb3_checker.check_env(TwoLinkArmObstaclesEnv(), warn=True)
@@ -79,7 +82,7 @@ def test_same_seed_gives_identical_rollouts():
 
 
 def test_pickle_round_trip_continues_identically():
-    pytest.importorskip("pygame", reason="rendering needs the 'render' extra")
+    needs("render")
     env = TwoLinkArmObstaclesEnv(render_mode="rgb_array")
     env.reset(seed=11)
     env.render()  # a renderer exists now; pickling must drop it

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from extras import needs
 
 import arm_nav_env
 from arm_nav_env.goal_env import GOAL_DEPENDENT, TwoLinkArmObstaclesGoalEnv
@@ -9,7 +10,7 @@ from arm_nav_env.goal_env import GOAL_DEPENDENT, TwoLinkArmObstaclesGoalEnv
 
 def her_sac(env, **kwargs):
     """SAC with HER's future strategy on ``env``, seeded."""
-    pytest.importorskip("stable_baselines3")
+    needs("train")
     from stable_baselines3 import SAC, HerReplayBuffer
 
     return SAC(
@@ -49,6 +50,7 @@ def test_compute_reward_is_sparse_batched_and_charges_failures():
 
 
 def test_sb3_and_gymnasium_checks_pass():
+    needs("train", "render")  # gymnasium's check renders in every render mode
     from gymnasium.utils.env_checker import check_env as gymnasium_check
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
@@ -59,7 +61,7 @@ def test_sb3_and_gymnasium_checks_pass():
 
 
 def test_sac_with_her_runs_on_the_goal_env():
-    pytest.importorskip("stable_baselines3")
+    needs("train")
     import gymnasium as gym
 
     env = gym.make("TwoLinkArmObstaclesGoal-v0", max_episode_steps=50)
@@ -102,7 +104,7 @@ def test_the_goal_vector_env_equals_single_goal_envs_step_for_step():
 
 
 def test_sac_with_her_runs_through_the_sb3_adapter_and_its_env_method():
-    pytest.importorskip("stable_baselines3")
+    needs("train")
     from arm_nav_env.sb3 import make_sb3_vec_env
 
     env = make_sb3_vec_env(4, seed=0, goal=True, max_episode_steps=50)

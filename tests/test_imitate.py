@@ -8,8 +8,9 @@ import json
 import gymnasium as gym
 import numpy as np
 import pytest
+from extras import needs
 
-pytest.importorskip("stable_baselines3")
+needs("train")
 
 import torch
 

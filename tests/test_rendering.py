@@ -6,12 +6,14 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
+from extras import needs
 
-pygame = pytest.importorskip("pygame")
+needs("render")
+import pygame
 
-import arm_nav_env  # noqa: E402, F401
-from arm_nav_env import TwoLinkArmObstaclesEnv  # noqa: E402
-from arm_nav_env.kinematics import elbow_position  # noqa: E402
+import arm_nav_env  # noqa: F401
+from arm_nav_env import TwoLinkArmObstaclesEnv
+from arm_nav_env.kinematics import elbow_position
 
 
 def colour_distance(pixel, colour):
@@ -46,8 +48,10 @@ def test_frame_shows_obstacle_target_and_arm_where_the_mapping_puts_them():
 
 
 def test_record_video_writes_an_mp4_with_one_frame_per_step(tmp_path):
-    imageio = pytest.importorskip("imageio.v3")
-    pytest.importorskip("moviepy")
+    needs("video")
+    import imageio.v3 as imageio
+
+    needs("video")
     env = gym.make("TwoLinkArmObstacles-v0", scenario="paper-ex1", render_mode="rgb_array")
     env = gym.wrappers.RecordVideo(
         env, str(tmp_path / "videos"), episode_trigger=lambda _: True, disable_logger=True
@@ -70,7 +74,7 @@ def test_record_video_writes_an_mp4_with_one_frame_per_step(tmp_path):
 
 
 def test_write_video_keeps_every_frame(tmp_path):
-    pytest.importorskip("imageio_ffmpeg")
+    needs("video")
     from arm_nav_env.video import write_video
 
     frames = [np.full((64, 96, 3), 3 * i, dtype=np.uint8) for i in range(37)]

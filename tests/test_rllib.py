@@ -10,8 +10,9 @@ import csv
 
 import numpy as np
 import pytest
+from extras import needs
 
-pytest.importorskip("ray.rllib", reason="Ray RLlib is not installed (CI runs it in the rllib venv)")
+needs("rllib")
 
 from arm_nav_env import TwoLinkArmObstaclesVectorEnv
 from train import rllib_ppo

@@ -10,6 +10,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from extras import needs
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from test_collision import L1, L2, elbow_of, segment_gap
@@ -151,7 +152,7 @@ def test_filtered_random_and_lyapunov_policies_never_collide(family):
 
 
 def test_the_filter_composes_with_the_planner_and_a_trained_model():
-    pytest.importorskip("stable_baselines3")
+    needs("train")
     from app.policies import shipped_model
     from train.policy import load_policy
 
@@ -182,6 +183,7 @@ def test_the_filter_passes_the_wrapped_policys_state_and_checks_shapes():
 
 
 def test_the_env_wrapper_filters_with_the_envs_own_state_and_reports_it():
+    needs("render")  # gymnasium's check renders in every render mode
     from gymnasium.utils.env_checker import check_env
 
     env = SafetyFilterWrapper(gym.make("TwoLinkArmObstacles-v0", scenario="paper-ex2"))

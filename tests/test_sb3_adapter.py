@@ -3,8 +3,9 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+from extras import needs
 
-pytest.importorskip("stable_baselines3")
+needs("train")
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor

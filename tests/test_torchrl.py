@@ -6,15 +6,16 @@ that is all ``None`` while nothing has ended broke that (``IndexError`` in its
 """
 
 import pytest
+from extras import needs
 
-torchrl = pytest.importorskip("torchrl", reason="needs the 'torchrl' extra")
+needs("torchrl")
 
-from gymnasium.vector import AutoresetMode  # noqa: E402
-from torchrl.envs import GymEnv, GymWrapper  # noqa: E402
-from torchrl.envs.utils import check_env_specs  # noqa: E402
+from gymnasium.vector import AutoresetMode
+from torchrl.envs import GymEnv, GymWrapper
+from torchrl.envs.utils import check_env_specs
 
-import arm_nav_env  # noqa: E402, F401
-from arm_nav_env import TwoLinkArmObstaclesVectorEnv  # noqa: E402
+import arm_nav_env  # noqa: F401
+from arm_nav_env import TwoLinkArmObstaclesVectorEnv
 
 
 @pytest.mark.parametrize("kwargs", [{}, {"num_envs": 4}], ids=["single", "gymnasium-vector"])

@@ -6,8 +6,9 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from extras import needs
 
-pytest.importorskip("stable_baselines3")
+needs("train")
 
 import arm_nav_env  # noqa: F401
 from app.policies import shipped_model

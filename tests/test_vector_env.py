@@ -5,6 +5,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from extras import needs
 from gymnasium.vector import AutoresetMode
 
 from arm_nav_env import PRESETS, Scenario, TwoLinkArmObstaclesVectorEnv, unpack_observation
@@ -155,7 +156,7 @@ def test_seeded_random_scenarios_are_reproducible():
 
 
 def test_render_returns_one_frame_per_env():
-    pytest.importorskip("pygame", reason="rendering needs the 'render' extra")
+    needs("render")
     vector = TwoLinkArmObstaclesVectorEnv(num_envs=2, render_mode="rgb_array", scenario="paper-ex1")
     vector.reset(seed=0)
     vector.step(np.zeros((2, 2)))

@@ -5,8 +5,9 @@ import subprocess
 import sys
 
 import pytest
+from extras import needs
 
-pytest.importorskip("rl_zoo3", reason="needs the 'zoo' extra")
+needs("zoo")
 
 from app.policies import shipped_model
 
@@ -31,8 +32,8 @@ def test_zoo_enjoy_runs_the_shipped_models_with_their_normalisation(tmp_path, na
 
 
 def test_zoo_record_video_runs_through_train_zoo(tmp_path):
-    pytest.importorskip("moviepy", reason="videos need the 'video' extra")
-    pytest.importorskip("pygame", reason="videos need the 'render' extra")
+    needs("video")
+    needs("render")
     folder = shipped_model().parent.parent
     command = [
         sys.executable, "-m", "train.zoo", "record_video", "--algo", "ppo", "--env", "TwoLinkArmObstacles-v0",
