@@ -60,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="policy to evaluate: lyapunov, lyapunov-as-printed, planner, random, ppo (the shipped model), ppo-plain (the earlier one, plain PPO) or a "
         "model path (an SB3 .zip or run folder, an RLlib checkpoint), each optionally followed by +filter (the safety filter); repeat for several (default: "
-        "lyapunov, ppo, planner, lyapunov+filter, ppo+filter)",
+        f"{', '.join(DEFAULT_POLICIES)}, less those whose extra is not installed)",
     )
     c.add_argument(
         "--family",
@@ -138,6 +138,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+DEFAULT_POLICIES = ("lyapunov", "ppo", "planner", "lyapunov+filter", "ppo+filter")
+"""What ``arm-nav compare`` evaluates without ``--policy``."""
+
+
+def _installed_defaults() -> list[str]:
+    """:data:`DEFAULT_POLICIES` less those whose extra is missing, which one line names."""
+    from app.policies import policy_extra
+    from arm_nav_env.extras import install_command, missing
+
+    left_out: dict[str, list[str]] = {}
+    for spec in DEFAULT_POLICIES:
+        extra = policy_extra(spec)
+        if extra is not None and missing(extra):
+            left_out.setdefault(extra, []).append(spec)
+    for extra, specs in left_out.items():
+        print(
+            f"arm-nav compare: left out {', '.join(specs)}: they need the '{extra}' extra ({install_command(extra)})",
+            file=sys.stderr,
+        )
+    return [spec for spec in DEFAULT_POLICIES if not any(spec in specs for specs in left_out.values())]
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``arm-nav`` console script."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -157,7 +179,7 @@ def main(argv: list[str] | None = None) -> None:
         if args.command == "compare":
             from app.compare import compare
 
-            args.policy = args.policy or ["lyapunov", "ppo", "planner", "lyapunov+filter", "ppo+filter"]
+            args.policy = args.policy or _installed_defaults()
             args.family = args.family or ([] if args.scenarios is not None else list(FAMILIES))
             compare(args, argv)
         elif args.command == "rollout":

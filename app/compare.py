@@ -39,6 +39,7 @@ def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     from arm_nav_env.scenario import family, family_rng, read_scenario_file
 
     check_output_folder(args.out, args.force)  # before anything is loaded or run
+    written = written_files(args, say=True)
     env = gym.make("TwoLinkArmObstacles-v0")
     params = env.unwrapped.params
     policies: dict[str, Any] = {}
@@ -79,10 +80,7 @@ def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
 
     with output_folder(args.out, args.force) as out:
         results = _run_and_write(args, argv, env, policies, sets, env_kwargs, file_set, out)
-    print(
-        f"\nwrote {args.out}/: results.json, results.csv, episodes.csv, table.md, outcomes.png"
-        + (", videos" if args.videos else "")
-    )
+    print(f"\nwrote {args.out}/: {', '.join(written)}")
     return results
 
 
@@ -176,11 +174,32 @@ def _run_and_write(
     write_text(out / "episodes.csv", csv_text(episodes), force=True)
     write_text(out / "table.md", table + "\n", force=True)
     chart_sets = [name for name in sets if name not in PRESET_SETS]
-    bar_chart(results, chart_sets or list(sets), out / "outcomes.png")
-    if args.videos > 0:
+    if "outcomes.png" in written_files(args):
+        bar_chart(results, chart_sets or list(sets), out / "outcomes.png")
+    if "videos" in written_files(args):
         video_set = args.family[0] if args.family else file_set
         write_videos(policies, sets.get(video_set, []), args.videos, out, sets, video_set or "")
     return results
+
+
+def written_files(args: argparse.Namespace, say: bool = False) -> list[str]:
+    """What a run writes: the tables always, the figure with the ``plot`` extra, videos (``--videos``) with
+    ``render`` and ``video``; with ``say``, one line names each part left out and the extra it needs."""
+    from arm_nav_env.extras import needs_message
+
+    files = ["results.json", "results.csv", "episodes.csv", "table.md"]
+    optional = [("outcomes.png", ("plot",), True), ("videos", ("render", "video"), args.videos > 0)]
+    for name, extras, wanted in optional:
+        if not wanted:
+            continue
+        message = next((m for extra in extras if (m := needs_message(extra, name)) is not None), None)
+        if message is None:
+            files.append(name)
+        elif say:
+            print(
+                f"arm-nav compare: left out {message.replace(' needs ', ': it needs ', 1)}", file=sys.stderr
+            )
+    return files
 
 
 def _described(spec: str, policy: Any) -> str:

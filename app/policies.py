@@ -53,6 +53,9 @@ def make_policy(spec: str, env: Any) -> tuple[str, Any]:
 
     if is_checkpoint(path):
         return path.parent.name if path.name == "checkpoint" else path.name, _rllib_policy(path, env)
+    from arm_nav_env.extras import require
+
+    require("train", f"--policy {spec}")
     from train.policy import load_policy
 
     policy = load_policy(path)
@@ -63,6 +66,17 @@ def make_policy(spec: str, env: Any) -> tuple[str, Any]:
         )
     shipped = {shipped_model(key).resolve(): key for key in SHIPPED_MODELS}
     return shipped.get(path.resolve(), path.stem if path.is_file() else path.name), policy
+
+
+def policy_extra(spec: str) -> str | None:
+    """The extra a policy named ``spec`` needs beyond the core: ``train`` for the shipped models and SB3
+    model paths, ``rllib`` for RLlib checkpoints, None for the law, the planner and random actions."""
+    base = spec.removesuffix(FILTER_SUFFIX)
+    if base in ("lyapunov", "lyapunov-as-printed", "planner", "random"):
+        return None
+    from train.rllib_ppo import is_checkpoint
+
+    return "rllib" if is_checkpoint(Path(base)) else "train"
 
 
 def _rllib_policy(path: Path, env: Any) -> Any:

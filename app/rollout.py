@@ -24,6 +24,11 @@ def rollout(args: argparse.Namespace) -> dict[str, Any]:
     ):
         if target is not None and target.suffix.lower() not in suffixes:
             raise SystemExit(f"arm-nav rollout: {flag} {target} must end in {' or '.join(suffixes)}")
+    from arm_nav_env.extras import require
+
+    for target, extras in ((args.video, ("render", "video")), (args.plot, ("plot",))):
+        for extra in extras if target is not None else ():
+            require(extra, f"arm-nav rollout --{'video' if target is args.video else 'plot'}")
     if args.video is not None and args.plot is not None and args.video.absolute() == args.plot.absolute():
         raise SystemExit(f"arm-nav rollout: --video and --plot are the same file {args.video}")
     for target in (args.video, args.plot):

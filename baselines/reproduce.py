@@ -219,16 +219,18 @@ def reproduce(
 ) -> list[Run]:
     """Run every paper case; write the table and figures into ``out`` if given."""
 
+    from arm_nav_env.extras import require
+
+    require("dev", "arm-nav reproduce (its reference integration)", only="scipy")
     model, d_max = EnvParams(), LyapunovPolicy().d_max
     if out is None:
         return _run_cases(None, model, d_max, variants)
+    require("plot", "arm-nav reproduce without --no-files (its figures)")
     with output_folder(out, force) as building:  # the folder is replaced only when complete
         return _run_cases(building, model, d_max, variants)
 
 
 def _run_cases(out: Path | None, model: EnvParams, d_max: float, variants: tuple[Variant, ...]) -> list[Run]:
-    from arm_nav_env.plotting import save_figure, trajectory_figure
-
     runs: list[Run] = []
     for name, caption in PAPER_CASES.items():
         scenario = PRESETS[name]
@@ -239,6 +241,8 @@ def _run_cases(out: Path | None, model: EnvParams, d_max: float, variants: tuple
             case_runs += [continuous, simulate_env(name, variant=variant)]
         runs += case_runs
         if out is not None:
+            from arm_nav_env.plotting import save_figure, trajectory_figure
+
             paths = [(run.mode, run.theta1, run.theta2) for run in case_runs]
             fig = trajectory_figure(
                 scenario, paths, l1=model.l1, l2=model.l2, d_max=d_max, title=f"{caption}: {name}"

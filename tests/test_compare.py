@@ -90,7 +90,11 @@ def test_the_env_package_imports_neither_the_baselines_nor_training_nor_the_app(
     probe = (
         "import importlib, pkgutil, sys, arm_nav_env\n"
         "for module in pkgutil.walk_packages(arm_nav_env.__path__, 'arm_nav_env.'):\n"
-        "    importlib.import_module(module.name)\n"
+        "    try:\n"
+        "        importlib.import_module(module.name)\n"
+        "    except ModuleNotFoundError as error:  # a module of an extra that is not installed (sb3.py)\n"
+        "        if error.name.split('.')[0] in ('baselines', 'train', 'app'):\n"
+        "            raise\n"
         "print(sorted({name.split('.')[0] for name in sys.modules} & {'baselines', 'train', 'app'}))\n"
     )
     result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=600)

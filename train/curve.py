@@ -30,8 +30,10 @@ def checkpoints_in(folders: list[Path]) -> list[tuple[int, Path]]:
 
 def main(argv: list[str] | None = None) -> None:
     """Command-line entry point."""
+    from arm_nav_env.extras import require
     from arm_nav_env.scenario import FAMILIES
 
+    require("train", "python -m train.curve")
     parser = argparse.ArgumentParser(prog="python -m train.curve", description=__doc__.split("\n\n")[0])
     parser.add_argument("checkpoints", type=Path, nargs="+", help="folders of ppo_<N>_steps.zip checkpoints")
     parser.add_argument(

@@ -446,6 +446,9 @@ def imitate(args: Args) -> Path:
 
 def main(argv: list[str] | None = None) -> None:
     """Command-line entry point."""
+    from arm_nav_env.extras import require
+
+    require("train", "python -m train.imitate")
     imitate(parse_args(argv))
 
 

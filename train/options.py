@@ -9,10 +9,9 @@ import itertools
 import re
 from collections.abc import Callable
 from dataclasses import fields
+from functools import cache
 from pathlib import Path
 from typing import Any, TypeVar
-
-import yaml
 
 T = TypeVar("T")
 
@@ -105,23 +104,29 @@ def output_problem(out: Path, force: bool) -> str | None:
     return None
 
 
-class _NumberLoader(yaml.SafeLoader):
-    """YAML 1.1's safe loader, reading ``1e300`` and ``5E-3`` as floats (1.1 wants a dot: ``1.0e300``)."""
-
-
-_NumberLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(
-        r"^[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?$|^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$"
-    ),
-    list("-+0123456789."),
+_NUMBER = re.compile(
+    r"^[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?$|^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$"
 )
+
+
+@cache
+def _number_loader() -> type:
+    """YAML 1.1's safe loader, reading ``1e300`` and ``5E-3`` as floats (1.1 wants a dot: ``1.0e300``)."""
+    import yaml
+
+    class NumberLoader(yaml.SafeLoader):
+        pass
+
+    NumberLoader.add_implicit_resolver("tag:yaml.org,2002:float", _NUMBER, list("-+0123456789."))
+    return NumberLoader
 
 
 def yaml_value(text: str) -> Any:
     """A ``--env-kwarg`` value: YAML, with exponents without a dot read as numbers; a bad one named."""
+    import yaml
+
     try:
-        return yaml.load(text, Loader=_NumberLoader)  # a SafeLoader subclass: safe
+        return yaml.load(text, Loader=_number_loader())  # a SafeLoader subclass: safe
     except yaml.YAMLError as error:
         raise argparse.ArgumentTypeError(
             f"not a YAML value: {text!r} ({str(error).splitlines()[0]})"

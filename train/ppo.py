@@ -21,8 +21,6 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 DEFAULT_HYPERPARAMS = Path(__file__).with_name("hyperparams") / "ppo.yml"
 BEST_MODEL_FILE = "best/model.zip"
 BEST_NORMALIZATION_FILE = "best/vecnormalize.pkl"
@@ -125,6 +123,8 @@ def _problem(args: Args) -> str | None:
 
 def load_hyperparams(path: Path, env_id: str) -> dict[str, Any]:
     """The zoo-format entry for ``env_id``: ``policy_kwargs`` and ``normalize`` strings become dicts."""
+    import yaml
+
     with path.open(encoding="utf-8") as handle:
         table = yaml.safe_load(handle)
     if env_id not in table:
@@ -186,6 +186,7 @@ def family_env_kwargs(env_kwargs: dict[str, Any], family: str) -> dict[str, Any]
 def train(args: Args) -> Path:
     """Run training; returns the path of the final model."""
     import torch
+    import yaml
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
@@ -375,6 +376,9 @@ def _versions() -> dict[str, str]:
 
 def main(argv: list[str] | None = None, prog: str = "python -m train.ppo") -> None:
     """Command-line entry point (``arm-nav train`` passes its own ``prog``)."""
+    from arm_nav_env.extras import require
+
+    require("train", prog)
     train(parse_args(argv, prog))
 
 

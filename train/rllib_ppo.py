@@ -172,6 +172,9 @@ def build_config(args: Args) -> Any:
 
 def train(args: Args) -> Path:
     """Train; returns the checkpoint folder."""
+    from arm_nav_env.extras import require
+
+    require("rllib", "python -m train.rllib_ppo")
     import ray
     from ray import tune
 
