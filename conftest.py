@@ -64,3 +64,28 @@ def pytest_collect_file(file_path: Path, parent: pytest.Collector):  # type: ign
         else collector
         for collector in collectors or []
     ]
+
+
+SKIPS_NOT_ABOUT_EXTRAS = ("root may write anywhere", "POSIX")
+"""The only skip reasons that need not name an extra (a fact of the machine, not of the install)."""
+_unnamed_skips: list[str] = []
+
+
+def pytest_runtest_logreport(report: pytest.TestReport | pytest.CollectReport) -> None:
+    """Note every skip whose reason names no extra (of a test, or of a whole module at collection)."""
+    if report.skipped and not hasattr(report, "wasxfail"):
+        reason = str(report.longrepr[-1]) if isinstance(report.longrepr, tuple) else str(report.longrepr)
+        if "extra" not in reason and not reason.startswith(SKIPS_NOT_ABOUT_EXTRAS):
+            _unnamed_skips.append(f"{report.nodeid}: {reason}")
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    """A suite whose skips do not all name the extra they need fails: each install kind must skip exactly
+    what needs a missing extra, and say which."""
+    if _unnamed_skips:
+        print("\nskips that name no extra (say which extra the test needs, or why else it skips):")
+        print("\n".join(f"  {line}" for line in _unnamed_skips))
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+pytest_collectreport = pytest_runtest_logreport

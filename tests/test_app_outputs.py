@@ -276,6 +276,7 @@ def test_other_bad_input_gets_a_message_not_a_traceback(tmp_path):
 
 
 def test_two_model_folders_of_one_name_are_refused_up_front(tmp_path):
+    needs("train")  # the models are loaded (and named) before the refusal
     import shutil
 
     from app.policies import shipped_model

@@ -92,8 +92,8 @@ def test_the_env_package_imports_neither_the_baselines_nor_training_nor_the_app(
         "for module in pkgutil.walk_packages(arm_nav_env.__path__, 'arm_nav_env.'):\n"
         "    try:\n"
         "        importlib.import_module(module.name)\n"
-        "    except ModuleNotFoundError as error:  # a module of an extra that is not installed (sb3.py)\n"
-        "        if error.name.split('.')[0] in ('baselines', 'train', 'app'):\n"
+        "    except ImportError as error:  # a module of an extra that is not installed (sb3.py)\n"
+        "        if (error.name or '').split('.')[0] in ('baselines', 'train', 'app'):\n"
         "            raise\n"
         "print(sorted({name.split('.')[0] for name in sys.modules} & {'baselines', 'train', 'app'}))\n"
     )
@@ -169,6 +169,7 @@ def test_a_familys_set_is_the_same_whichever_families_run_beside_it(tmp_path):
 
 
 def test_policies_by_name_and_with_the_filter():
+    needs("train")  # the shipped model is among the names
     import gymnasium as gym
 
     from app.policies import make_policy

@@ -139,6 +139,7 @@ def test_rollout_command_writes_files_and_refuses_to_overwrite(tmp_path):
 
 
 def test_rollout_takes_a_saved_model(tmp_path, capsys):
+    needs("train")
     from app.cli import main
     from app.policies import shipped_model
 
