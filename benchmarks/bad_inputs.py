@@ -426,7 +426,8 @@ def cli_cases(work: Path) -> list[tuple[str, str, str]]:
     run("scenario files", "compare --scenarios <UTF-8 BOM>", files,
         scenario_file('\ufeff[{"start": [6, 7], "target": [8, -6]}]'), expect="succeed", failure=WRONG)  # fmt: skip
     run("validation", "max_obstacles=10**6 (a hang past 30 s counts as a traceback)",
-        ["-c", "import gymnasium as gym, arm_nav_env; gym.make('TwoLinkArmObstacles-v0', max_obstacles=10**6).reset()"],
+        ["-c", "import sys, gymnasium as gym, arm_nav_env\ntry:\n    gym.make('TwoLinkArmObstacles-v0', "
+         "max_obstacles=10**6).reset()\nexcept ValueError as error:\n    sys.exit(str(error))"],
         watch=None, timeout=30)  # fmt: skip
     run("smaller", "rollout --scenario unassumed", ["-m", "app.cli", "rollout", "--scenario", "unassumed"],
         expect="succeed", failure=WRONG)  # fmt: skip
