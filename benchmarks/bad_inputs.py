@@ -30,6 +30,9 @@ import numpy as np
 
 CLEAN, TRACEBACK, WRONG, LOST = "clean error", "traceback", "silently wrong", "lost"
 ROOT = Path(__file__).resolve().parents[1]
+RULE_WORDS = ("must", "needs", "exceed", "breaks", "draws up to", "unknown", "not a", "is not", "refus")
+"""A clean message states a rule; numpy's own ("could not broadcast …", "probabilities do not sum to 1"),
+raised from C inside one of our lines, states none."""
 
 
 def api(call: Callable[[], object], bad_if_accepted: bool = True) -> str:
@@ -41,7 +44,8 @@ def api(call: Callable[[], object], bad_if_accepted: bool = True) -> str:
     except ValueError as error:  # ours name the field; one raised deep inside numpy or a library does not
         raised_in = Path(traceback.extract_tb(error.__traceback__)[-1].filename).resolve()
         ours = ROOT in raised_in.parents and "site-packages" not in str(raised_in)
-        return CLEAN if ours and len(str(error).splitlines()) <= 2 else TRACEBACK
+        rule = any(word in str(error) for word in RULE_WORDS)
+        return CLEAN if ours and rule and len(str(error).splitlines()) <= 2 else TRACEBACK
     except Exception:  # what we measure
         return TRACEBACK
     if isinstance(result, str) and result in (CLEAN, TRACEBACK, WRONG, LOST):
