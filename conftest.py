@@ -75,6 +75,7 @@ def pytest_runtest_logreport(report: pytest.TestReport | pytest.CollectReport) -
     """Note every skip whose reason names no extra (of a test, or of a whole module at collection)."""
     if report.skipped and not hasattr(report, "wasxfail"):
         reason = str(report.longrepr[-1]) if isinstance(report.longrepr, tuple) else str(report.longrepr)
+        reason = reason.removeprefix("Skipped: ")
         if "extra" not in reason and not reason.startswith(SKIPS_NOT_ABOUT_EXTRAS):
             _unnamed_skips.append(f"{report.nodeid}: {reason}")
 

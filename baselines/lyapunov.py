@@ -219,9 +219,9 @@ class LyapunovPolicy:
         observation = checked_observation(observation, self.max_obstacles, "this policy")
         with np.errstate(divide="ignore", invalid="ignore"):  # undefined rows stand still, below
             u1, u2 = self.velocity(observation)
-        action = np.stack((u1, u2), axis=-1) / self.v_max
-        norm = np.linalg.norm(action, axis=-1, keepdims=True)
-        action = action / np.maximum(norm, 1.0)
+            action = np.stack((u1, u2), axis=-1) / self.v_max
+            norm = np.linalg.norm(action, axis=-1, keepdims=True)
+            action = action / np.maximum(norm, 1.0)
         # Where the law is undefined (the end-effector exactly on the target or an obstacle's centre on the
         # link), the arm stands still: stopping is always safe.
         action[~np.isfinite(action).all(axis=-1)] = 0.0
