@@ -30,7 +30,8 @@ import numpy as np
 
 CLEAN, TRACEBACK, WRONG, LOST = "clean error", "traceback", "silently wrong", "lost"
 ROOT = Path(__file__).resolve().parents[1]
-RULE_WORDS = ("must", "needs", "exceed", "breaks", "draws up to", "unknown", "not a", "is not", "refus")
+RULE_WORDS = ("must", "needs", "exceed", "breaks", "draws up to", "unknown", "not a", "is not", "refus", "missing",
+              "has no")  # fmt: skip
 """A clean message states a rule; numpy's own ("could not broadcast …", "probabilities do not sum to 1"),
 raised from C inside one of our lines, states none."""
 
