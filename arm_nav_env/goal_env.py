@@ -27,7 +27,7 @@ from gymnasium.vector.utils import batch_space
 from arm_nav_env import core
 from arm_nav_env.core import COLLISION, SINGULARITY, SUCCESS, real_number
 from arm_nav_env.env import TwoLinkArmObstaclesEnv
-from arm_nav_env.observation import ARM_FIELDS, END_EFFECTOR, TASK_FIELDS, rounding_bound
+from arm_nav_env.observation import END_EFFECTOR, HEAD_FIELDS, rounding_bound
 from arm_nav_env.scenario import Scenario
 from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
 
@@ -41,9 +41,8 @@ GOAL_DEPENDENT = (
     "target_y",
 )
 """Observation entries that depend on the goal, left out of ``observation``."""
-_HEAD = (*ARM_FIELDS, *TASK_FIELDS)
-_DROPPED = [_HEAD.index(name) for name in GOAL_DEPENDENT]
-_TARGET = [len(ARM_FIELDS) + TASK_FIELDS.index("target_x"), len(ARM_FIELDS) + TASK_FIELDS.index("target_y")]
+_DROPPED = [HEAD_FIELDS.index(name) for name in GOAL_DEPENDENT]
+_TARGET = [HEAD_FIELDS.index("target_x"), HEAD_FIELDS.index("target_y")]
 
 
 def _entries(info: Any, key: str, default: float, count: int) -> np.ndarray:

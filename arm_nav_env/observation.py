@@ -106,7 +106,9 @@ SLOT_LAYOUT = (
 ARM_FIELDS = tuple(field.name for field in ARM_LAYOUT)
 TASK_FIELDS = tuple(field.name for field in TASK_LAYOUT)
 SLOT_FIELDS = tuple(field.name for field in SLOT_LAYOUT)
-HEAD_SIZE = len(ARM_FIELDS) + len(TASK_FIELDS)
+HEAD_FIELDS = (*ARM_FIELDS, *TASK_FIELDS)
+"""Names of the entries before the obstacle slots, in order."""
+HEAD_SIZE = len(HEAD_FIELDS)
 END_EFFECTOR = [ARM_FIELDS.index("end_effector_x"), ARM_FIELDS.index("end_effector_y")]
 """Where the end-effector's ``(x, y)`` lie in an observation."""
 
@@ -203,7 +205,7 @@ def checked_observation(observation: np.ndarray, max_obstacles: int, owner: str 
 def entry_name(index: int) -> str:
     """The name of observation entry ``index``: a head field, or ``slot_k.field``."""
     if index < HEAD_SIZE:
-        return (*ARM_FIELDS, *TASK_FIELDS)[index]
+        return HEAD_FIELDS[index]
     slot, field = divmod(index - HEAD_SIZE, len(SLOT_FIELDS))
     return f"slot_{slot}.{SLOT_FIELDS[field]}"
 

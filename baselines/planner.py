@@ -326,6 +326,8 @@ class Planner:
         self.resolution, self.margin = float(resolution), float(margin)
         self.singularity_spare, self.refinements = float(singularity_spare), refinements
         self.end_radii = singularity_free_radii(self.l1, self.l2, self.singularity_margin)
+        # How far an arm following a path from float32 positions may stray from it (see follow_error).
+        self.follow_position_error = FOLLOW_STRAY * float(rounding_bound(self.l1 + self.l2))
         self.radii = singularity_free_radii(
             self.l1, self.l2, self.singularity_margin + self.singularity_spare
         )
@@ -357,7 +359,6 @@ class Planner:
         ``sin θ2`` of the annulus; the obstacles are read from float32 too, so each may be off by its own
         rounding. Every segment keeps this much clearance more than its margin's floor.
         """
-        position_error = FOLLOW_STRAY * float(rounding_bound(self.l1 + self.l2))
         obstacle_error = max(
             (
                 float(rounding_bound(math.hypot(ox, oy)) + rounding_bound(r))
@@ -365,7 +366,7 @@ class Planner:
             ),
             default=0.0,
         )
-        return position_error * self.l2 / self.singularity_margin + obstacle_error
+        return self.follow_position_error * self.l2 / self.singularity_margin + obstacle_error
 
     def plan(self, scenario: Scenario) -> Plan:
         """The shortest path for ``scenario`` at the planner's resolution, refined where none is found."""
@@ -389,8 +390,8 @@ class Planner:
             counts[row] = len(scenario.obstacles)
             tables[row, : 3 * counts[row]] = [value for obstacle in scenario.obstacles for value in obstacle]
         # The follower may stray from the path by its position's error: the end annulus shrinks by that.
-        position_error = FOLLOW_STRAY * float(rounding_bound(self.l1 + self.l2))
-        end_low, end_high = self.end_radii[0] + position_error, self.end_radii[1] - position_error
+        end_low = self.end_radii[0] + self.follow_position_error
+        end_high = self.end_radii[1] - self.follow_position_error
         kernel = _plan_batch_parallel if threads and count > 1 else _plan_batch
         paths, sizes, used, seconds = kernel(
             tasks, tables, counts, self.resolution, self.refinements, self.margin, *self.radii, end_low, end_high,

@@ -370,9 +370,10 @@ def test_policies_refuse_a_nan_observation_naming_the_entry_and_stop_where_the_l
     # At the target's centre the law's direction is undefined: it stands still instead of returning NaN.
     fields = arm_nav_env.unpack_observation(obs)
     at_target = obs.copy()
-    head = (*arm_nav_env.observation.ARM_FIELDS, *arm_nav_env.observation.TASK_FIELDS)
     for name in ("target_x", "target_y"):
-        at_target[head.index(name)] = getattr(fields, name.replace("target", "end_effector"))
+        at_target[arm_nav_env.observation.HEAD_FIELDS.index(name)] = getattr(
+            fields, name.replace("target", "end_effector")
+        )
     action, _ = law.predict(at_target)
     assert np.isfinite(action).all()
 

@@ -28,6 +28,18 @@ STEP_SECONDS = 5.0
 """A filtered step that took this long would be a hang (a step takes well under a millisecond)."""
 
 
+@pytest.fixture(scope="module", autouse=True)
+def compiled_filter():
+    """One filtered step of each form first, so that no timed step includes numba's compilation (whatever
+    order the tests run in)."""
+    env = gym.make("TwoLinkArmObstacles-v0", scenario="paper-ex1")
+    obs, _ = env.reset(seed=0)
+    env.step(SafetyFilter.from_env(Constant([0.5, 0.5]), env).predict(obs)[0])
+    wrapped = SafetyFilterWrapper(gym.make("TwoLinkArmObstacles-v0", scenario="paper-ex1"))
+    wrapped.reset(seed=0)
+    wrapped.step(np.array([0.5, 0.5], dtype=np.float32))
+
+
 class Constant:
     """A policy that always wants the same action."""
 
