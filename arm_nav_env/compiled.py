@@ -1,4 +1,5 @@
-"""Where numba keeps the compiled kernels, so that ``cache=True`` works on any installation.
+"""How the compiled kernels are cached and run: a cache folder that works on any installation, and the
+serial and parallel twins of a batched kernel.
 
 numba writes its cache next to the source (``__pycache__``), else under
 ``NUMBA_CACHE_DIR``, else in the user's cache folder; where none is writable
@@ -11,7 +12,10 @@ from __future__ import annotations
 
 import os
 import tempfile
+import types
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numba
 
@@ -40,3 +44,24 @@ def cache_folder() -> str | None:
 _fallback = cache_folder()
 if _fallback is not None:
     numba.config.CACHE_DIR = _fallback
+
+PARALLEL_MIN_ROWS = 256
+"""Batches smaller than this run on the calling thread."""
+
+
+def use_threads(rows: int) -> bool:
+    """Whether a batch of ``rows`` runs on numba's threads (its parallel twin)."""
+    return rows >= PARALLEL_MIN_ROWS and numba.get_num_threads() > 1
+
+
+def serial_and_parallel(body: Callable[..., Any]) -> tuple[Any, Any]:
+    """``body``, a loop over rows written with ``prange``, compiled twice: serial (``prange`` runs as
+    ``range``, and a batch of one never starts threads) and with ``parallel=True``.
+
+    The parallel twin is a copy of the function under the name ``<name>_parallel``, so each twin has
+    its own cache entry.
+    """
+    twin = types.FunctionType(body.__code__, body.__globals__, f"{body.__name__}_parallel", body.__defaults__)
+    twin.__qualname__ = f"{body.__qualname__}_parallel"
+    twin.__doc__ = body.__doc__
+    return numba.njit(cache=True)(body), numba.njit(cache=True, parallel=True)(twin)

@@ -192,7 +192,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         state = core.initial(self.params, [spec], self.np_random)
         self._set_state(state)
         self._ended = False
-        obs, info = core.observe_row(self.params, state)
+        obs, info = core.observation(self.params, state)[0], core.info_row(self.params, state)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -200,23 +200,23 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         state = self._require_reset()
         if self._ended:
-            reason = core.TERMINATION_REASONS[int(state.outcome[0])] or "truncated"
+            reason = state.termination_reason(0) or "truncated"
             raise gym.error.ResetNeeded(f"the episode has ended ({reason}); call reset() before step()")
         action = core.real_array(action, "action")
         if action.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {action.shape}")
-        state, step = core.transition(self.params, state, action.reshape(1, 2), name="action")
-        self._set_state(state, restarted=_NONE)
-        earned = step.earned[:, 0].tolist()
-        obs, info = core.observe_row(self.params, state)
-        info.update(zip(core.REWARD_TERMS, earned[1:], strict=True))
+        state, step, obs, measured = core.step(self.params, state, action.reshape(1, 2), name="action")
+        self._set_state(state, restarted=_NO_ROWS)
+        reward, terms = step.row(0)
+        info = core.info_row(self.params, state, 0, measured)
+        info.update(terms)
         if self.render_mode == "human":
             self.render()
         terminated = info["termination_code"] != 0
         limit = self.params.max_episode_steps
         truncated = limit is not None and info["episode_steps"] >= limit
         self._ended = terminated or truncated
-        return obs, earned[0], terminated, truncated, info
+        return obs[0], reward, terminated, truncated, info
 
     # -- read-only state ---------------------------------------------------
 
@@ -250,7 +250,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         self._close_renderer()
 
 
-_NONE = np.empty(0, dtype=np.intp)
+_NO_ROWS = np.empty(0, dtype=np.intp)
 
 
 def _signature() -> inspect.Signature:

@@ -24,7 +24,6 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from arm_nav_env import core
 from arm_nav_env.core import COLLISION, SINGULARITY, SUCCESS, real_number
 from arm_nav_env.env import TwoLinkArmObstaclesEnv
 from arm_nav_env.observation import END_EFFECTOR, HEAD_FIELDS, rounding_bound
@@ -206,7 +205,7 @@ class TwoLinkArmObstaclesGoalVectorEnv(GoalRewards, TwoLinkArmObstaclesVectorEnv
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
 
     def _target_radii(self) -> np.ndarray:
-        return self._require_reset().batch.table[:, core.TARGET_RADIUS].copy()
+        return self._require_reset().batch.target_radius.copy()
 
     def reset(self, **kwargs: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         obs, info = super().reset(**kwargs)

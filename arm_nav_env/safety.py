@@ -38,7 +38,9 @@ from numba import njit, prange
 from numpy.typing import NDArray
 
 from arm_nav_env.collision import CONTACT_TOLERANCE, sweep_is_clear_scalar
-from arm_nav_env.core import OBSTACLE_COUNT, PARALLEL_MIN_ROWS, TASK_COLUMNS, EnvParams, real_number
+from arm_nav_env.compiled import serial_and_parallel, use_threads
+from arm_nav_env.core import EnvParams, real_number
+from arm_nav_env.core.layout import FILTER_CONSTANT, OBSTACLE, TASK
 from arm_nav_env.geometry import link_gaps_scalar, singularity_free_radii
 from arm_nav_env.kinematics import elbow_of_cosine_sine_scalar, pose_scalar
 
@@ -57,9 +59,8 @@ SWEEP_MARGIN = 1e-5
 """Clearance (m) the exact sweep keeps, for the float32 rounding of poses read from observations."""
 HUGE_ACTION = 1e30
 """Entries above this are clipped to norm 1 (the env's clip) before the float32 rounding, which would overflow."""
-_FIRST = len(TASK_COLUMNS)  # where a table row's obstacles start
-# The filter's numbers, in one array: see FilterParams.constants.
-L1, L2, DT, V_MAX, GAMMA, MARGIN, SINGULAR_LEVEL, R_LOW, R_HIGH, SIN_FLOOR = range(10)
+K, T, T_SLOT = FILTER_CONSTANT.index, TASK.index, OBSTACLE.index  # constants, task and obstacle columns
+TASK_SIZE, OBSTACLE_SIZE = TASK.size, OBSTACLE.size  # where a table row's obstacles start, and each's width
 
 
 @dataclass(frozen=True)
@@ -104,15 +105,19 @@ class FilterParams:
         }
         return cls(**{**base, **changes})
 
+    @property
+    def safe_radii(self) -> tuple[float, float]:
+        """Radii of the env's annulus where ``R0 > singularity_margin``."""
+        return singularity_free_radii(self.l1, self.l2, self.singularity_margin)
+
+    @property
+    def sin_floor(self) -> float:
+        """The smallest ``|sin θ2|`` of a pose outside the env's singularity margin."""
+        return self.singularity_margin / self.l2
+
     def constants(self) -> Array:
-        """The numbers the kernels read."""
-        r_low, r_high = singularity_free_radii(self.l1, self.l2, self.singularity_margin)
-        return np.array(
-            [
-                self.l1, self.l2, self.dt, self.v_max, self.gamma, self.margin,
-                self.singularity_margin + self.singularity_spare, r_low, r_high, self.singularity_margin / self.l2,
-            ]
-        )  # fmt: skip
+        """The numbers the kernels read: :data:`~arm_nav_env.core.layout.FILTER_CONSTANT`."""
+        return np.array([constant.value(self) for constant in FILTER_CONSTANT])
 
 
 @njit(cache=True)
@@ -121,17 +126,18 @@ def barriers_scalar(x: float, y: float, table: Array, row: int, constants: Array
 
     Order: link 1 and link 2 of each of the row's obstacles, then the singularity.
     """
-    l1, l2, margin = constants[L1], constants[L2], constants[MARGIN]
+    l1, l2, margin = constants[K.l1], constants[K.l2], constants[K.margin]
     _, _, cos1, sin1, _, sin2 = pose_scalar(x, y, l1, l2, math.nan)
     elbow_x, elbow_y = elbow_of_cosine_sine_scalar(cos1, sin1, l1)
-    count = int(table[row, OBSTACLE_COUNT])
+    count = int(table[row, T.obstacle_count])
     for k in range(count):
-        column = _FIRST + 3 * k
+        column = TASK_SIZE + OBSTACLE_SIZE * k
         link1, link2, _, _ = link_gaps_scalar(
-            elbow_x, elbow_y, x, y, table[row, column], table[row, column + 1], table[row, column + 2], l1, l2
-        )
+            elbow_x, elbow_y, x, y, table[row, column + T_SLOT.x], table[row, column + T_SLOT.y],
+            table[row, column + T_SLOT.radius], l1, l2,
+        )  # fmt: skip
         out[2 * k], out[2 * k + 1] = link1 - margin, link2 - margin
-    out[2 * count] = l2 * sin2 - constants[SINGULAR_LEVEL]
+    out[2 * count] = l2 * sin2 - constants[K.singular_level]
     return 2 * count + 1
 
 
@@ -200,22 +206,22 @@ def step_is_safe_scalar(
     and the annulus shrinks by ``position_error``. An arm whose clearance is within that error of contact
     cannot be told from one in contact: only ``u = 0`` is safe for it.
     """
-    dt = constants[DT]
-    link_error = position_error / constants[SIN_FLOOR]
+    dt = constants[K.dt]
+    link_error = position_error / constants[K.sin_floor]
     smallest = math.inf
     for k in range(count - 1):
-        smallest = min(smallest, now[k] + constants[MARGIN])
+        smallest = min(smallest, now[k] + constants[K.margin])
     spare = smallest - link_error
     if not spare > CONTACT_TOLERANCE:
         return False
     sweep_margin = link_error + min(SWEEP_MARGIN, 0.5 * spare)
     if not sweep_is_clear_scalar(
-        x, y, u1, u2, dt, table, row, _FIRST, int(table[row, OBSTACLE_COUNT]), sweep_margin,
-        constants[R_LOW] + position_error, constants[R_HIGH] - position_error, constants[L1], constants[L2],
+        x, y, u1, u2, dt, table, row, TASK_SIZE, int(table[row, T.obstacle_count]), sweep_margin,
+        constants[K.r_low] + position_error, constants[K.r_high] - position_error, constants[K.l1], constants[K.l2],
     ):  # fmt: skip
         return False
     barriers_scalar(x + u1 * dt, y + u2 * dt, table, row, constants, after)
-    gamma = constants[GAMMA]
+    gamma = constants[K.gamma]
     for k in range(count):
         floor = (1.0 - gamma) * now[k] if now[k] >= 0.0 else now[k]
         if after[k] < floor:
@@ -249,13 +255,13 @@ def filter_row(
         return a1, a2  # the env refuses it with its own message
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(position_error)):
         return 0.0, 0.0  # where the arm is, is unknown: only stopping is safe
-    v_max, dt, gamma = constants[V_MAX], constants[DT], constants[GAMMA]
+    v_max, dt, gamma = constants[K.v_max], constants[K.dt], constants[K.gamma]
     if max(abs(a1), abs(a2)) > HUGE_ACTION:  # its float32 form would overflow: clip it as the env does
         size = math.hypot(a1, a2)
         a1, a2 = a1 / size, a2 / size
     a1, a2 = _as_sent(a1), _as_sent(a2)
     want1, want2 = _velocity_of(a1, a2, v_max)
-    slots = 2 * int(table[row, OBSTACLE_COUNT]) + 1
+    slots = 2 * int(table[row, T.obstacle_count]) + 1
     now, after = np.empty(slots), np.empty(slots)
     count = barriers_scalar(x, y, table, row, constants, now)
     if step_is_safe_scalar(x, y, want1, want2, table, row, constants, now, count, after, position_error):
@@ -281,26 +287,16 @@ def filter_row(
     return 0.0, 0.0
 
 
-@njit(cache=True)
-def _filter_serial(constants: Array, table: Array, positions: Array, actions: Array, errors: Array) -> Array:
-    out = np.empty((len(actions), 2))
-    for i in range(len(actions)):
-        out[i, 0], out[i, 1] = filter_row(
-            constants, table, i, positions[i, 0], positions[i, 1], actions[i, 0], actions[i, 1], errors[i]
-        )
-    return out
-
-
-@njit(cache=True, parallel=True)
-def _filter_parallel(
-    constants: Array, table: Array, positions: Array, actions: Array, errors: Array
-) -> Array:
+def _filter_rows(constants: Array, table: Array, positions: Array, actions: Array, errors: Array) -> Array:
     out = np.empty((len(actions), 2))
     for i in prange(len(actions)):
         out[i, 0], out[i, 1] = filter_row(
             constants, table, i, positions[i, 0], positions[i, 1], actions[i, 0], actions[i, 1], errors[i]
         )
     return out
+
+
+_filter_serial, _filter_parallel = serial_and_parallel(_filter_rows)
 
 
 def filter_actions(
@@ -326,7 +322,7 @@ def filter_actions(
         if position_errors is None
         else np.ascontiguousarray(position_errors, dtype=np.float64).reshape(len(wanted))
     )
-    kernel = _filter_parallel if len(wanted) >= PARALLEL_MIN_ROWS else _filter_serial
+    kernel = _filter_parallel if use_threads(len(wanted)) else _filter_serial
     with np.errstate(invalid="ignore", over="ignore"):
         filtered = kernel(params.constants(), table, positions, wanted, errors)
         huge = np.abs(wanted).max(axis=1) > HUGE_ACTION
@@ -352,15 +348,15 @@ def scenario_table_of_observations(observation: np.ndarray, max_obstacles: int) 
     present = fields.obstacle_present > 0.5
     # A stable sort by absence packs each row's present slots first, in their order.
     order = np.argsort(~present, axis=1, kind="stable")
-    table = np.zeros((len(present), _FIRST + 3 * max_obstacles))
-    obstacles = table[:, _FIRST:].reshape(len(present), max_obstacles, 3)
+    table = np.zeros((len(present), TASK.size + OBSTACLE.size * max_obstacles))
+    obstacles = table[:, TASK.size :].reshape(len(present), max_obstacles, OBSTACLE.size)
     ox, oy, radius = (
         f.astype(np.float64) for f in (fields.obstacle_x, fields.obstacle_y, fields.obstacle_radius)
     )
     grown = radius + rounding_bound(np.hypot(ox, oy)) + rounding_bound(radius)
-    for column, values in enumerate((ox, oy, grown)):
+    for column, values in ((T_SLOT.x, ox), (T_SLOT.y, oy), (T_SLOT.radius, grown)):
         obstacles[:, :, column] = np.take_along_axis(np.where(present, values, 0.0), order, axis=1)
-    table[:, OBSTACLE_COUNT] = present.sum(axis=1)
+    table[:, T.obstacle_count] = present.sum(axis=1)
     positions = np.stack((fields.end_effector_x, fields.end_effector_y), axis=-1).astype(np.float64)
     errors = rounding_bound(np.hypot(positions[:, 0], positions[:, 1]))
     # A row whose arm or obstacles are not finite gets an unknown error: the filter stops that arm.

@@ -17,6 +17,7 @@ from arm_nav_env import core
 from arm_nav_env.core import EnvParams, State
 from arm_nav_env.scenario import Scenario
 
+_A = core.ARM.index
 RENDER_MODES = ("human", "rgb_array")
 TRAIL_LIMIT = 100_000
 """Most trail points kept per env when episodes have no step limit."""
@@ -67,17 +68,17 @@ class ArmNavShell:
             self._trails[row] = deque([state.scenarios[row].start], maxlen=limit)
         moved = np.setdiff1d(np.arange(state.num_envs), restarted)
         for row in moved:
-            self._trails[row].append((float(state.arm[row, core.X]), float(state.arm[row, core.Y])))
+            self._trails[row].append((float(state.arm[row, _A.x]), float(state.arm[row, _A.y])))
 
     @property
     def _joint_angles(self) -> np.ndarray:
         state = self._require_reset()
-        return state.arm[:, [core.THETA1, core.THETA2]]
+        return state.arm[:, [_A.theta1, _A.theta2]]
 
     @property
     def _end_effectors(self) -> np.ndarray:
         state = self._require_reset()
-        return state.arm[:, [core.X, core.Y]]
+        return state.arm[:, [_A.x, _A.y]]
 
     @property
     def _scenarios(self) -> list[Scenario]:
@@ -93,8 +94,8 @@ class ArmNavShell:
             self._renderer = ArmRenderer(self.params.l1, self.params.l2, mode, self.metadata["render_fps"])
         return self._renderer.draw(
             scenario=state.scenarios[row],
-            theta1=float(state.arm[row, core.THETA1]),
-            theta2=float(state.arm[row, core.THETA2]),
+            theta1=float(state.arm[row, _A.theta1]),
+            theta2=float(state.arm[row, _A.theta2]),
             trail=list(self._trails[row]),
             info=info,
         )

@@ -166,7 +166,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
             self._pool = core.initial(self.params, [spec] * max(count, SCENARIO_POOL), self.np_random)
             self._pool_next = 0
         start, self._pool_next = self._pool_next, self._pool_next + count
-        return core.take(self._pool, slice(start, start + count))
+        return core.select_rows(self._pool, slice(start, start + count))
 
     def _step_next_step(self, state: State, actions: np.ndarray) -> tuple[Any, ...]:
         restarting = np.flatnonzero(self._needs_reset)
@@ -176,7 +176,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         rewards, terms = step.reward.copy(), step.terms
         if len(restarting):
             fresh = self._fresh(len(restarting))
-            state = core.put(state, restarting, fresh, owned=True)
+            state = core.replace_rows(state, restarting, fresh, in_place=True)
             obs[restarting] = core.observation(self.params, fresh)
             measured[:, restarting] = core.info_measurements(self.params, fresh)
             rewards[restarting] = 0.0
@@ -206,7 +206,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
             }
             final_info.update({f"_{key}": done.copy() for key in list(final_info)})
             fresh = self._fresh(len(ended))
-            state = core.put(state, ended, fresh, owned=True)
+            state = core.replace_rows(state, ended, fresh, in_place=True)
             obs[ended] = core.observation(self.params, fresh)
             measured[:, ended] = core.info_measurements(self.params, fresh)
             extra = {

@@ -38,7 +38,7 @@ class SafetyFilterWrapper(gym.ActionWrapper[np.ndarray, np.ndarray, np.ndarray])
     def action(self, action: np.ndarray) -> np.ndarray:
         """The closest safe action to ``action`` for the env's current state."""
         state = self.env.unwrapped._require_reset()
-        positions = state.arm[:, [core.X, core.Y]]
+        positions = state.arm[:, [core.ARM.index.x, core.ARM.index.y]]
         filtered, correction = filter_actions(
             self.filter_params,
             state.batch.table,

@@ -55,8 +55,7 @@ from arm_nav_env.geometry import (
 )
 from arm_nav_env.kinematics import pose_scalar
 from arm_nav_env.observation import (
-    HEAD_SIZE,
-    TASK_FIELDS,
+    TASK_ENTRIES,
     checked_observation,
     rounding_bound,
     unpack_observation,
@@ -560,7 +559,7 @@ class PlannerPolicy:
         # Rows whose scenario is the one they had at the last call keep their plan.
         task = np.concatenate(
             (
-                batch[:, HEAD_SIZE - len(TASK_FIELDS) : HEAD_SIZE],
+                batch[:, TASK_ENTRIES],
                 fields.obstacle_x, fields.obstacle_y, fields.obstacle_radius, fields.obstacle_present,
             ),
             axis=1,

@@ -104,7 +104,7 @@ def test_an_env_pickled_mid_episode_continues_identically_in_a_fresh_process():
 def test_parallel_and_serial_kernels_agree_bit_for_bit():
     from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
 
-    n = 300  # above core.PARALLEL_MIN_ROWS: the default env steps on threads, num_threads=1 never does
+    n = 300  # above compiled.PARALLEL_MIN_ROWS: the default env steps on threads, num_threads=1 never does
     threaded = TwoLinkArmObstaclesVectorEnv(num_envs=n, max_random_obstacles=4)
     serial = TwoLinkArmObstaclesVectorEnv(num_envs=n, max_random_obstacles=4, num_threads=1)
     rng = np.random.default_rng(0)

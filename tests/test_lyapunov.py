@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import arm_nav_env
-from arm_nav_env import Scenario
+from arm_nav_env import Scenario, core
 from arm_nav_env.kinematics import elbow_position, forward_kinematics, inverse_kinematics
 from baselines.lyapunov import LyapunovPolicy, avoidance_sum, lyapunov_velocity
 from baselines.reproduce import simulate_continuous, simulate_env
@@ -22,13 +22,22 @@ def observation_at(point, scenario):
     _obs, _ = env.reset(seed=0)
     theta1, theta2 = inverse_kinematics(*point, L1, L2)
     assert forward_kinematics(theta1, theta2, L1, L2) == pytest.approx(point)
-    from arm_nav_env import core
-
-    state = core.moved_to(env.params, env._state, [point[0]], [point[1]])
+    state = moved_to(env.params, env._state, *point)
     assert state.theta2[0] == pytest.approx(theta2) and math.dist(
         point, state.batch.target[0]
     ) == pytest.approx(state.distance[0])
     return core.observation(env.params, state)[0], (float(theta1), float(theta2))
+
+
+def moved_to(params, state, x, y):
+    """``state`` (one row) with the end-effector placed at ``(x, y)`` and measured there; start and metrics kept."""
+    a = core.ARM.index
+    arm = state.arm.copy()
+    arm[0, a.x], arm[0, a.y] = x, y
+    arm[:, a.theta1], arm[:, a.theta2] = inverse_kinematics(arm[:, a.x], arm[:, a.y], params.l1, params.l2)
+    arm[0, a.distance] = math.dist((x, y), state.batch.target[0])
+    core.kernels.measure_rows(params.constants, state.batch.table, arm)
+    return core.State(state.scenarios, state.batch, arm)
 
 
 def paper_u(point, target, start, s, v0=1.0):

@@ -79,13 +79,15 @@ def test_the_filtered_action_keeps_the_barrier_condition_over_the_exact_next_ste
         state = state_at(scenario)
     except ValueError:  # the arm in collision, a point outside the annulus, ...
         assume(False)
-    positions = state.arm[:, [core.X, core.Y]]
+    positions = state.arm[:, [core.ARM.index.x, core.ARM.index.y]]
     filtered, correction = filter_actions(FILTER, state.batch.table, positions, np.array([action]))
     after, _ = core.transition(PARAMS, state, filtered)
     # The core's exact step (conservative advancement of both links) meets nothing.
     assert core.TERMINATION_REASONS[after.outcome[0]] is None
     now = oracle_barriers(*start, obstacles)
-    later = oracle_barriers(float(after.arm[0, core.X]), float(after.arm[0, core.Y]), obstacles)
+    later = oracle_barriers(
+        float(after.arm[0, core.ARM.index.x]), float(after.arm[0, core.ARM.index.y]), obstacles
+    )
     floor = np.where(now >= 0.0, (1.0 - FILTER.gamma) * now, now)
     assert np.all(later >= floor - 1e-9), (now, later)
     if correction[0] == 0.0:  # a safe action comes back as it came
@@ -97,7 +99,7 @@ def test_the_filtered_action_keeps_the_barrier_condition_over_the_exact_next_ste
 def test_far_from_everything_the_action_passes_unchanged():
     state = state_at(Scenario(start=(6.0, 7.0), target=(8.0, -6.0), obstacles=((-8.0, -5.0, 0.5),)))
     filtered, correction = filter_actions(
-        FILTER, state.batch.table, state.arm[:, [core.X, core.Y]], [[0.6, -0.8]]
+        FILTER, state.batch.table, state.arm[:, [core.ARM.index.x, core.ARM.index.y]], [[0.6, -0.8]]
     )
     np.testing.assert_array_equal(filtered, np.float32([[0.6, -0.8]]))  # as float32, unchanged
     assert correction[0] == 0.0
@@ -108,7 +110,7 @@ def test_heading_straight_at_an_obstacle_approaches_it_at_the_barrier_rate():
     # h = 0.1 − 0.05 may shrink to (1 − γ) h in one step, so the speed towards it is at most γ h / dt.
     state = state_at(Scenario(start=(9.0, 0.0), target=(-3.0, 5.0), obstacles=((9.6, 0.0, 0.5),)))
     filtered, correction = filter_actions(
-        FILTER, state.batch.table, state.arm[:, [core.X, core.Y]], [[1.0, 0.0]]
+        FILTER, state.batch.table, state.arm[:, [core.ARM.index.x, core.ARM.index.y]], [[1.0, 0.0]]
     )
     limit = FILTER.gamma * (0.1 - FILTER.margin) / FILTER.dt / FILTER.v_max
     assert 0.7 * limit <= filtered[0, 0] <= limit + 1e-6

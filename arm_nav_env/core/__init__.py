@@ -1,0 +1,117 @@
+"""The functional core: the layouts' one declaration, the parameters, the state, and the pure batched
+steps every env shell calls.
+
+======================  =============================================================
+module                  job
+======================  =============================================================
+:mod:`.layout`          every packed layout, declared once: constants, state and
+                        scenario columns, observation entries, reward terms, info keys
+:mod:`.validation`      checks of user input, each naming the field and the rule
+:mod:`.params`          :class:`EnvParams` and :class:`RewardWeights`
+:mod:`.state`           :class:`State` and :class:`ScenarioBatch`, values of N rows
+:mod:`.kernels`         the compiled per-row kernels and their batched twins
+:mod:`.functional`      ``initial``, ``step``, ``transition``, ``observation``, ``info``…
+======================  =============================================================
+
+:class:`~arm_nav_env.TwoLinkArmObstaclesEnv` is a batch of one over these
+functions and :class:`~arm_nav_env.TwoLinkArmObstaclesVectorEnv` a batch of N;
+both step through :func:`step`, so the two agree by construction. Episode
+metrics (path length, smallest clearance, cost, return) accumulate in the
+state, so everything that runs episodes reads them from ``info``. Lengths in
+m, times in s.
+"""
+
+from arm_nav_env.core.functional import (
+    Transition,
+    info,
+    info_measurements,
+    info_row,
+    initial,
+    initial_at,
+    observation,
+    step,
+    terminal,
+    transition,
+    truncated,
+)
+from arm_nav_env.core.layout import (
+    ARM,
+    ARM_SLOT,
+    COLLISION,
+    CONSTANT,
+    EARNED,
+    INFO,
+    OBSERVATION_HEAD,
+    OBSERVATION_SLOT,
+    OBSTACLE,
+    REWARD,
+    SINGULARITY,
+    SUCCESS,
+    TASK,
+    TERMINATION_REASONS,
+)
+from arm_nav_env.core.params import (
+    MAX_EPISODE_STEPS,
+    MAX_LINK_LENGTH,
+    MAX_OBSTACLE_SLOTS,
+    REWARD_TERMS,
+    EnvParams,
+    RewardWeights,
+    ScenarioSpec,
+    params_of,
+)
+from arm_nav_env.core.state import ScenarioBatch, State, replace_rows, select_rows
+from arm_nav_env.core.validation import (
+    RESET_OPTIONS,
+    boolean,
+    real_array,
+    real_number,
+    reset_options,
+    whole_number,
+)
+
+__all__ = [
+    "ARM",
+    "ARM_SLOT",
+    "COLLISION",
+    "CONSTANT",
+    "EARNED",
+    "INFO",
+    "MAX_EPISODE_STEPS",
+    "MAX_LINK_LENGTH",
+    "MAX_OBSTACLE_SLOTS",
+    "OBSERVATION_HEAD",
+    "OBSERVATION_SLOT",
+    "OBSTACLE",
+    "RESET_OPTIONS",
+    "REWARD",
+    "REWARD_TERMS",
+    "SINGULARITY",
+    "SUCCESS",
+    "TASK",
+    "TERMINATION_REASONS",
+    "EnvParams",
+    "RewardWeights",
+    "ScenarioBatch",
+    "ScenarioSpec",
+    "State",
+    "Transition",
+    "boolean",
+    "info",
+    "info_measurements",
+    "info_row",
+    "initial",
+    "initial_at",
+    "observation",
+    "params_of",
+    "real_array",
+    "real_number",
+    "replace_rows",
+    "reset_options",
+    "select_rows",
+    "step",
+    "terminal",
+    "transition",
+    "truncated",
+    "whole_number",
+]

@@ -1,0 +1,189 @@
+"""The functional core, shaped like Gymnasium's ``FuncEnv``: pure batched steps over :class:`State` values.
+
+:func:`initial` builds a state for N scenarios; :func:`step` advances it by
+one control step and gives the new observation and info in one compiled pass
+(both shells call it: the single env is a batch of one); :func:`transition`,
+:func:`observation`, :func:`info`, :func:`terminal` and :func:`truncated` are
+its parts, each a pure function. Every function returns new arrays and never
+writes into its arguments.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from arm_nav_env.compiled import use_threads
+from arm_nav_env.core import kernels
+from arm_nav_env.core.layout import ARM, EARNED, INFO, REWARD, SUCCESS, TASK
+from arm_nav_env.core.params import EnvParams
+from arm_nav_env.core.state import ScenarioBatch, State
+from arm_nav_env.core.validation import checked_actions, refuse_non_finite
+from arm_nav_env.kinematics import inverse_kinematics
+from arm_nav_env.scenario import Scenario
+
+Array = NDArray[np.float64]
+_A, _T = ARM.index, TASK.index
+
+
+def initial(params: EnvParams, specs: Sequence[Any], rng: np.random.Generator) -> State:
+    """A state of ``len(specs)`` arms at their scenarios' starts, with the paper's θ1(0), θ2(0).
+
+    Each spec is ``"random"``, a family, a mixture, a preset name or a
+    :class:`Scenario`; all are validated before anything is drawn, and a bad
+    one raises ``ValueError`` naming its index. Random scenarios are drawn
+    together from ``rng``.
+    """
+    resolved = []
+    for index, spec in enumerate(specs):
+        where = "scenario" if len(specs) == 1 else f"scenario[{index}]"
+        resolved.append(params.resolve(spec, where))
+    return initial_at(params, params.draw(resolved, rng))
+
+
+def initial_at(params: EnvParams, scenarios: Sequence[Scenario]) -> State:
+    """A state of arms at the starts of ``scenarios``, which :meth:`EnvParams.resolve` has validated."""
+    batch = ScenarioBatch.of(scenarios, params.max_obstacles)
+    arm = np.zeros((len(scenarios), ARM.size + kernels.ARM_SLOT_SIZE * params.max_obstacles))
+    arm[:, _A.x], arm[:, _A.y] = batch.table[:, _T.start_x], batch.table[:, _T.start_y]
+    arm[:, _A.theta1], arm[:, _A.theta2] = inverse_kinematics(
+        arm[:, _A.x], arm[:, _A.y], params.l1, params.l2
+    )
+    arm[:, _A.distance] = batch.table[:, _T.start_distance]
+    kernels.measure_rows(params.constants, batch.table, arm)
+    arm[:, _A.min_clearance] = arm[:, _A.clearance]
+    return State(tuple(scenarios), batch, arm)
+
+
+@dataclass(frozen=True)
+class Transition:
+    """What one step earned, per env (what it did is in the new state)."""
+
+    earned: Array
+    """(EARNED.size, N): the reward, then each weighted term (:data:`~.layout.EARNED`); each step makes a
+    new one."""
+
+    @property
+    def reward(self) -> Array:
+        """(N,) the sum of the terms."""
+        return self.earned[EARNED.index.reward]
+
+    @property
+    def terms(self) -> dict[str, Array]:
+        """The weighted reward terms by their ``info`` key (``reward_<name>``), each ``(N,)``."""
+        return {f"reward_{name}": self.earned[getattr(EARNED.index, name)] for name in REWARD.names}
+
+    def row(self, row: int) -> tuple[float, dict[str, float]]:
+        """Row ``row``'s reward and its terms by ``info`` key, as Python floats (what a single env returns)."""
+        values = self.earned[:, row].tolist()
+        return values[EARNED.index.reward], {
+            f"reward_{name}": values[getattr(EARNED.index, name)] for name in REWARD.names
+        }
+
+
+def transition(
+    params: EnvParams, state: State, action: ArrayLike, name: str = "actions"
+) -> tuple[State, Transition]:
+    """Advance N arms by one control step of ``dt`` holding the normalised ``action`` ``(N, 2)``.
+
+    Actions of norm above 1 are scaled to norm 1; a non-finite one raises
+    ``ValueError`` naming its row (``name[row]``), and nothing changes. The
+    end-effector moves on ``P + u t`` (the exact flow of system (1)); the
+    step stops early at the first of: entering the target disk, reaching the
+    singularity margin (both solved exactly on the segment), or the first
+    contact of either link with an obstacle (exact continuous collision
+    detection, :mod:`arm_nav_env.collision`). The reward and the episode
+    metrics advance with it. Batches of
+    :data:`~arm_nav_env.compiled.PARALLEL_MIN_ROWS` or more use numba's threads
+    (``numba.set_num_threads`` or ``NUMBA_NUM_THREADS`` sets how many).
+    """
+    actions = checked_actions(action, state.num_envs, name)
+    kernel = kernels.transition_parallel if use_threads(state.num_envs) else kernels.transition_serial
+    finite, arm, earned = kernel(params.constants, state.batch.table, state.arm, actions)
+    if not finite:
+        refuse_non_finite(actions, name)
+    return State(state.scenarios, state.batch, arm), Transition(earned)
+
+
+def step(
+    params: EnvParams, state: State, action: ArrayLike, name: str = "actions"
+) -> tuple[State, Transition, NDArray[np.float32], Array]:
+    """:func:`transition`, then the new state's :func:`observation` and :func:`info_measurements`, in one pass.
+
+    The step both shells take; its results equal those of the separate functions.
+    """
+    actions = checked_actions(action, state.num_envs, name)
+    kernel = kernels.step_parallel if use_threads(state.num_envs) else kernels.step_serial
+    finite, arm, earned, obs, measured = kernel(
+        params.constants, state.batch.table, state.arm, actions, params.observation_size
+    )
+    if not finite:
+        refuse_non_finite(actions, name)
+    return State(state.scenarios, state.batch, arm), Transition(earned), obs, measured
+
+
+def observation(params: EnvParams, state: State) -> NDArray[np.float32]:
+    """The observations ``(N, observation_size)`` float32 of ``state`` (:data:`~.layout.OBSERVATION_HEAD`,
+    then :data:`~.layout.OBSERVATION_SLOT` per slot)."""
+    kernel = kernels.observation_parallel if use_threads(state.num_envs) else kernels.observation_serial
+    return kernel(params.constants, state.batch.table, state.arm, params.observation_size)
+
+
+def terminal(params: EnvParams, state: State) -> NDArray[np.bool_]:
+    """Whether each episode has ended in success, collision or singularity."""
+    return state.arm[:, _A.outcome] != 0
+
+
+def truncated(params: EnvParams, state: State) -> NDArray[np.bool_]:
+    """Whether each episode has reached ``max_episode_steps``."""
+    if params.max_episode_steps is None:
+        return np.zeros(state.num_envs, dtype=bool)
+    return state.arm[:, _A.steps] >= params.max_episode_steps
+
+
+def info_measurements(params: EnvParams, state: State) -> Array:
+    """The float entries of :func:`info`, rows in the order of :data:`~.layout.INFO`: ``(INFO.size, N)``."""
+    kernel = kernels.info_parallel if use_threads(state.num_envs) else kernels.info_serial
+    return kernel(params.constants, state.arm)
+
+
+def info(params: EnvParams, state: State, measured: Array | None = None) -> dict[str, np.ndarray]:
+    """The per-env measurements reported in ``info``, each a fresh ``(N,)`` array the caller may keep or change.
+
+    The ``episode_*`` entries are the episode's metrics so far (the one
+    accumulator every episode runner reads). ``measured``: the state's
+    :func:`info_measurements` if already at hand (from :func:`step`).
+    """
+    outcome = state.outcome
+    values: dict[str, np.ndarray] = {
+        "is_success": outcome == SUCCESS,
+        # A numeric code, not an object array of names that is all None while nothing has ended
+        # (TorchRL and Gymnasium's vector wrappers turn info into arrays).
+        "termination_code": outcome,
+        "episode_steps": state.steps,
+    }
+    if measured is None:
+        measured = info_measurements(params, state)
+    values.update(zip(INFO.names, measured, strict=True))
+    return values
+
+
+def info_row(params: EnvParams, state: State, row: int = 0, measured: Array | None = None) -> dict[str, Any]:
+    """Row ``row`` of :func:`info` as Python scalars (what a single env returns); ``measured``: the
+    state's :func:`info_measurements` if at hand."""
+    row_measured = (
+        kernels.info_serial(params.constants, state.arm[row : row + 1])[:, 0]
+        if measured is None
+        else measured[:, row]
+    )
+    outcome = int(state.arm[row, _A.outcome])
+    values: dict[str, Any] = {"is_success": outcome == SUCCESS, "termination_code": outcome}
+    if outcome:  # the name only where there is one: a vectorised info never holds an all-None array
+        values["termination_reason"] = state.termination_reason(row)
+    values["episode_steps"] = int(state.arm[row, _A.steps])
+    values.update(zip(INFO.names, row_measured.tolist(), strict=True))
+    return values
