@@ -91,4 +91,4 @@ def _rllib_policy(path: Path, env: Any) -> Any:
     from train.rllib_ppo import RLlibPolicy
 
     params = env.unwrapped.params
-    return RLlibPolicy(path, max_obstacles=params.max_obstacles, l1=params.l1, l2=params.l2)
+    return RLlibPolicy(path, params)

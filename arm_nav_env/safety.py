@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from arm_nav_env.collision import CONTACT_TOLERANCE, sweep_is_clear_scalar
 from arm_nav_env.compiled import serial_and_parallel, use_threads
-from arm_nav_env.core import EnvParams, real_number
+from arm_nav_env.core import EnvParams, env_default, real_number
 from arm_nav_env.core.layout import FILTER_CONSTANT, OBSTACLE, TASK
 from arm_nav_env.geometry import link_gaps_scalar, singularity_free_radii
 from arm_nav_env.kinematics import elbow_of_cosine_sine_scalar, pose_scalar
@@ -73,11 +73,11 @@ class FilterParams:
     singularity margin (m).
     """
 
-    l1: float = 6.0
-    l2: float = 6.0
-    dt: float = 0.1
-    v_max: float = 1.0
-    singularity_margin: float = 0.25
+    l1: float = env_default("l1")
+    l2: float = env_default("l2")
+    dt: float = env_default("dt")
+    v_max: float = env_default("v_max")
+    singularity_margin: float = env_default("singularity_margin")
     gamma: float = 0.3
     margin: float = 0.05
     singularity_spare: float = 0.05

@@ -26,10 +26,11 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from arm_nav_env.core import params_of, real_number, whole_number
+from arm_nav_env.core import EnvParams, as_params, params_of, real_number
 from arm_nav_env.geometry import link_clearances, norm, singularity_distance
 from arm_nav_env.kinematics import elbow_position, forward_kinematics
-from arm_nav_env.observation import checked_observation, unpack_observation
+from arm_nav_env.observation import unpack_observation
+from baselines.policy import BatchedPolicy
 
 Variant = Literal["corrected", "as-printed"]
 VARIANTS: tuple[Variant, ...] = ("corrected", "as-printed")
@@ -122,7 +123,7 @@ def lyapunov_velocity(
     return u1, u2
 
 
-class LyapunovPolicy:
+class LyapunovPolicy(BatchedPolicy):
     """The paper's controller with Stable-Baselines3's ``predict`` signature.
 
     Everything is computed from the observation: joint angles from their cosines
@@ -131,51 +132,38 @@ class LyapunovPolicy:
     as the env clips it. Deterministic and vectorized.
 
     Args:
-        l1, l2: link lengths in m; must match the env's.
-        v0: the paper's ``|v0|``, the speed at the start, m/s.
-        d_max: the paper's sensing region, m.
-        v_max: the env's speed scale, m/s (actions are ``u / v_max``).
-        max_obstacles: observation slots of the env.
+        params: the env's parameters (arm, speed ``v_max``, observation slots); the defaults' if omitted.
+        v0: the paper's ``|v0|``, the speed at the start, m/s; the env's ``v_max`` if omitted.
+        d_max: the paper's sensing region, m (the controller's own; Table I: 1 m).
         variant: ``"corrected"`` (default) or ``"as-printed"``.
     """
 
     def __init__(
         self,
+        params: EnvParams | None = None,
         *,
-        l1: float = 6.0,
-        l2: float = 6.0,
-        v0: float = 1.0,
+        v0: float | None = None,
         d_max: float = 1.0,
-        v_max: float = 1.0,
-        max_obstacles: int = 8,
         variant: Variant = "corrected",
     ) -> None:
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
-        self.l1, self.l2, self.v0, self.d_max, self.v_max = (
-            real_number(name, value, above=0.0)
-            for name, value in (("l1", l1), ("l2", l2), ("v0", v0), ("d_max", d_max), ("v_max", v_max))
+        params = as_params(params, "LyapunovPolicy")
+        self.l1, self.l2, self.v_max, self.max_obstacles = (
+            params.l1,
+            params.l2,
+            params.v_max,
+            params.max_obstacles,
         )
-        self.max_obstacles = whole_number("max_obstacles", max_obstacles, minimum=1)
+        self.v0 = real_number("v0", params.v_max if v0 is None else v0, above=0.0)
+        self.d_max = real_number("d_max", d_max, above=0.0)
         self.variant = variant
 
     @classmethod
     def from_env(cls, env: Any, variant: Variant = "corrected", d_max: float = 1.0) -> LyapunovPolicy:
-        """Take the arm, speed and slot parameters from an env (single or vector, wrapped or not).
-
-        ``|v0|`` is set to the env's ``v_max``, the paper's 1 m/s by default;
-        ``d_max`` is the controller's own sensing region (Table I: 1 m).
-        """
-        params = params_of(env)
-        return cls(
-            l1=params.l1,
-            l2=params.l2,
-            v0=params.v_max,
-            d_max=d_max,
-            v_max=params.v_max,
-            max_obstacles=params.max_obstacles,
-            variant=variant,
-        )
+        """The law for an env's arm, speed and slots (single or vector, wrapped or not); ``|v0|`` is its
+        ``v_max``, the paper's 1 m/s by default."""
+        return cls(params_of(env), d_max=d_max, variant=variant)
 
     def __repr__(self) -> str:
         return (
@@ -205,27 +193,19 @@ class LyapunovPolicy:
             variant=self.variant,
         )
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
+    def predict_batch(
+        self, batch: np.ndarray, state: Any, episode_start: np.ndarray | None, deterministic: bool
     ) -> tuple[np.ndarray, None]:
-        """Actions for one observation ``(D,)`` or a batch ``(N, D)``, as an SB3 model's ``predict``.
-
-        Returns ``(actions, None)``; actions are float32 with the batch shape plus ``(2,)``.
-        """
-        observation = checked_observation(observation, self.max_obstacles, "this policy")
+        """The law's actions ``u / v_max`` (norm clipped to 1) for observations ``(N, D)``."""
         with np.errstate(divide="ignore", invalid="ignore"):  # undefined rows stand still, below
-            u1, u2 = self.velocity(observation)
+            u1, u2 = self.velocity(batch)
             action = np.stack((u1, u2), axis=-1) / self.v_max
             norm = np.linalg.norm(action, axis=-1, keepdims=True)
             action = action / np.maximum(norm, 1.0)
         # Where the law is undefined (the end-effector exactly on the target or an obstacle's centre on the
         # link), the arm stands still: stopping is always safe.
         action[~np.isfinite(action).all(axis=-1)] = 0.0
-        return action.astype(np.float32), None
+        return action, None
 
     def _check_arm(self, fields: Any) -> None:
         # The observation carries the elbow and end-effector, so the links' lengths are checkable.

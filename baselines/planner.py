@@ -46,7 +46,7 @@ from numba import njit, prange
 from numpy.typing import NDArray
 
 from arm_nav_env.collision import CONTACT_TOLERANCE, arm_clearance_scalar, sweep_is_clear_scalar
-from arm_nav_env.core import params_of, real_number, whole_number
+from arm_nav_env.core import EnvParams, as_params, env_default, params_of, real_number
 from arm_nav_env.geometry import (
     disk_entry_time_scalar,
     norm_scalar,
@@ -56,11 +56,11 @@ from arm_nav_env.geometry import (
 from arm_nav_env.kinematics import pose_scalar
 from arm_nav_env.observation import (
     TASK_ENTRIES,
-    checked_observation,
     rounding_bound,
     unpack_observation,
 )
 from arm_nav_env.scenario import Scenario
+from baselines.policy import BatchedPolicy
 
 Array = NDArray[np.float64]
 
@@ -300,10 +300,10 @@ class Planner:
     def __init__(
         self,
         *,
-        l1: float = 6.0,
-        l2: float = 6.0,
-        singularity_margin: float = 0.25,
-        v_max: float = 1.0,
+        l1: float = env_default("l1"),
+        l2: float = env_default("l2"),
+        singularity_margin: float = env_default("singularity_margin"),
+        v_max: float = env_default("v_max"),
         resolution: float = 0.05,
         margin: float = 0.02,
         singularity_spare: float = 0.02,
@@ -494,7 +494,7 @@ def _follow(
     return actions
 
 
-class PlannerPolicy:
+class PlannerPolicy(BatchedPolicy):
     """The planner as a policy with SB3's ``predict``: plan once per scenario, then follow the path at ``v_max``.
 
     The scenario is read from the observation (start, target, obstacle slots), so
@@ -506,11 +506,11 @@ class PlannerPolicy:
     elsewhere (the comparison plans each scenario once for its table).
     """
 
-    def __init__(self, planner: Planner, *, dt: float = 0.1, max_obstacles: int = 8) -> None:
+    def __init__(self, planner: Planner, params: EnvParams | None = None) -> None:
         if not isinstance(planner, Planner):
             raise ValueError(f"planner must be a Planner, got {type(planner).__name__}")
-        self.planner, self.dt = planner, real_number("dt", dt, above=0.0)
-        self.max_obstacles = whole_number("max_obstacles", max_obstacles, minimum=1)
+        params = as_params(params, "PlannerPolicy")
+        self.planner, self.dt, self.max_obstacles = planner, params.dt, params.max_obstacles
         self._plans: dict[bytes, Plan] = {}
         self._last_task: np.ndarray | None = None
         self._row_plans: list[Any] = []
@@ -518,8 +518,7 @@ class PlannerPolicy:
     @classmethod
     def from_env(cls, env: Any, **planner_kwargs: Any) -> PlannerPolicy:
         """A policy for an env's arm, step and slots."""
-        params = params_of(env)
-        return cls(Planner.from_env(env, **planner_kwargs), dt=params.dt, max_obstacles=params.max_obstacles)
+        return cls(Planner.from_env(env, **planner_kwargs), params_of(env))
 
     def __repr__(self) -> str:
         p = self.planner
@@ -545,16 +544,11 @@ class PlannerPolicy:
             self._plans[key] = self.planner.plan(scenario)
         return self._plans[key]
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
+    def predict_batch(
+        self, batch: np.ndarray, state: Any, episode_start: np.ndarray | None, deterministic: bool
     ) -> tuple[np.ndarray, None]:
-        """Actions for one observation ``(D,)`` or a batch ``(N, D)``, as an SB3 model's ``predict``."""
-        observation = checked_observation(observation, self.max_obstacles, "this policy").astype(np.float32)
-        batch = observation.reshape(-1, observation.shape[-1])
+        """Actions ``(N, 2)`` along each row's plan (planned on first sight of its scenario)."""
+        batch = batch.astype(np.float32)
         fields = unpack_observation(batch, self.max_obstacles)
         # Rows whose scenario is the one they had at the last call keep their plan.
         task = np.concatenate(
@@ -572,8 +566,7 @@ class PlannerPolicy:
             rows[row] = self.plan_for(scenario_of_observation(fields, int(row)))
         self._last_task, self._row_plans = task, rows
         positions = np.stack((fields.end_effector_x, fields.end_effector_y), axis=-1).astype(np.float64)
-        actions = follow_paths(rows, positions, self.planner.v_max * self.dt)
-        return actions.reshape(*observation.shape[:-1], 2).astype(np.float32), None
+        return follow_paths(rows, positions, self.planner.v_max * self.dt), None
 
 
 def follow_paths(plans: Sequence[Plan], positions: Array, step: float) -> Array:

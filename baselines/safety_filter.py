@@ -6,12 +6,12 @@ from typing import Any
 
 import numpy as np
 
-from arm_nav_env.core import params_of, whole_number
-from arm_nav_env.observation import checked_observation
+from arm_nav_env.core import env_default, params_of, whole_number
 from arm_nav_env.safety import FilterParams, filter_actions, scenario_table_of_observations
+from baselines.policy import BatchedPolicy
 
 
-class SafetyFilter:
+class SafetyFilter(BatchedPolicy):
     """Wrap a policy with SB3's ``predict``; each action is replaced by the closest safe one.
 
     Safe means the exact next step sweeps clear of every obstacle and the
@@ -24,17 +24,20 @@ class SafetyFilter:
     Args:
         policy: anything with ``predict(observation, state, episode_start, deterministic)``.
         params: the arm, step and barrier parameters (:meth:`from_env` takes them from an env).
-        max_obstacles: observation slots of the env.
+        max_obstacles: observation slots of the env (the default env's if omitted).
     """
 
-    def __init__(self, policy: Any, params: FilterParams, *, max_obstacles: int = 8) -> None:
+    def __init__(self, policy: Any, params: FilterParams, *, max_obstacles: int | None = None) -> None:
         if not callable(getattr(policy, "predict", None)):
             raise ValueError(f"policy must have a predict method, got {type(policy).__name__}")
         if not isinstance(params, FilterParams):
             raise ValueError(f"params must be a FilterParams, got {type(params).__name__}")
         self.policy, self.params = policy, params
-        self.max_obstacles = whole_number("max_obstacles", max_obstacles, minimum=1)
+        slots = env_default("max_obstacles") if max_obstacles is None else max_obstacles
+        self.max_obstacles = whole_number("max_obstacles", slots, minimum=1)
         self.last_correction: np.ndarray | None = None
+
+    checked_as = "this filter"
 
     @classmethod
     def from_env(cls, policy: Any, env: Any, **filter_kwargs: float) -> SafetyFilter:
@@ -47,23 +50,16 @@ class SafetyFilter:
         p = self.params
         return f"SafetyFilter({self.policy!r}, gamma={p.gamma}, margin={p.margin}, singularity_spare={p.singularity_spare})"
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
+    def predict_batch(
+        self, batch: np.ndarray, state: Any, episode_start: np.ndarray | None, deterministic: bool
     ) -> tuple[np.ndarray, Any]:
-        """The wrapped policy's actions, filtered; its recurrent state passes through."""
-        observation = checked_observation(observation, self.max_obstacles, "this filter")
+        """The wrapped policy's actions for ``(N, D)``, filtered; its recurrent state passes through."""
         actions, state = self.policy.predict(
-            observation, state=state, episode_start=episode_start, deterministic=deterministic
+            batch, state=state, episode_start=episode_start, deterministic=deterministic
         )
-        table, positions, errors = scenario_table_of_observations(
-            observation.reshape(-1, observation.shape[-1]), self.max_obstacles
-        )
+        table, positions, errors = scenario_table_of_observations(batch, self.max_obstacles)
         filtered, correction = filter_actions(
             self.params, table, positions, np.asarray(actions).reshape(-1, 2), errors
         )
         self.last_correction = correction
-        return filtered.reshape(np.shape(actions)), state
+        return filtered, state

@@ -325,15 +325,15 @@ def test_huge_mixture_weights_are_scaled_not_overflowed():
 @pytest.mark.parametrize(
     ("build", "message"),
     [
-        (lambda b: b.LyapunovPolicy(l1="6"), "l1 must be a real number, got '6'"),
-        (lambda b: b.LyapunovPolicy(max_obstacles=-1), "max_obstacles must be >= 1, got -1"),
-        (lambda b: b.LyapunovPolicy(max_obstacles=2.7), "max_obstacles must be an int, got 2.7"),
+        (lambda b: b.LyapunovPolicy("6"), "LyapunovPolicy takes the env's EnvParams .* got str"),
+        (lambda b: b.LyapunovPolicy(v0=-1.0), "v0 must be > 0.0, got -1.0"),
+        (lambda b: b.LyapunovPolicy(v0="1"), "v0 must be a real number, got '1'"),
         (lambda b: b.LyapunovPolicy(d_max=math.nan), "d_max must be finite"),
         (lambda b: b.Planner(resolution="0.05"), "resolution must be a real number, got '0.05'"),
         (lambda b: b.Planner(refinements=True), "refinements must be a whole number >= 0, got True"),
         (lambda b: b.Planner(l1=True), "l1 must be a real number, got True"),
         (lambda b: b.Planner(singularity_margin=0.0), "singularity_margin must be finite and > 0"),
-        (lambda b: b.PlannerPolicy(b.Planner(), dt=0), "dt must be > 0.0"),
+        (lambda b: b.PlannerPolicy(b.Planner(), {"dt": 0}), "PlannerPolicy takes the env's EnvParams"),
         (lambda b: b.PlannerPolicy("planner"), "planner must be a Planner, got str"),
         (
             lambda b: b.LyapunovPolicy.from_env(gym.make("CartPole-v1")),

@@ -372,7 +372,7 @@ def imitate(args: Args) -> Path:
 
     # Round 0: the expert's own rollouts.
     scenarios = params.draw(draw * args.demo_scenarios, rng)
-    teacher = PlannerPolicy(expert.planners[0], dt=params.dt, max_obstacles=params.max_obstacles)
+    teacher = PlannerPolicy(expert.planners[0], params)
     # Unsolvable scenarios stay in: the expert's answer there, standing still, is the safe one to learn.
     teacher.add_plans(scenarios, expert.plans(scenarios))
     demos = roll_out(teacher, scenarios, env_kwargs, args.rollout_steps)

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from baselines.policy import BatchedPolicy
+
 MODEL_FILE = "model.zip"
 NORMALIZATION_FILE = "vecnormalize.pkl"
 NORMALIZED_OBSERVATIONS = "arm_nav_normalized_observations"
@@ -20,7 +22,7 @@ def mark_normalization(model: Any, norm_obs: bool) -> None:
     setattr(model, NORMALIZED_OBSERVATIONS, bool(norm_obs))
 
 
-class NormalizedPolicy:
+class NormalizedPolicy(BatchedPolicy):
     """An SB3 model plus the VecNormalize statistics it was trained with.
 
     ``predict`` normalises raw env observations exactly as training did
@@ -43,21 +45,21 @@ class NormalizedPolicy:
         scaled = (observation - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon)
         return np.clip(scaled, -self.clip_obs, self.clip_obs).astype(np.float32)
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
-        """Actions for one raw observation or a batch, as an SB3 model's ``predict``."""
+    def checked(self, observation: Any) -> np.ndarray:
+        """``observation`` as float32, or a ``ValueError`` if it is not of the model's shape."""
         observation = np.asarray(observation, dtype=np.float32)
-        if observation.shape[-1:] != self.observation_shape:
+        if observation.ndim not in (1, 2) or observation.shape[-1:] != self.observation_shape:
             raise ValueError(
                 f"this model was trained on observations of shape {self.observation_shape}, got "
                 f"{observation.shape[-1:]}: the env has a different max_obstacles (or is another env)"
             )
-        return self.model.predict(self.normalize(observation), state, episode_start, deterministic)
+        return observation
+
+    def predict_batch(
+        self, batch: np.ndarray, state: Any, episode_start: np.ndarray | None, deterministic: bool
+    ) -> tuple[np.ndarray, Any]:
+        """The model's actions for raw observations ``(N, D)``, normalised as in training."""
+        return self.model.predict(self.normalize(batch), state, episode_start, deterministic)
 
 
 def load_policy(path: str | Path, device: str = "cpu") -> NormalizedPolicy:

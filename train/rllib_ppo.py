@@ -28,6 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from arm_nav_env.core import EnvParams, as_params
+from baselines.policy import BatchedPolicy
+
 ENV_NAME = "arm-nav-env/TwoLinkArmObstacles-v0"
 """The name the env is registered under with ``tune.register_env``."""
 CHECKPOINT = "checkpoint"
@@ -224,19 +227,18 @@ def train(args: Args) -> Path:
     return checkpoint
 
 
-class RLlibPolicy:
+class RLlibPolicy(BatchedPolicy):
     """An RLlib PPO checkpoint as a policy with SB3's ``predict`` (the Gaussian's mean, deterministic).
 
-    Observations are rescaled as in training (the space's bounds to ``[-1, 1]``).
+    Observations are rescaled as in training (the space's bounds to ``[-1, 1]``); ``params`` is the env's
+    (the defaults' if omitted).
     """
 
-    def __init__(
-        self, checkpoint: str | Path, max_obstacles: int = 8, l1: float = 6.0, l2: float = 6.0
-    ) -> None:
+    checked_as = "this RLlib policy"
+
+    def __init__(self, checkpoint: str | Path, params: EnvParams | None = None) -> None:
         import torch
         from ray.rllib.core.rl_module.rl_module import RLModule
-
-        from arm_nav_env.observation import observation_bounds
 
         module_path = Path(checkpoint).joinpath(*MODULE_PATH)
         if not module_path.is_dir():
@@ -249,31 +251,24 @@ class RLlibPolicy:
                 f"{checkpoint} is not a readable RLlib checkpoint ({type(error).__name__}: {reason})"
             ) from None
         self.module.eval()
-        low, high = observation_bounds(l1, l2, max_obstacles)
+        params = as_params(params, "RLlibPolicy")
+        low, high = params.observation_bounds()
         self.low, self.high = low.astype(np.float64), high.astype(np.float64)
-        self.max_obstacles = max_obstacles
+        self.max_obstacles = params.max_obstacles
         self._torch = torch
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
+    def predict_batch(
+        self, batch: np.ndarray, state: Any, episode_start: np.ndarray | None, deterministic: bool
     ) -> tuple[np.ndarray, None]:
-        """Actions for one observation ``(D,)`` or a batch ``(N, D)``."""
-        from arm_nav_env.observation import checked_observation
-
-        observation = checked_observation(observation, self.max_obstacles, "this RLlib policy")
-        batch = observation.reshape(-1, observation.shape[-1]).astype(np.float64)
+        """The Gaussian's means, clipped to the action space, for observations ``(N, D)``."""
+        batch = batch.astype(np.float64)
         scaled = -1.0 + 2.0 * (batch - self.low) / (self.high - self.low)  # RescaleObservation's map
         with self._torch.no_grad():
             out = self.module.forward_inference(
                 {"obs": self._torch.as_tensor(scaled, dtype=self._torch.float32)}
             )
         mean = out["action_dist_inputs"][:, :2].numpy()
-        actions = np.clip(mean, -1.0, 1.0).astype(np.float32)
-        return actions.reshape(*observation.shape[:-1], 2), None
+        return np.clip(mean, -1.0, 1.0), None
 
 
 def is_checkpoint(path: str | Path) -> bool:

@@ -58,6 +58,8 @@ from arm_nav_env.core.params import (
     EnvParams,
     RewardWeights,
     ScenarioSpec,
+    as_params,
+    env_default,
     params_of,
 )
 from arm_nav_env.core.state import ScenarioBatch, State, replace_rows, select_rows
@@ -96,7 +98,9 @@ __all__ = [
     "ScenarioSpec",
     "State",
     "Transition",
+    "as_params",
     "boolean",
+    "env_default",
     "info",
     "info_measurements",
     "info_row",

@@ -96,6 +96,22 @@ REWARD_TERMS = tuple(f"reward_{name}" for name in REWARD.names)
 """The ``info`` keys of the weighted reward terms."""
 
 
+def env_default(name: str) -> Any:
+    """The default of :class:`EnvParams` field ``name``, for classes that take one of its fields (one place)."""
+    return EnvParams.__dataclass_fields__[name].default
+
+
+def as_params(params: Any, owner: str) -> EnvParams:
+    """``params`` if it is an :class:`EnvParams`, the defaults for ``None``, else a ``ValueError`` naming ``owner``."""
+    if params is None:
+        return EnvParams()
+    if not isinstance(params, EnvParams):
+        raise ValueError(
+            f"{owner} takes the env's EnvParams (or use {owner}.from_env(env)), got {type(params).__name__}"
+        )
+    return params
+
+
 def params_of(env: Any) -> EnvParams:
     """The :class:`EnvParams` of a ``TwoLinkArmObstacles`` env (single or vector, wrapped or not), or a
     ``ValueError`` naming what was given instead (the policies' ``from_env``)."""
