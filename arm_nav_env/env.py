@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from arm_nav_env import core
-from arm_nav_env.core import EnvParams, ScenarioSpec
+from arm_nav_env.core import EnvParams, ScenarioSpec, tables
 from arm_nav_env.scenario import Scenario
 from arm_nav_env.shell import ArmNavShell
 
@@ -51,37 +51,10 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
 
     ## Observation Space
 
-    `Box(low, high, (19 + 7·max_obstacles,), float32)`, finite bounds; with
+    `Box(low, high, ({{head_size}} + {{slot_size}}·max_obstacles,), float32)`, finite bounds; with
     `L = l1 + l2`. `arm_nav_env.unpack_observation` splits it into named fields.
 
-    | Num            | Observation                                   | Min  | Max  | Unit |
-    |----------------|-----------------------------------------------|------|------|------|
-    | 0              | cos θ1                                        | -1   | 1    | -    |
-    | 1              | sin θ1                                        | -1   | 1    | -    |
-    | 2              | cos θ2                                        | -1   | 1    | -    |
-    | 3              | sin θ2                                        | -1   | 1    | -    |
-    | 4              | end-effector x                                | -L   | L    | m    |
-    | 5              | end-effector y                                | -L   | L    | m    |
-    | 6              | target x − end-effector x                     | -2L  | 2L   | m    |
-    | 7              | target y − end-effector y                     | -2L  | 2L   | m    |
-    | 8              | distance to the target centre                 | 0    | 2L   | m    |
-    | 9              | unit direction to the target, x               | -1   | 1    | -    |
-    | 10             | unit direction to the target, y               | -1   | 1    | -    |
-    | 11             | R0 = l2 sin θ2, distance to the singular line | 0    | l2   | m    |
-    | 12             | elbow x                                       | -l1  | l1   | m    |
-    | 13             | elbow y                                       | -l1  | l1   | m    |
-    | 14             | target x (p1)                                 | -L   | L    | m    |
-    | 15             | target y (p2)                                 | -L   | L    | m    |
-    | 16             | start x, x(0)                                 | -L   | L    | m    |
-    | 17             | start y, y(0)                                 | -L   | L    | m    |
-    | 18             | target radius r_T                             | 0    | L    | m    |
-    | 19 + 7k        | obstacle k centre x                           | -2L  | 2L   | m    |
-    | 20 + 7k        | obstacle k centre y                           | -2L  | 2L   | m    |
-    | 21 + 7k        | obstacle k radius                             | 0    | L    | m    |
-    | 22 + 7k        | obstacle k present (1) or empty slot (0)      | 0    | 1    | -    |
-    | 23 + 7k        | link-2 clearance R_k to obstacle k            | -L   | 4L   | m    |
-    | 24 + 7k        | x of X*_k − o_k, centre to link 2's nearest   | -4L  | 4L   | m    |
-    | 25 + 7k        | y of X*_k − o_k                               | -4L  | 4L   | m    |
+    {{observation_table}}
 
     Slots `k = 0 … max_obstacles − 1` hold the scenario's obstacles in order;
     empty slots are zero with the clearance at `4L`. `X*_k` is the point of
@@ -91,12 +64,10 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
     ## Rewards
 
     A sum of named terms, each reported in `info` with its weight applied
-    (weights are constructor arguments, see `RewardWeights`):
-    `reward_progress` (metres of distance to the target gained, ×1),
-    `reward_success` (+10 on entering the target disk), `reward_collision`
-    (−50), `reward_singularity` (−50), `reward_time` (−0.01 per step),
-    `reward_control` (−0.001 |a|²) and `reward_proximity` (up to −1 per step
-    while the clearance is inside `safety_margin`).
+    (`reward = Σ weight · factor`; the weights are the constructor argument
+    `reward_weights`, a `RewardWeights` or a dict of some of its fields):
+
+    {{reward_table}}
 
     ## Starting State
 
@@ -121,27 +92,18 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
     raises `ResetNeeded`.
 
     `info` holds every reward term, `is_success`, `termination_code`,
-    `distance`, `clearance`, `singularity_distance`, `lyapunov`, `cost`, `time`
-    and the episode's metrics so far: `episode_steps`, `episode_path_length`,
-    `episode_min_clearance`, `episode_cost`, `episode_mean_action_norm`,
-    `episode_return`.
+    `episode_steps` (steps so far), and these measurements (the `episode_*`
+    entries are the episode's metrics so far):
+
+    {{info_table}}
 
     ## Arguments
 
-    - `scenario`: `"random"` (default), `"paper-sim1"`, `"paper-ex1"`,
-      `"paper-ex2"`, or a `Scenario`. `reset(options={"scenario": ...})`
-      overrides it for one episode.
-    - `l1`, `l2`: link lengths, m (6, 6). `dt`: control step, s (0.1).
-      `v_max`: largest end-effector speed, m/s (1).
-      `v_max * dt` must not exceed the workspace's diameter `2 (l1 + l2)`.
-    - `max_obstacles`: observation slots (8). `min_random_obstacles`,
-      `max_random_obstacles`: count range of random scenarios (1, 4); random
-      scenarios scale with the arm's reach.
-    - `singularity_margin` (0.25 m, > 0), `safety_margin` (0.25 m),
-      `enforce_assumption_1` (True).
-    - `reward_weights`: a `RewardWeights` or a dict of some of its fields.
-    - `max_episode_steps`: truncation (1000; `None` for never).
-    - `render_mode`: `None`, `"human"` or `"rgb_array"`.
+    {{arguments_table}}
+
+    `render_mode`: `None`, `"human"` or `"rgb_array"`.
+    `reset(options={"scenario": ...})` overrides `scenario` for one episode.
+    `v_max * dt` must not exceed the workspace's diameter `2 (l1 + l2)`.
 
     All but `render_mode` are the fields of `arm_nav_env.EnvParams`, the one
     place they are validated: a wrong type or value raises `ValueError` naming
@@ -151,9 +113,9 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
 
     ## Version History
 
-    - v0: initial version; exact continuous collision detection replaced
-      sub-step checks (`collision_resolution` is gone) and `d_max` moved to
-      the controller.
+    - v0: initial version: exact continuous collision detection (no
+      sub-step sampling); the paper's sensing region `d_max` belongs to the
+      controller, not the env.
 
     ## Example
 
@@ -268,3 +230,14 @@ def _signature() -> inspect.Signature:
 
 
 TwoLinkArmObstaclesEnv.__init__.__signature__ = _signature()  # type: ignore[attr-defined]
+TwoLinkArmObstaclesEnv.__doc__ = (
+    tables.fill_doc(
+        TwoLinkArmObstaclesEnv.__doc__ or "",
+        observation_table=tables.observation_table(),
+        reward_table=tables.reward_table(),
+        info_table=tables.info_table(),
+        arguments_table=tables.arguments_table(EnvParams),
+    )
+    .replace("{{head_size}}", str(core.OBSERVATION_HEAD.size))
+    .replace("{{slot_size}}", str(core.OBSERVATION_SLOT.size))
+)

@@ -30,6 +30,7 @@ from arm_nav_env.core.layout import (
     observation_bounds,
     observation_size,
 )
+from arm_nav_env.core.tables import observation_rows as layout_table_rows
 
 __all__ = [
     "ARM_FIELDS",
@@ -83,16 +84,6 @@ END_EFFECTOR = [OBSERVATION_HEAD.index.end_effector_x, OBSERVATION_HEAD.index.en
 """Where the end-effector's ``(x, y)`` lie in an observation."""
 GOAL_DEPENDENT = tuple(entry.name for entry in OBSERVATION_HEAD if entry.goal_dependent)
 """Entries that change with the goal: the goal env leaves them out of its ``observation``."""
-
-
-def layout_table_rows() -> list[tuple[str, str, str, str, str]]:
-    """``(Num, Observation, Min, Max, Unit)`` rows of the env docstring's table, slot rows as ``19 + 7k``."""
-    rows = [(str(i), f.description, f.low, f.high, f.unit) for i, f in enumerate(OBSERVATION_HEAD)]
-    for offset, f in enumerate(OBSERVATION_SLOT):
-        rows.append(
-            (f"{HEAD_SIZE + offset} + {OBSERVATION_SLOT.size}k", f.description, f.low, f.high, f.unit)
-        )
-    return rows
 
 
 class ObservationFields(

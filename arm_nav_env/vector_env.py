@@ -141,8 +141,8 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         state = self._require_reset()
         # The transition checks, clips and converts the actions.
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            return self._step_next_step(state, actions)
-        return self._step_same_step(state, actions)
+            return self._step_with_next_step_autoreset(state, actions)
+        return self._step_with_same_step_autoreset(state, actions)
 
     def _advance(
         self, state: State, actions: np.ndarray
@@ -168,7 +168,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         start, self._pool_next = self._pool_next, self._pool_next + count
         return core.select_rows(self._pool, slice(start, start + count))
 
-    def _step_next_step(self, state: State, actions: np.ndarray) -> tuple[Any, ...]:
+    def _step_with_next_step_autoreset(self, state: State, actions: np.ndarray) -> tuple[Any, ...]:
         restarting = np.flatnonzero(self._needs_reset)
         # Every row steps (the ended ones from where they ended; cheaper than
         # splitting the batch), then the ended ones restart and earn nothing.
@@ -189,7 +189,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         info = self._masked({**core.info(self.params, state, measured), **terms})
         return obs, rewards, terminated, truncated, info
 
-    def _step_same_step(self, state: State, actions: np.ndarray) -> tuple[Any, ...]:
+    def _step_with_same_step_autoreset(self, state: State, actions: np.ndarray) -> tuple[Any, ...]:
         state, step, obs, measured = self._advance(state, actions)
         rewards, terms = step.reward.copy(), step.terms
         terminated = core.terminal(self.params, state)

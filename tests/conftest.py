@@ -9,7 +9,9 @@ import pytest
 from hypothesis import settings
 
 settings.register_profile("ci", max_examples=200, deadline=None, derandomize=True)
-settings.load_profile("ci")
+# Mutation testing runs the kernels as Python (NUMBA_DISABLE_JIT=1), ~100x slower: fewer examples each.
+settings.register_profile("interpreted", max_examples=25, deadline=None, derandomize=True)
+settings.load_profile("interpreted" if os.environ.get("NUMBA_DISABLE_JIT") == "1" else "ci")
 
 
 @pytest.fixture

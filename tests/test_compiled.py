@@ -134,7 +134,7 @@ def test_the_fused_step_equals_transition_then_observation_and_info():
         fused, step, obs, measured = core.step(params, state, actions)
         alone, alone_step = core.transition(params, state, actions)
         np.testing.assert_array_equal(fused.arm, alone.arm)
-        np.testing.assert_array_equal(step.earned, alone_step.earned)
+        np.testing.assert_array_equal(step.rewards, alone_step.rewards)
         np.testing.assert_array_equal(obs, core.observation(params, alone))
         np.testing.assert_array_equal(measured, core.info_measurements(params, alone))
         state = fused

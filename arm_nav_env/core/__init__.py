@@ -11,6 +11,7 @@ module                  job
 :mod:`.state`           :class:`State` and :class:`ScenarioBatch`, values of N rows
 :mod:`.kernels`         the compiled per-row kernels and their batched twins
 :mod:`.functional`      ``initial``, ``step``, ``transition``, ``observation``, ``info``…
+:mod:`.tables`          Markdown tables of the declaration, for docstrings and docs
 ======================  =============================================================
 
 :class:`~arm_nav_env.TwoLinkArmObstaclesEnv` is a batch of one over these
@@ -21,6 +22,7 @@ state, so everything that runs episodes reads them from ``info``. Lengths in
 m, times in s.
 """
 
+from arm_nav_env.core import tables
 from arm_nav_env.core.functional import (
     Transition,
     info,
@@ -39,12 +41,12 @@ from arm_nav_env.core.layout import (
     ARM_SLOT,
     COLLISION,
     CONSTANT,
-    EARNED,
     INFO,
     OBSERVATION_HEAD,
     OBSERVATION_SLOT,
     OBSTACLE,
     REWARD,
+    REWARD_ROWS,
     SINGULARITY,
     SUCCESS,
     TASK,
@@ -77,7 +79,6 @@ __all__ = [
     "ARM_SLOT",
     "COLLISION",
     "CONSTANT",
-    "EARNED",
     "INFO",
     "MAX_EPISODE_STEPS",
     "MAX_LINK_LENGTH",
@@ -87,6 +88,7 @@ __all__ = [
     "OBSTACLE",
     "RESET_OPTIONS",
     "REWARD",
+    "REWARD_ROWS",
     "REWARD_TERMS",
     "SINGULARITY",
     "SUCCESS",
@@ -114,6 +116,7 @@ __all__ = [
     "reset_options",
     "select_rows",
     "step",
+    "tables",
     "terminal",
     "transition",
     "truncated",

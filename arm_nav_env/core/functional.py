@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from arm_nav_env.compiled import use_threads
 from arm_nav_env.core import kernels
-from arm_nav_env.core.layout import ARM, EARNED, INFO, REWARD, SUCCESS, TASK
+from arm_nav_env.core.layout import ARM, INFO, REWARD, REWARD_ROWS, SUCCESS, TASK
 from arm_nav_env.core.params import EnvParams
 from arm_nav_env.core.state import ScenarioBatch, State
 from arm_nav_env.core.validation import checked_actions, refuse_non_finite
@@ -61,27 +61,27 @@ def initial_at(params: EnvParams, scenarios: Sequence[Scenario]) -> State:
 
 @dataclass(frozen=True)
 class Transition:
-    """What one step earned, per env (what it did is in the new state)."""
+    """What one step rewards, per env (what it did is in the new state)."""
 
-    earned: Array
-    """(EARNED.size, N): the reward, then each weighted term (:data:`~.layout.EARNED`); each step makes a
+    rewards: Array
+    """(REWARD_ROWS.size, N): the reward, then each weighted term (:data:`~.layout.REWARD_ROWS`); each step makes a
     new one."""
 
     @property
     def reward(self) -> Array:
         """(N,) the sum of the terms."""
-        return self.earned[EARNED.index.reward]
+        return self.rewards[REWARD_ROWS.index.reward]
 
     @property
     def terms(self) -> dict[str, Array]:
         """The weighted reward terms by their ``info`` key (``reward_<name>``), each ``(N,)``."""
-        return {f"reward_{name}": self.earned[getattr(EARNED.index, name)] for name in REWARD.names}
+        return {f"reward_{name}": self.rewards[getattr(REWARD_ROWS.index, name)] for name in REWARD.names}
 
     def row(self, row: int) -> tuple[float, dict[str, float]]:
         """Row ``row``'s reward and its terms by ``info`` key, as Python floats (what a single env returns)."""
-        values = self.earned[:, row].tolist()
-        return values[EARNED.index.reward], {
-            f"reward_{name}": values[getattr(EARNED.index, name)] for name in REWARD.names
+        values = self.rewards[:, row].tolist()
+        return values[REWARD_ROWS.index.reward], {
+            f"reward_{name}": values[getattr(REWARD_ROWS.index, name)] for name in REWARD.names
         }
 
 
@@ -103,10 +103,10 @@ def transition(
     """
     actions = checked_actions(action, state.num_envs, name)
     kernel = kernels.transition_parallel if use_threads(state.num_envs) else kernels.transition_serial
-    finite, arm, earned = kernel(params.constants, state.batch.table, state.arm, actions)
+    finite, arm, rewards = kernel(params.constants, state.batch.table, state.arm, actions)
     if not finite:
         refuse_non_finite(actions, name)
-    return State(state.scenarios, state.batch, arm), Transition(earned)
+    return State(state.scenarios, state.batch, arm), Transition(rewards)
 
 
 def step(
@@ -118,12 +118,12 @@ def step(
     """
     actions = checked_actions(action, state.num_envs, name)
     kernel = kernels.step_parallel if use_threads(state.num_envs) else kernels.step_serial
-    finite, arm, earned, obs, measured = kernel(
+    finite, arm, rewards, obs, measured = kernel(
         params.constants, state.batch.table, state.arm, actions, params.observation_size
     )
     if not finite:
         refuse_non_finite(actions, name)
-    return State(state.scenarios, state.batch, arm), Transition(earned), obs, measured
+    return State(state.scenarios, state.batch, arm), Transition(rewards), obs, measured
 
 
 def observation(params: EnvParams, state: State) -> NDArray[np.float32]:

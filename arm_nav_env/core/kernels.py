@@ -23,11 +23,11 @@ from arm_nav_env.core.layout import (
     ARM_SLOT,
     COLLISION,
     CONSTANT,
-    EARNED,
     INFO,
     OBSERVATION_HEAD,
     OBSERVATION_SLOT,
     OBSTACLE,
+    REWARD_ROWS,
     SINGULARITY,
     SUCCESS,
     TASK,
@@ -44,13 +44,13 @@ from arm_nav_env.kinematics import elbow_of_cosine_sine_scalar, exact_flow_pose_
 Array = NDArray[np.float64]
 
 # The declaration's indices by short names: K constant, A arm column, A_SLOT arm slot column, T task
-# column, T_SLOT table slot column (an obstacle), OBS and OBS_SLOT observation entries, EARN and INFO_AT rows.
+# column, T_SLOT table slot column (an obstacle), OBS and OBS_SLOT observation entries, RR (reward) and INFO_AT rows.
 K, A, A_SLOT, T, T_SLOT = CONSTANT.index, ARM.index, ARM_SLOT.index, TASK.index, OBSTACLE.index
-OBS, OBS_SLOT, EARN, INFO_AT = OBSERVATION_HEAD.index, OBSERVATION_SLOT.index, EARNED.index, INFO.index
+OBS, OBS_SLOT, RR, INFO_AT = OBSERVATION_HEAD.index, OBSERVATION_SLOT.index, REWARD_ROWS.index, INFO.index
 ARM_SIZE, TASK_SIZE = ARM.size, TASK.size  # where the slots start in a state's and a table's row
 ARM_SLOT_SIZE, OBSTACLE_SIZE = ARM_SLOT.size, OBSTACLE.size
 HEAD_SIZE, SLOT_SIZE = OBSERVATION_HEAD.size, OBSERVATION_SLOT.size
-EARNED_SIZE, INFO_SIZE = EARNED.size, INFO.size
+REWARD_ROWS_SIZE, INFO_SIZE = REWARD_ROWS.size, INFO.size
 
 
 @njit(cache=True, inline="always")
@@ -81,34 +81,34 @@ def measure_pose_row(
 @njit(cache=True, inline="always")
 def reward_row(
     constants: Array, action_norm_squared: float, previous_distance: float, distance: float, clearance: float,
-    reached: bool, collided: bool, singular: bool, earned: Array, i: int,
+    reached: bool, collided: bool, singular: bool, rewards: Array, i: int,
 ) -> float:  # fmt: skip
     """Write each weighted reward term (:data:`~arm_nav_env.core.layout.REWARD`) and their sum into
-    ``earned[:, i]``; the reward."""
+    ``rewards[:, i]``; the reward."""
     # The clearance never falls below zero (the step stops at the first contact), so this is at most 1.
     proximity = min(max(0.0, 1.0 - clearance / max(constants[K.safety_margin], 1e-12)), 1.0)
-    earned[EARN.progress, i] = constants[K.weight_progress] * (previous_distance - distance)
-    earned[EARN.success, i] = constants[K.weight_success] * reached
-    earned[EARN.collision, i] = -constants[K.weight_collision] * collided
-    earned[EARN.singularity, i] = -constants[K.weight_singularity] * singular
-    earned[EARN.time, i] = -constants[K.weight_time]
-    earned[EARN.control, i] = -constants[K.weight_control] * action_norm_squared
-    earned[EARN.proximity, i] = -constants[K.weight_proximity] * proximity
+    rewards[RR.progress, i] = constants[K.weight_progress] * (previous_distance - distance)
+    rewards[RR.success, i] = constants[K.weight_success] * reached
+    rewards[RR.collision, i] = -constants[K.weight_collision] * collided
+    rewards[RR.singularity, i] = -constants[K.weight_singularity] * singular
+    rewards[RR.time, i] = -constants[K.weight_time]
+    rewards[RR.control, i] = -constants[K.weight_control] * action_norm_squared
+    rewards[RR.proximity, i] = -constants[K.weight_proximity] * proximity
     total = 0.0
-    for j in range(EARNED_SIZE):
-        if j != EARN.reward:
-            total += earned[j, i]
-    earned[EARN.reward, i] = total
+    for j in range(REWARD_ROWS_SIZE):
+        if j != RR.reward:
+            total += rewards[j, i]
+    rewards[RR.reward, i] = total
     return total
 
 
 @njit(cache=True)
 def transition_row(
-    constants: Array, table: Array, arm: Array, actions: Array, out: Array, earned: Array, i: int
+    constants: Array, table: Array, arm: Array, actions: Array, out: Array, rewards: Array, i: int
 ) -> tuple[bool, float, float, float, float]:
     """Row ``i`` of a transition: clip the action, step, measure, earn.
 
-    ``out[i]`` receives the next state's row, ``earned[:, i]`` the reward and its terms.
+    ``out[i]`` receives the next state's row, ``rewards[:, i]`` the reward and its terms.
     Returns whether the action was finite (nothing is written if not) and
     ``cos θ1, sin θ1, cos θ2, sin θ2`` of the new pose, for the observation.
     """
@@ -150,7 +150,7 @@ def transition_row(
     action_norm = speed / v_max
     reward = reward_row(
         constants, action_norm * action_norm, arm[i, A.distance], distance, clearance, reached, collided, singular,
-        earned, i,
+        rewards, i,
     )  # fmt: skip
     out[i, A.theta1], out[i, A.theta2], out[i, A.x], out[i, A.y] = theta1, theta2, x, y
     out[i, A.distance], out[i, A.clearance] = distance, clearance
@@ -236,24 +236,24 @@ def pose_trigonometry(constants: Array, arm: Array, i: int) -> tuple[float, floa
 
 
 def _transition_rows(constants, table, arm, actions):  # type: ignore[no-untyped-def]
-    out, earned = np.empty_like(arm), np.empty((EARNED_SIZE, len(arm)))
+    out, rewards = np.empty_like(arm), np.empty((REWARD_ROWS_SIZE, len(arm)))
     finite = np.empty(len(arm), dtype=np.bool_)
     for i in prange(len(arm)):
-        finite[i] = transition_row(constants, table, arm, actions, out, earned, i)[0]
-    return finite.all(), out, earned
+        finite[i] = transition_row(constants, table, arm, actions, out, rewards, i)[0]
+    return finite.all(), out, rewards
 
 
 def _step_rows(constants, table, arm, actions, size):  # type: ignore[no-untyped-def]
-    out, earned = np.empty_like(arm), np.empty((EARNED_SIZE, len(arm)))
+    out, rewards = np.empty_like(arm), np.empty((REWARD_ROWS_SIZE, len(arm)))
     obs = np.empty((len(arm), size), dtype=np.float32)
     measured = np.empty((INFO_SIZE, len(arm)))
     finite = np.empty(len(arm), dtype=np.bool_)
     for i in prange(len(arm)):
-        ok, cos1, sin1, cos2, sin2 = transition_row(constants, table, arm, actions, out, earned, i)
+        ok, cos1, sin1, cos2, sin2 = transition_row(constants, table, arm, actions, out, rewards, i)
         finite[i] = ok
         observation_fill(constants, table, out, i, obs, i, cos1, sin1, cos2, sin2)
         info_fill(constants, out, i, sin2, measured, i)
-    return finite.all(), out, earned, obs, measured
+    return finite.all(), out, rewards, obs, measured
 
 
 def _observation_rows(constants, table, arm, size):  # type: ignore[no-untyped-def]

@@ -251,8 +251,10 @@ REWARD = Layout(
     ),
 )
 """The reward's terms: ``reward = Σ weight · factor``; each weighted term is reported in ``info``."""
-EARNED = Layout("earned", (Column("reward", "the step's reward, the sum of the terms"), *REWARD.entries))
-"""The rows of a transition's ``earned``: the reward, then each weighted term."""
+REWARD_ROWS = Layout(
+    "rewards", (Column("reward", "the step's reward, the sum of the terms"), *REWARD.entries)
+)
+"""The rows of a transition's ``rewards``: the reward, then each weighted term."""
 
 
 def _safe_radius(which: int) -> Callable[[Any], float]:
