@@ -172,8 +172,7 @@ def main(argv: list[str] | None = None) -> None:
 
         return train_main(argv[1:], prog="arm-nav train")
     args = build_parser().parse_args(argv)
-    from app.outputs import OutputBusyError
-    from arm_nav_env.files import OutputExistsError
+    from arm_nav_harness.outputs import OutputBusyError, OutputExistsError
 
     try:
         if args.command == "compare":

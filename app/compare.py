@@ -14,14 +14,34 @@ from typing import Any
 
 import numpy as np
 
-from app.outputs import check_output_folder, output_folder
 from app.policies import make_policy
 from app.reports import bar_chart, csv_text, json_default, markdown_table, summary_csv
 from app.videos import write_videos
+from arm_nav_harness.outputs import check_output_folder, output_folder
 
 RANDOM_SET_SEED = 2026
 """Seed of the default scenario sets of ``arm-nav compare`` (each family's own stream, see :func:`family_rng`)."""
 PRESET_SETS = ("paper-sim1", "paper-ex1", "paper-ex2")
+
+
+@dataclasses.dataclass(frozen=True)
+class Comparison:
+    """What one ``arm-nav compare`` runs: named policies on named scenario sets, and what the results record."""
+
+    policies: dict[str, Any]
+    policy_specs: list[str]
+    """The ``--policy`` values, in the order of :attr:`policies`."""
+    sets: dict[str, list[Any]]
+    env_kwargs: dict[str, dict[str, Any]]
+    """Env arguments of the sets that need their own (Assumption 1 lifted)."""
+    families: list[str]
+    seed: int
+    scenario_file: str | None
+    file_set: str | None
+    """The name of the scenario file's set, if one was given."""
+    batch_size: int
+    progress: bool
+    command: str
 
 
 def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
@@ -30,86 +50,105 @@ def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     ``argv`` is the command line after ``arm-nav`` (recorded so that the
     results say how to make them again). Policies, scenarios and the output
     folder are checked before any episode runs; the folder is built aside and
-    moved into place complete (:func:`app.outputs.output_folder`). The planner
+    moved into place complete (:func:`arm_nav_harness.outputs.output_folder`). The planner
     plans every scenario once: whether it is solvable and its optimal time.
     """
     import gymnasium as gym
 
-    import arm_nav_env
-    from arm_nav_env.scenario import family, family_rng, read_scenario_file
-
     check_output_folder(args.out, args.force)  # before anything is loaded or run
     written = written_files(args, say=True)
     env = gym.make("TwoLinkArmObstacles-v0")
-    params = env.unwrapped.params
+    sets, env_kwargs, file_set = _scenario_sets(args, env.unwrapped.params)
+    comparison = Comparison(
+        policies=_named_policies(args.policy, env),
+        policy_specs=list(args.policy),
+        sets=sets,
+        env_kwargs=env_kwargs,
+        families=list(args.family),
+        seed=args.seed,
+        scenario_file=None if args.scenarios is None else str(args.scenarios),
+        file_set=file_set,
+        batch_size=args.batch_size,
+        progress=not args.no_progress,
+        command=shlex.join(["arm-nav", *argv]),
+    )
+    with output_folder(args.out, args.force) as out:
+        results = _run_and_write(comparison, env, out, written, args.videos)
+    print(f"\nwrote {args.out}/: {', '.join(written)}")
+    return results
+
+
+def _named_policies(specs: list[str], env: Any) -> dict[str, Any]:
+    """The ``--policy`` values built for ``env``, by name; two with one name are refused."""
     policies: dict[str, Any] = {}
-    for spec in args.policy:
+    for spec in specs:
         name, policy = make_policy(spec, env)
         if name in policies:
             raise SystemExit(
                 f"arm-nav compare: two policies are named {name!r} (--policy {spec}); give each a distinct one"
             )
         policies[name] = policy
+    return policies
+
+
+def _scenario_sets(
+    args: argparse.Namespace, params: Any
+) -> tuple[dict[str, list[Any]], dict[str, dict[str, Any]], str | None]:
+    """``(sets, env_kwargs, file_set)``: the presets, each family's seeded draw and the scenario file's set
+    (checked against the arm), and the env arguments of the sets beyond Assumption 1."""
+    import arm_nav_env
+    from arm_nav_env.scenario import family, family_rng
+
     sets: dict[str, list[Any]] = {name: [arm_nav_env.PRESETS[name]] for name in PRESET_SETS}
     env_kwargs: dict[str, dict[str, Any]] = {}
     for name in args.family:
         sets[name] = params.draw([name] * args.episodes, family_rng(args.seed, name))
         if not family(name).assumption_1:
             env_kwargs[name] = {"enforce_assumption_1": False}
-    file_set = None
-    if args.scenarios is not None:
-        file_set = Path(args.scenarios).stem
-        if file_set in sets:  # a file named like a preset or a family must not replace its row
-            file_set = f"{file_set} (file)"
-        try:
-            sets[file_set] = read_scenario_file(args.scenarios)
-            # A file of scenarios beyond Assumption 1 (arm-nav scenarios --family unassumed) runs with it lifted.
-            lifted = any(
-                math.hypot(ox, oy) <= params.l1 + r for s in sets[file_set] for ox, oy, r in s.obstacles
-            )
-            checker = dataclasses.replace(params, enforce_assumption_1=False) if lifted else params
-            for index, scenario in enumerate(sets[file_set]):
-                checker.resolve(scenario, where=f"scenario file {args.scenarios}: scenarios[{index}]")
-        except ValueError as error:
-            raise SystemExit(f"arm-nav compare: {error}") from None
-        if lifted:
-            env_kwargs[file_set] = {"enforce_assumption_1": False}
-            print(
-                f"{args.scenarios}: obstacles within link 1's reach; this set runs with Assumption 1 lifted"
-            )
-
-    with output_folder(args.out, args.force) as out:
-        results = _run_and_write(args, argv, env, policies, sets, env_kwargs, file_set, out)
-    print(f"\nwrote {args.out}/: {', '.join(written)}")
-    return results
+    if args.scenarios is None:
+        return sets, env_kwargs, None
+    file_set = Path(args.scenarios).stem
+    if file_set in sets:  # a file named like a preset or a family must not replace its row
+        file_set = f"{file_set} (file)"
+    sets[file_set], lifted = _scenario_file(args.scenarios, params)
+    if lifted:
+        env_kwargs[file_set] = {"enforce_assumption_1": False}
+        print(f"{args.scenarios}: obstacles within link 1's reach; this set runs with Assumption 1 lifted")
+    return sets, env_kwargs, file_set
 
 
-def _run_and_write(
-    args: argparse.Namespace,
-    argv: list[str],
-    env: Any,
-    policies: dict[str, Any],
-    sets: dict[str, list[Any]],
-    env_kwargs: dict[str, dict[str, Any]],
-    file_set: str | None,
-    out: Path,
-) -> dict[str, Any]:
-    from arm_nav_env.evaluation import results_as_dicts, run_episodes, summarize
-    from arm_nav_env.files import write_text
-    from baselines import Planner, PlannerPolicy
+def _scenario_file(path: str, params: Any) -> tuple[list[Any], bool]:
+    """The scenarios of a file, each checked against the arm, and whether any lifts Assumption 1."""
+    from arm_nav_env.scenario import read_scenario_file
 
-    planner = Planner.from_env(env)
+    try:
+        scenarios = read_scenario_file(path)
+        # A file of scenarios beyond Assumption 1 (arm-nav scenarios --family unassumed) runs with it lifted.
+        lifted = any(math.hypot(ox, oy) <= params.l1 + r for s in scenarios for ox, oy, r in s.obstacles)
+        checker = dataclasses.replace(params, enforce_assumption_1=False) if lifted else params
+        for index, scenario in enumerate(scenarios):
+            checker.resolve(scenario, where=f"scenario file {path}: scenarios[{index}]")
+    except ValueError as error:
+        raise SystemExit(f"arm-nav compare: {error}") from None
+    return scenarios, lifted
+
+
+def _plan_ceiling(
+    comparison: Comparison, planner: Any
+) -> tuple[dict[str, dict[str, Any]], dict[str, list[float]]]:
+    """Plan every scenario once: per set the ceiling's summary and each scenario's optimal time (inf where
+    unsolvable); the plans are shared with the policies that follow them."""
     ceiling: dict[str, dict[str, Any]] = {}
     optimal: dict[str, list[float]] = {}
-    for set_name, scenarios in sets.items():
+    for set_name, scenarios in comparison.sets.items():
         began = time.perf_counter()
         plans = planner.plan_all(scenarios)
         seconds = time.perf_counter() - began
         optimal[set_name] = [plan.optimal_time for plan in plans]
-        for policy in policies.values():
-            for inner in (policy, getattr(policy, "policy", None)):  # a filtered planner too
-                if isinstance(inner, PlannerPolicy):
-                    inner.add_plans(scenarios, plans)
+        for policy in comparison.policies.values():
+            share = getattr(policy, "share_plans", None)
+            if share is not None:
+                share(scenarios, plans)
         solvable = [plan.optimal_time for plan in plans if plan.solvable]
         ceiling[set_name] = {
             "scenarios": len(plans),
@@ -118,19 +157,27 @@ def _run_and_write(
             "optimal_time_median": float(np.median(solvable)) if solvable else math.nan,
             "optimal_time_p90": float(np.quantile(solvable, 0.9)) if solvable else math.nan,
         }
+    return ceiling, optimal
 
-    total = len(policies) * sum(len(s) for s in sets.values())
-    progress = _progress_bar(total, enabled=not args.no_progress)
+
+def _run_policies(
+    comparison: Comparison, optimal: dict[str, list[float]]
+) -> tuple[dict[str, dict[str, Any]], list[dict[str, Any]]]:
+    """Every policy on every set: the summaries by policy and set, and one row per episode."""
+    from arm_nav_harness.evaluation import results_as_dicts, run_episodes, summarize
+
+    total = len(comparison.policies) * sum(len(s) for s in comparison.sets.values())
+    progress = _progress_bar(total, enabled=comparison.progress)
     results: dict[str, dict[str, Any]] = {}
     episodes: list[dict[str, Any]] = []
-    for policy_name, policy in policies.items():
+    for policy_name, policy in comparison.policies.items():
         results[policy_name] = {}
-        for set_name, scenarios in sets.items():
+        for set_name, scenarios in comparison.sets.items():
             runs = run_episodes(
                 policy,
                 scenarios,
-                env_kwargs=env_kwargs.get(set_name),
-                batch_size=args.batch_size,
+                env_kwargs=comparison.env_kwargs.get(set_name),
+                batch_size=comparison.batch_size,
                 progress=progress.update,
             )
             results[policy_name][set_name] = summarize(runs, optimal[set_name])
@@ -147,38 +194,56 @@ def _run_and_write(
                     }
                 )
     progress.close()
+    return results, episodes
 
-    table = markdown_table(results, ceiling)
-    print(table)
-    meta = {
+
+def _metadata(comparison: Comparison, planner: Any) -> dict[str, Any]:
+    """What ``results.json`` records of how the results were made."""
+    family = set(comparison.families)
+    return {
         "sets": {
             name: {
                 "episodes": len(scenarios),
-                "family": name if name in args.family else None,
-                "seed": args.seed if name in args.family else None,
-                "file": str(args.scenarios) if name == file_set else None,
-                "enforce_assumption_1": name not in env_kwargs,
+                "family": name if name in family else None,
+                "seed": comparison.seed if name in family else None,
+                "file": comparison.scenario_file if name == comparison.file_set else None,
+                "enforce_assumption_1": name not in comparison.env_kwargs,
             }
-            for name, scenarios in sets.items()
+            for name, scenarios in comparison.sets.items()
         },
         "policies": {
             name: _described(spec, policy)
-            for (name, policy), spec in zip(policies.items(), args.policy, strict=True)
+            for (name, policy), spec in zip(comparison.policies.items(), comparison.policy_specs, strict=True)
         },
         "planner": repr(planner),
-        "command": shlex.join(["arm-nav", *argv]),
+        "command": comparison.command,
     }
-    body = {"meta": meta, "ceiling": ceiling, "results": results}
+
+
+def _run_and_write(
+    comparison: Comparison, env: Any, out: Path, written: list[str], videos: int
+) -> dict[str, Any]:
+    """Plan, run, print the table and write every file of ``written`` into ``out``."""
+    from arm_nav_harness.outputs import write_text
+    from baselines import Planner
+
+    planner = Planner.from_env(env)
+    ceiling, optimal = _plan_ceiling(comparison, planner)
+    results, episodes = _run_policies(comparison, optimal)
+    table = markdown_table(results, ceiling)
+    print(table)
+    body = {"meta": _metadata(comparison, planner), "ceiling": ceiling, "results": results}
     write_text(out / "results.json", json.dumps(body, indent=1, default=json_default) + "\n", force=True)
     write_text(out / "results.csv", summary_csv(results), force=True)
     write_text(out / "episodes.csv", csv_text(episodes), force=True)
     write_text(out / "table.md", table + "\n", force=True)
-    chart_sets = [name for name in sets if name not in PRESET_SETS]
-    if "outcomes.png" in written_files(args):
+    sets = comparison.sets
+    if "outcomes.png" in written:
+        chart_sets = [name for name in sets if name not in PRESET_SETS]
         bar_chart(results, chart_sets or list(sets), out / "outcomes.png")
-    if "videos" in written_files(args):
-        video_set = args.family[0] if args.family else file_set
-        write_videos(policies, sets.get(video_set, []), args.videos, out, sets, video_set or "")
+    if "videos" in written:
+        video_set = comparison.families[0] if comparison.families else comparison.file_set
+        write_videos(comparison.policies, sets.get(video_set, []), videos, out, sets, video_set or "")
     return results
 
 

@@ -32,7 +32,7 @@ def make_policy(spec: str, env: Any) -> tuple[str, Any]:
         if isinstance(policy, SafetyFilter):
             raise SystemExit(f"--policy {spec!r}: the policy is already filtered")
         return name + FILTER_SUFFIX, SafetyFilter.from_env(policy, env)
-    from arm_nav_env.evaluation import RandomPolicy
+    from arm_nav_harness.evaluation import RandomPolicy
     from baselines import LyapunovPolicy, PlannerPolicy
 
     if spec == "lyapunov":

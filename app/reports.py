@@ -125,7 +125,7 @@ def csv_text(rows: Sequence[dict[str, Any]]) -> str:
 
 def bar_chart(results: dict[str, dict[str, Any]], set_names: Sequence[str], path: Path) -> None:
     """Outcome rates per policy on each of ``set_names`` with their intervals, as a PNG at ``path``."""
-    from arm_nav_env.plotting import plt, save_figure
+    from arm_nav_harness.plotting import plt, save_figure
 
     columns = min(len(set_names), 3)
     lines = math.ceil(len(set_names) / columns)

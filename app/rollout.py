@@ -16,7 +16,7 @@ def rollout(args: argparse.Namespace) -> dict[str, Any]:
     import gymnasium as gym
 
     import arm_nav_env  # noqa: F401
-    from arm_nav_env.files import check_writable
+    from arm_nav_harness.outputs import check_writable
 
     for flag, target, suffixes in (
         ("--video", args.video, (".mp4",)),
@@ -53,11 +53,11 @@ def rollout(args: argparse.Namespace) -> dict[str, Any]:
     episode = run_single_episode(env, policy, seed=args.seed, record=args.video is not None)
     base = env.unwrapped
     if args.video is not None:
-        from arm_nav_env.video import write_video
+        from arm_nav_harness.video import write_video
 
         write_video(args.video, episode["frames"], fps=base.metadata["render_fps"], force=args.force)
     if args.plot is not None:
-        from arm_nav_env.plotting import save_figure, trajectory_figure
+        from arm_nav_harness.plotting import save_figure, trajectory_figure
 
         theta1, theta2 = np.array(episode["angles"]).T
         title = f"{name} on {args.scenario} (seed {args.seed}): {episode['outcome']}"

@@ -22,7 +22,7 @@ def write_videos(
     import gymnasium as gym
 
     from arm_nav_env.rendering import caption_frame
-    from arm_nav_env.video import side_by_side, write_video
+    from arm_nav_harness.video import side_by_side, write_video
 
     names = list(policies)[:2]
     chosen = [

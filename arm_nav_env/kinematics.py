@@ -1,6 +1,6 @@
 """Kinematics of the paper's 2-link revolute arm (system (1)).
 
-Conventions are the paper's (DESIGN.md): the end-effector is
+Conventions are the paper's: the end-effector is
 ``P = (l1 cos θ1 − l2 cos(θ1+θ2), l1 sin θ1 − l2 sin(θ1+θ2))``, the elbow is
 ``(l1 cos θ1, l1 sin θ1)`` and the arm lives on the branch ``0 < θ2 < π``.
 

@@ -565,19 +565,47 @@ def random_scenarios(
     ``[min_obstacles, max_obstacles]``. Rejection sampling runs on ``candidates``
     draws per scenario at once; rows that find none draw again.
     """
-    radius_low, radius_high = config.start_radii(l1, l2, singularity_margin)
-    r_min, r_max = config.obstacle_radius
+    sampler = _RandomScenarioSampler(rng, config, l1, l2, singularity_margin, candidates)
+    scenarios: list[Scenario | None] = [None] * count
+    pending = np.arange(count)
+    for _ in range(max_rounds):
+        if len(pending) == 0:
+            break
+        drawn, found = sampler.round(len(pending))
+        for row, scenario in zip(found.tolist(), drawn, strict=True):
+            scenarios[pending[row]] = scenario
+        pending = np.delete(pending, found)
+    if len(pending):
+        raise ValueError(
+            f"found no random scenario in {max_rounds} rounds of rejection sampling for l1={l1}, l2={l2}, "
+            f"singularity_margin={singularity_margin} and {config.min_obstacles}-{config.max_obstacles} "
+            "obstacles: lower max_random_obstacles or singularity_margin"
+        )
+    return scenarios  # type: ignore[return-value]
 
-    def sample_points(shape: tuple[int, ...]) -> np.ndarray:
-        # Uniform over the annulus' area.
-        radius = np.sqrt(rng.uniform(radius_low**2, radius_high**2, size=shape))
-        angle = rng.uniform(-np.pi, np.pi, size=shape)
+
+class _RandomScenarioSampler:
+    """The rejection sampler of :func:`random_scenarios`: each round draws candidates for every pending row
+    (in a fixed order of draws from ``rng``, so a seed gives the same scenarios)."""
+
+    def __init__(
+        self, rng: np.random.Generator, config: RandomScenarioConfig, l1: float, l2: float,
+        singularity_margin: float, candidates: int,
+    ) -> None:  # fmt: skip
+        self.rng, self.config, self.l1, self.l2, self.candidates = rng, config, l1, l2, candidates
+        self.radius_low, self.radius_high = config.start_radii(l1, l2, singularity_margin)
+
+    def points(self, shape: tuple[int, ...]) -> np.ndarray:
+        """Points uniform over the annulus' area."""
+        radius = np.sqrt(self.rng.uniform(self.radius_low**2, self.radius_high**2, size=shape))
+        angle = self.rng.uniform(-np.pi, np.pi, size=shape)
         return np.stack((radius * np.cos(angle), radius * np.sin(angle)), axis=-1)
 
     def fits(
-        ox: np.ndarray, oy: np.ndarray, r: np.ndarray, start: np.ndarray, target: np.ndarray
+        self, ox: np.ndarray, oy: np.ndarray, r: np.ndarray, start: np.ndarray, target: np.ndarray
     ) -> np.ndarray:
         """Assumption 1 with ``assumption_1_spare`` and the arm clear at both ends; broadcasts."""
+        config, l1, l2 = self.config, self.l1, self.l2
         if config.assumption_1:
             assumption_1 = norm(ox, oy) > l1 + r + config.assumption_1_spare
         else:
@@ -586,15 +614,13 @@ def random_scenarios(
         clear_target = _arm_clearance_batch(target[..., 0], target[..., 1], ox, oy, r, l1, l2)
         return assumption_1 & (clear_start >= config.arm_clearance) & (clear_target >= config.arm_clearance)
 
-    scenarios: list[Scenario | None] = [None] * count
-    pending = np.arange(count)
-    for _ in range(max_rounds):
-        if len(pending) == 0:
-            break
-        k = len(pending)
-        # Start, target and the blocking obstacle near the straight path, drawn
-        # together: the first candidate where all three fit.
-        starts, targets = sample_points((k, candidates)), sample_points((k, candidates))
+    def path_blockers(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(start, target, blocking, counts, found)`` per row: start, target and the obstacle near the
+        straight path, drawn together (the first candidate where all three fit), the row's obstacle count,
+        and whether a candidate fitted."""
+        config, rng, candidates = self.config, self.rng, self.candidates
+        r_min, r_max = config.obstacle_radius
+        starts, targets = self.points((k, candidates)), self.points((k, candidates))
         gap = targets - starts
         length = np.linalg.norm(gap, axis=-1)
         normal = np.stack((-gap[..., 1], gap[..., 0]), axis=-1) / length[..., None]
@@ -604,62 +630,62 @@ def random_scenarios(
         bx = starts[..., 0] + along * gap[..., 0] + offset * normal[..., 0]
         by = starts[..., 1] + along * gap[..., 1] + offset * normal[..., 1]
         counts = rng.integers(config.min_obstacles, config.max_obstacles + 1, size=k)
-        good = length >= config.min_start_target_distance
-        good &= fits(bx, by, r, starts, targets) | (counts == 0)[:, None]
-        rows = np.arange(k)
-        pick = good.argmax(axis=1)
-        ok = good.any(axis=1)
-        start, target = starts[rows, pick], targets[rows, pick]
+        fitting = length >= config.min_start_target_distance
+        fitting &= self.fits(bx, by, r, starts, targets) | (counts == 0)[:, None]
+        rows, pick = np.arange(k), fitting.argmax(axis=1)
         blocking = np.stack((bx[rows, pick], by[rows, pick], r[rows, pick]), axis=-1)
+        return starts[rows, pick], targets[rows, pick], blocking, counts, fitting.any(axis=1)
 
-        # The others, anywhere Assumption 1 allows near the reachable disk.
-        others = candidates * max(config.max_obstacles, 1)
+    def other_obstacles(self, start: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Candidates ``(k, others, 3)`` anywhere Assumption 1 allows near the reachable disk, and which fit."""
+        config, rng, l1, l2 = self.config, self.rng, self.l1, self.l2
+        r_min, r_max = config.obstacle_radius
+        k, others = len(start), self.candidates * max(config.max_obstacles, 1)
         r = rng.uniform(r_min, r_max, size=(k, others))
         centre_low = l1 + r if config.assumption_1 else r
         centre_radius = rng.uniform(centre_low + config.assumption_1_spare, l1 + l2 + r)
         angle = rng.uniform(-np.pi, np.pi, size=(k, others))
         ox, oy = centre_radius * np.cos(angle), centre_radius * np.sin(angle)
-        other_fits = fits(ox, oy, r, start[:, None, :], target[:, None, :])
+        return np.stack((ox, oy, r), axis=-1), self.fits(ox, oy, r, start[:, None, :], target[:, None, :])
+
+    def round(self, k: int) -> tuple[list[Scenario], np.ndarray]:
+        """One round for ``k`` pending rows: the scenarios found and the rows (of the ``k``) they are for."""
+        config = self.config
+        start, target, blocking, counts, ok = self.path_blockers(k)
+        others, other_fits = self.other_obstacles(start, target)
         needed = np.maximum(counts - 1, 0)
         ok &= other_fits.sum(axis=1) >= needed
-        inner = _extra_obstacles(rng, k, candidates, config, l1, l2, start, target, fits, inner=True)
-        near = _extra_obstacles(rng, k, candidates, config, l1, l2, start, target, fits, inner=False)
-        for extra, wanted in ((inner, config.inner_obstacles), (near, 1)):
+        extras = []
+        for inner, wanted in ((True, config.inner_obstacles), (False, 1)):
+            extra = _extra_obstacles(self.rng, k, self.candidates, config, self.l1, self.l2, start, target,
+                                     self.fits, inner=inner)  # fmt: skip
             if extra is not None:
                 ok &= extra[1].sum(axis=1) >= wanted
+                extras.append((extra, wanted))
         found = np.flatnonzero(ok)
         # The first fitting candidates of each row, in order (a stable sort puts them first).
         first_fits = np.argsort(~other_fits[found], axis=1, kind="stable")[:, : max(needed.max(initial=0), 0)]
-        others_x = np.take_along_axis(ox[found], first_fits, axis=1).tolist()
-        others_y = np.take_along_axis(oy[found], first_fits, axis=1).tolist()
-        others_r = np.take_along_axis(r[found], first_fits, axis=1).tolist()
+        chosen = np.take_along_axis(others[found], first_fits[..., None], axis=1).tolist()
         # Python floats through tolist(): one conversion per array, not per number.
-        starts_found, targets_found = start[found].tolist(), target[found].tolist()
-        blocking_found = blocking[found].tolist()
+        starts, targets, blockers = start[found].tolist(), target[found].tolist(), blocking[found].tolist()
+        scenarios = []
         for j, (row, count, more) in enumerate(
             zip(found.tolist(), counts[found].tolist(), needed[found].tolist(), strict=True)
         ):
-            obstacles = [tuple(blocking_found[j])] if count > 0 else []
-            obstacles += zip(others_x[j][:more], others_y[j][:more], others_r[j][:more], strict=True)
-            for extra, wanted in ((inner, config.inner_obstacles), (near, 1)):
-                if extra is not None:
-                    candidates_xyr, extra_fits = extra
-                    picks = np.flatnonzero(extra_fits[row])[:wanted]
-                    obstacles += [tuple(candidates_xyr[row, pick].tolist()) for pick in picks]
-            scenarios[pending[row]] = Scenario(
-                start=tuple(starts_found[j]),
-                target=tuple(targets_found[j]),
-                target_radius=config.target_radius,
-                obstacles=tuple(obstacles),
+            obstacles = [tuple(blockers[j])] if count > 0 else []
+            obstacles += [tuple(obstacle) for obstacle in chosen[j][:more]]
+            for (candidates_xyr, extra_fits), wanted in extras:
+                picks = np.flatnonzero(extra_fits[row])[:wanted]
+                obstacles += [tuple(candidates_xyr[row, pick].tolist()) for pick in picks]
+            scenarios.append(
+                Scenario(
+                    start=tuple(starts[j]),
+                    target=tuple(targets[j]),
+                    target_radius=config.target_radius,
+                    obstacles=tuple(obstacles),
+                )
             )
-        pending = pending[~ok]
-    if len(pending):
-        raise ValueError(
-            f"found no random scenario in {max_rounds} rounds of rejection sampling for l1={l1}, l2={l2}, "
-            f"singularity_margin={singularity_margin} and {config.min_obstacles}-{config.max_obstacles} "
-            "obstacles: lower max_random_obstacles or singularity_margin"
-        )
-    return scenarios  # type: ignore[return-value]
+        return scenarios, found
 
 
 def random_scenario(

@@ -502,7 +502,7 @@ class PlannerPolicy(BatchedPolicy):
     the next vertex at full speed and lands exactly on it when it is nearer than
     one step, so every step's segment lies on the verified path. Without a path
     (unsolvable) the action is zero: the arm stays, which is always safe. Plans
-    are cached per scenario; :meth:`add_plans` fills the cache from plans made
+    are cached per scenario; :meth:`share_plans` fills the cache from plans made
     elsewhere (the comparison plans each scenario once for its table).
     """
 
@@ -532,7 +532,7 @@ class PlannerPolicy(BatchedPolicy):
         task = np.array([*scenario.target, *scenario.start, scenario.target_radius], dtype=np.float32)
         return task.tobytes() + slots.tobytes()
 
-    def add_plans(self, scenarios: Sequence[Scenario], plans: Sequence[Plan]) -> None:
+    def share_plans(self, scenarios: Sequence[Scenario], plans: Sequence[Plan]) -> None:
         """Remember plans made for ``scenarios`` (same order)."""
         for scenario, plan in zip(scenarios, plans, strict=True):
             self._plans[self._key(scenario)] = plan

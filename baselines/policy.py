@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -33,6 +34,10 @@ class BatchedPolicy:
     ) -> tuple[NDArray[np.floating], Any]:
         """Actions ``(N, 2)`` for observations ``(N, D)``, and the next recurrent state (``None`` if none)."""
         raise NotImplementedError
+
+    def share_plans(self, scenarios: Sequence[Any], plans: Sequence[Any]) -> None:
+        """Plans the caller made for ``scenarios`` (:meth:`baselines.Planner.plan_all`), for a policy that
+        plans; the others ignore them."""
 
     def predict(
         self,

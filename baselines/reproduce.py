@@ -22,7 +22,6 @@ from scipy.integrate import solve_ivp
 
 import arm_nav_env  # noqa: F401  (registers the env)
 from arm_nav_env.core import EnvParams
-from arm_nav_env.files import output_folder, write_text
 from arm_nav_env.geometry import link_clearances, singularity_distance
 from arm_nav_env.kinematics import (
     elbow_position,
@@ -31,6 +30,7 @@ from arm_nav_env.kinematics import (
     joint_rates_as_printed,
 )
 from arm_nav_env.scenario import PRESETS, Scenario
+from arm_nav_harness.outputs import output_folder, write_text
 from baselines.lyapunov import LyapunovPolicy, Variant, lyapunov_velocity
 
 PAPER_CASES = {
@@ -241,7 +241,7 @@ def _run_cases(out: Path | None, model: EnvParams, d_max: float, variants: tuple
             case_runs += [continuous, simulate_env(name, variant=variant)]
         runs += case_runs
         if out is not None:
-            from arm_nav_env.plotting import save_figure, trajectory_figure
+            from arm_nav_harness.plotting import save_figure, trajectory_figure
 
             paths = [(run.mode, run.theta1, run.theta2) for run in case_runs]
             fig = trajectory_figure(
@@ -257,7 +257,7 @@ def _run_cases(out: Path | None, model: EnvParams, d_max: float, variants: tuple
 
 def main(argv: list[str] | None = None, prog: str = "python -m baselines.reproduce") -> None:
     """Command-line entry point (``arm-nav reproduce`` passes its own ``prog``)."""
-    from arm_nav_env.files import OutputBusyError, OutputExistsError
+    from arm_nav_harness.outputs import OutputBusyError, OutputExistsError
 
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     parser.add_argument(

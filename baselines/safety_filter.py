@@ -39,6 +39,12 @@ class SafetyFilter(BatchedPolicy):
 
     checked_as = "this filter"
 
+    def share_plans(self, scenarios: Any, plans: Any) -> None:
+        """Passes plans on to the wrapped policy (a filtered planner follows them too)."""
+        share = getattr(self.policy, "share_plans", None)
+        if share is not None:
+            share(scenarios, plans)
+
     @classmethod
     def from_env(cls, policy: Any, env: Any, **filter_kwargs: float) -> SafetyFilter:
         """A filter for ``policy`` on an env's arm (single or vector, wrapped or not); ``gamma``, ``margin``,

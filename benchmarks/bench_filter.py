@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 import arm_nav_env  # noqa: F401
-from arm_nav_env.evaluation import RandomPolicy
+from arm_nav_harness.evaluation import RandomPolicy
 from baselines import LyapunovPolicy, SafetyFilter
 
 

@@ -23,9 +23,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import arm_nav_env
-from arm_nav_env import files
-from arm_nav_env.files import OutputExistsError, OutputPathError, check_output_folder, output_folder
 from arm_nav_env.scenario import FAMILIES, ScenarioMixture, scenarios_from_json
+from arm_nav_harness import outputs as files
+from arm_nav_harness.outputs import OutputExistsError, OutputPathError, check_output_folder, output_folder
 
 # -- generated bad values ---------------------------------------------------------------------------
 

@@ -83,7 +83,7 @@ def test_compare_on_a_users_scenario_file(tmp_path, capsys):
     assert results["mine"]["episodes"] == 4
 
 
-def test_the_env_package_imports_neither_the_baselines_nor_training_nor_the_app():
+def test_the_env_package_imports_neither_the_baselines_nor_the_harness_nor_training_nor_the_app():
     import subprocess
     import sys
 
@@ -93,9 +93,9 @@ def test_the_env_package_imports_neither_the_baselines_nor_training_nor_the_app(
         "    try:\n"
         "        importlib.import_module(module.name)\n"
         "    except ImportError as error:  # a module of an extra that is not installed (sb3.py)\n"
-        "        if (error.name or '').split('.')[0] in ('baselines', 'train', 'app'):\n"
+        "        if (error.name or '').split('.')[0] in ('baselines', 'train', 'app', 'arm_nav_harness'):\n"
         "            raise\n"
-        "print(sorted({name.split('.')[0] for name in sys.modules} & {'baselines', 'train', 'app'}))\n"
+        "print(sorted({name.split('.')[0] for name in sys.modules} & {'baselines', 'train', 'app', 'arm_nav_harness'}))\n"
     )
     result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]

@@ -7,7 +7,7 @@ import pytest
 
 from arm_nav_env import PRESETS
 from arm_nav_env.core import EnvParams
-from arm_nav_env.evaluation import (
+from arm_nav_harness.evaluation import (
     OUTCOMES,
     EpisodeResult,
     RandomPolicy,

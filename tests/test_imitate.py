@@ -150,7 +150,7 @@ def test_a_short_imitation_stage_lifts_held_out_success_far_above_its_start(tmp_
     """A short stage (400 expert episodes, one DAgger round, 1.5 min on 2 cores) from an untrained
     network: success on the held-out ``tiny`` family rises from its start (an untrained policy: 0 of
     100, it stalls or times out) to at least 60 of 100 (measured here: 79 of 100, 21 collisions)."""
-    from arm_nav_env.evaluation import run_episodes, summarize
+    from arm_nav_harness.evaluation import run_episodes, summarize
     from train.policy import load_policy
     from train.ppo import eval_scenarios, family_env_kwargs
 

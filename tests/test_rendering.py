@@ -75,7 +75,7 @@ def test_record_video_writes_an_mp4_with_one_frame_per_step(tmp_path):
 
 def test_write_video_keeps_every_frame(tmp_path):
     needs("video")
-    from arm_nav_env.video import write_video
+    from arm_nav_harness.video import write_video
 
     frames = [np.full((64, 96, 3), 3 * i, dtype=np.uint8) for i in range(37)]
     path = write_video(tmp_path / "clip.mp4", frames, fps=10)

@@ -18,10 +18,10 @@ from test_collision import L1, L2, elbow_of, segment_gap
 import arm_nav_env  # noqa: F401
 from arm_nav_env import core
 from arm_nav_env.core import EnvParams
-from arm_nav_env.evaluation import RandomPolicy, run_episodes
 from arm_nav_env.safety import FilterParams, closest_feasible_scalar, filter_actions
 from arm_nav_env.scenario import FAMILIES, Scenario
 from arm_nav_env.wrappers import SafetyFilterWrapper
+from arm_nav_harness.evaluation import RandomPolicy, run_episodes
 from baselines import LyapunovPolicy, PlannerPolicy, SafetyFilter
 
 PARAMS = EnvParams(enforce_assumption_1=False)

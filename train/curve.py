@@ -50,8 +50,8 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     families = args.family or ["random"]
 
-    from arm_nav_env.files import check_writable, write_text
-    from arm_nav_env.plotting import plt, save_figure
+    from arm_nav_harness.outputs import check_writable, write_text
+    from arm_nav_harness.plotting import plt, save_figure
     from baselines import LyapunovPolicy
     from train.policy import load_policy
     from train.ppo import eval_scenarios, family_rates

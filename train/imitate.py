@@ -319,16 +319,12 @@ def evaluate(policy: Any, count: int, env_kwargs: dict[str, Any]) -> dict[str, d
 def imitate(args: Args) -> Path:
     """Run round 0 and the DAgger rounds; returns the path of the saved model."""
     import torch
-    from stable_baselines3 import PPO
     from stable_baselines3.common.running_mean_std import RunningMeanStd
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from arm_nav_env.core import EnvParams
-    from arm_nav_env.files import prepare_output_dir, write_atomically, write_text
-    from arm_nav_env.sb3 import make_sb3_vec_env
-    from baselines.planner import PlannerPolicy
-    from train.policy import MODEL_FILE, NORMALIZATION_FILE, NormalizedPolicy, mark_normalization
-    from train.ppo import _versions, load_hyperparams
+    from arm_nav_harness.outputs import prepare_output_dir
+    from train.policy import NormalizedPolicy
+    from train.ppo import load_hyperparams
 
     if args.torch_threads:
         torch.set_num_threads(args.torch_threads)
@@ -338,12 +334,69 @@ def imitate(args: Args) -> Path:
     env_kwargs = training_env_kwargs(args)
     params = EnvParams(**env_kwargs)
     hyper = load_hyperparams(args.hyperparams, "TwoLinkArmObstacles-v0")
+    model, venv, normalize = _student(args, hyper, env_kwargs)
+    _write_run_record(args, out, env_kwargs, normalize)
+    expert = Expert(params, args.demo_margin)
+    began = time.perf_counter()
+    samples = _demonstrations(args, params, expert, env_kwargs, rng)
+    stats = None
+    if venv.norm_obs:  # fixed at the demonstrations' statistics while imitating
+        stats = RunningMeanStd(shape=samples.inputs.shape[1:])
+        stats.update(samples.inputs.astype(np.float64))
+        venv.obs_rms = stats
+    frozen = NormalizedPolicy(model, stats, venv.clip_obs, venv.epsilon)
+    rows: list[dict[str, Any]] = []
+    for round_index in range(args.rounds + 1):
+        if round_index > 0:
+            samples = _dagger_samples(args, params, expert, frozen, env_kwargs, rng, samples)
+        rows.append(_fit_actor(args, model, venv, frozen, samples, env_kwargs, rng, round_index, began, out))
+    _fit_critic(args, model, venv, frozen, params, env_kwargs, rng, gamma=float(hyper.get("gamma", 0.99)))
+    return _save_imitation(out, model, venv, rows, samples.collected)
+
+
+@dataclass
+class Samples:
+    """The imitation data set so far: observations, the expert's actions, and the env steps it took."""
+
+    inputs: np.ndarray
+    labels: np.ndarray
+    collected: int
+
+
+def _student(
+    args: Args, hyper: dict[str, Any], env_kwargs: dict[str, Any]
+) -> tuple[Any, Any, dict[str, Any]]:
+    """The PPO model to teach, on a normalised SB3 vector env, and the normalisation options."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from arm_nav_env.sb3 import make_sb3_vec_env
+    from train.policy import mark_normalization
+    from train.ppo import normalize_options
+
     n_envs = int(hyper.pop("n_envs", 16))
     hyper.pop("n_timesteps", None)
-    normalize = hyper.pop("normalize", None) or {}
-    normalize = {"norm_obs": True, "norm_reward": True} if normalize is True else dict(normalize)
+    normalize = normalize_options(hyper.pop("normalize", None))
     policy_name = hyper.pop("policy", "MlpPolicy")
     gamma = float(hyper.get("gamma", 0.99))
+    venv = VecNormalize(
+        VecMonitor(make_sb3_vec_env(n_envs, seed=args.seed, **env_kwargs)), gamma=gamma, **normalize
+    )
+    model = PPO(policy_name, venv, seed=args.seed, device="cpu", verbose=0, **hyper)
+    mark_normalization(model, venv.norm_obs)
+    with torch.no_grad():
+        model.policy.log_std.fill_(args.log_std)
+    return model, venv, normalize
+
+
+def _write_run_record(args: Args, out: Path, env_kwargs: dict[str, Any], normalize: dict[str, Any]) -> None:
+    """``config.json`` and ``command.txt`` of the run."""
+    import torch
+
+    from arm_nav_harness.outputs import write_text
+    from train.ppo import _versions
+
     config = {
         "args": {**asdict(args), "out": str(args.out), "hyperparams": str(args.hyperparams)},
         "resolved": {
@@ -358,67 +411,78 @@ def imitate(args: Args) -> Path:
     write_text(out / "command.txt", shlex.join([sys.executable, "-m", "train.imitate", *sys.argv[1:]]) + "\n",
                force=True)  # fmt: skip
 
-    venv = VecNormalize(
-        VecMonitor(make_sb3_vec_env(n_envs, seed=args.seed, **env_kwargs)), gamma=gamma, **normalize
-    )
-    model = PPO(policy_name, venv, seed=args.seed, device="cpu", verbose=0, **hyper)
-    mark_normalization(model, venv.norm_obs)
-    with torch.no_grad():
-        model.policy.log_std.fill_(args.log_std)
 
-    expert = Expert(params, args.demo_margin)
-    draw = [params.scenario]
-    began = time.perf_counter()
+def _demonstrations(
+    args: Args, params: Any, expert: Expert, env_kwargs: dict[str, Any], rng: np.random.Generator
+) -> Samples:
+    """Round 0: the expert's own rollouts. Unsolvable scenarios stay in: the expert's answer there, standing
+    still, is the safe one to learn."""
+    from baselines.planner import PlannerPolicy
 
-    # Round 0: the expert's own rollouts.
-    scenarios = params.draw(draw * args.demo_scenarios, rng)
+    scenarios = params.draw([params.scenario] * args.demo_scenarios, rng)
     teacher = PlannerPolicy(expert.planners[0], params)
-    # Unsolvable scenarios stay in: the expert's answer there, standing still, is the safe one to learn.
-    teacher.add_plans(scenarios, expert.plans(scenarios))
+    teacher.share_plans(scenarios, expert.plans(scenarios))
     demos = roll_out(teacher, scenarios, env_kwargs, args.rollout_steps)
-    inputs, labels, collected = demos.observations, demos.actions, demos.steps
-    stats = None
-    if venv.norm_obs:  # fixed at the demonstrations' statistics while imitating
-        stats = RunningMeanStd(shape=inputs.shape[1:])
-        stats.update(inputs.astype(np.float64))
-        venv.obs_rms = stats
-    frozen = NormalizedPolicy(model, stats, venv.clip_obs, venv.epsilon)
-    rows: list[dict[str, Any]] = []
-    for round_index in range(args.rounds + 1):
-        if round_index > 0:
-            scenarios = params.draw(draw * args.round_scenarios, rng)
-            visited = roll_out(frozen, scenarios, env_kwargs, args.rollout_steps)
-            within = np.arange(len(visited.episode)) - np.searchsorted(visited.episode, visited.episode)
-            picked = visited.observations[within % args.label_every == 0]
-            new_labels = expert.label(picked)
-            kept = np.isfinite(new_labels).all(axis=1)
-            inputs = np.concatenate((inputs, picked[kept]))
-            labels = np.concatenate((labels, new_labels[kept]))
-            collected += visited.steps
-        loss = fit(
-            model, frozen.normalize(inputs), labels, part="actor", epochs=args.round_epochs if round_index else args.epochs,
-            batch_size=args.batch_size, learning_rate=args.learning_rate, rng=rng,
-        )  # fmt: skip
-        rates = evaluate(frozen, args.eval_episodes, env_kwargs)
-        row = {"round": round_index, "timesteps": collected, "samples": len(inputs), "actor_loss": loss,
-               "seconds": round(time.perf_counter() - began, 1)}  # fmt: skip
-        for name, values in rates.items():
-            row.update({f"{name}/{key}_rate": values[key] for key in ("success", "collision", "stalled")})
-        rows.append(row)
-        print(
-            f"round {round_index}: {len(inputs):,d} samples, loss {loss:.4f}, "
-            + ", ".join(f"{n} {v['success']:.3f}/{v['collision']:.3f}" for n, v in rates.items())
-            + f" ({row['seconds']:.0f} s)",
-            flush=True,
-        )
-        model.num_timesteps = collected
-        checkpoint = out / "checkpoints" / f"ppo_{collected}_steps.zip"
-        write_atomically(checkpoint, lambda tmp: model.save(tmp), force=True)
-        write_atomically(checkpoint.with_name(f"ppo_vecnormalize_{collected}_steps.pkl"),
-                         lambda tmp: venv.save(str(tmp)), force=True)  # fmt: skip
+    return Samples(demos.observations, demos.actions, demos.steps)
 
-    # The critic: the learner's normalised discounted returns, as PPO's VecNormalize will scale them.
-    scenarios = params.draw(draw * args.round_scenarios, rng)
+
+def _dagger_samples(
+    args: Args, params: Any, expert: Expert, frozen: Any, env_kwargs: dict[str, Any],
+    rng: np.random.Generator, samples: Samples,
+) -> Samples:  # fmt: skip
+    """A DAgger round's data: the learner's own rollouts, every ``label_every``-th state labelled by the expert."""
+    scenarios = params.draw([params.scenario] * args.round_scenarios, rng)
+    visited = roll_out(frozen, scenarios, env_kwargs, args.rollout_steps)
+    within = np.arange(len(visited.episode)) - np.searchsorted(visited.episode, visited.episode)
+    picked = visited.observations[within % args.label_every == 0]
+    new_labels = expert.label(picked)
+    kept = np.isfinite(new_labels).all(axis=1)
+    return Samples(
+        np.concatenate((samples.inputs, picked[kept])),
+        np.concatenate((samples.labels, new_labels[kept])),
+        samples.collected + visited.steps,
+    )
+
+
+def _fit_actor(
+    args: Args, model: Any, venv: Any, frozen: Any, samples: Samples, env_kwargs: dict[str, Any],
+    rng: np.random.Generator, round_index: int, began: float, out: Path,
+) -> dict[str, Any]:  # fmt: skip
+    """Fit the actor to the samples, evaluate, print and checkpoint; the round's row of ``evaluations.csv``."""
+    from arm_nav_harness.outputs import write_atomically
+
+    loss = fit(
+        model, frozen.normalize(samples.inputs), samples.labels, part="actor",
+        epochs=args.round_epochs if round_index else args.epochs, batch_size=args.batch_size,
+        learning_rate=args.learning_rate, rng=rng,
+    )  # fmt: skip
+    rates = evaluate(frozen, args.eval_episodes, env_kwargs)
+    row = {"round": round_index, "timesteps": samples.collected, "samples": len(samples.inputs),
+           "actor_loss": loss, "seconds": round(time.perf_counter() - began, 1)}  # fmt: skip
+    for name, values in rates.items():
+        row.update({f"{name}/{key}_rate": values[key] for key in ("success", "collision", "stalled")})
+    print(
+        f"round {round_index}: {len(samples.inputs):,d} samples, loss {loss:.4f}, "
+        + ", ".join(f"{n} {v['success']:.3f}/{v['collision']:.3f}" for n, v in rates.items())
+        + f" ({row['seconds']:.0f} s)",
+        flush=True,
+    )
+    model.num_timesteps = samples.collected
+    checkpoint = out / "checkpoints" / f"ppo_{samples.collected}_steps.zip"
+    write_atomically(checkpoint, lambda tmp: model.save(tmp), force=True)
+    write_atomically(checkpoint.with_name(f"ppo_vecnormalize_{samples.collected}_steps.pkl"),
+                     lambda tmp: venv.save(str(tmp)), force=True)  # fmt: skip
+    return row
+
+
+def _fit_critic(
+    args: Args, model: Any, venv: Any, frozen: Any, params: Any, env_kwargs: dict[str, Any],
+    rng: np.random.Generator, *, gamma: float,
+) -> None:  # fmt: skip
+    """The critic: the learner's normalised discounted returns, as PPO's VecNormalize will scale them."""
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+    scenarios = params.draw([params.scenario] * args.round_scenarios, rng)
     own = roll_out(frozen, scenarios, env_kwargs, args.rollout_steps)
     returns = RunningMeanStd(shape=())
     returns.update(discounted(own.rewards, own.episode, gamma, forward=True))
@@ -431,8 +495,13 @@ def imitate(args: Args) -> Path:
     )  # fmt: skip
     print(f"critic: {len(targets):,d} returns, loss {value_loss:.4f}", flush=True)
 
-    path = out / "evaluations.csv"
-    with path.open("w", newline="", encoding="utf-8") as handle:
+
+def _save_imitation(out: Path, model: Any, venv: Any, rows: list[dict[str, Any]], collected: int) -> Path:
+    """``evaluations.csv``, the model and its statistics (atomically); the model's path."""
+    from arm_nav_harness.outputs import write_atomically
+    from train.policy import MODEL_FILE, NORMALIZATION_FILE
+
+    with (out / "evaluations.csv").open("w", newline="", encoding="utf-8") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)

@@ -92,8 +92,8 @@ def field_docs(cls: type) -> dict[str, str]:
 
 def output_problem(out: Path, force: bool) -> str | None:
     """The refusal of an ``--out`` that exists and is not empty without ``--force`` (nothing a user wrote is
-    lost), or that cannot or must not be written (:func:`arm_nav_env.files.check_output_folder`)."""
-    from arm_nav_env.files import OutputExistsError, OutputPathError, check_output_folder
+    lost), or that cannot or must not be written (:func:`arm_nav_harness.outputs.check_output_folder`)."""
+    from arm_nav_harness.outputs import OutputExistsError, OutputPathError, check_output_folder
 
     try:
         check_output_folder(out, force)

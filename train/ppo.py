@@ -12,7 +12,6 @@ command, evaluations and the final model::
 
 from __future__ import annotations
 
-import csv
 import json
 import shlex
 import sys
@@ -22,8 +21,6 @@ from pathlib import Path
 from typing import Any
 
 DEFAULT_HYPERPARAMS = Path(__file__).with_name("hyperparams") / "ppo.yml"
-BEST_MODEL_FILE = "best/model.zip"
-BEST_NORMALIZATION_FILE = "best/vecnormalize.pkl"
 EVAL_SEED = 20261213
 """Seed of the fixed evaluation scenario set, shared by training runs."""
 
@@ -167,7 +164,7 @@ def eval_scenarios(count: int, env_kwargs: dict[str, Any], family: str = "random
 
 def family_rates(policy: Any, scenarios: list, env_kwargs: dict[str, Any], family: str) -> dict[str, float]:
     """Each outcome's rate for ``policy`` (deterministic) on ``scenarios`` of ``family``."""
-    from arm_nav_env.evaluation import OUTCOMES, run_episodes, summarize
+    from arm_nav_harness.evaluation import OUTCOMES, run_episodes, summarize
 
     summary = summarize(run_episodes(policy, scenarios, env_kwargs=family_env_kwargs(env_kwargs, family)))
     return {name: summary[f"{name}_rate"]["value"] for name in OUTCOMES}
@@ -183,35 +180,51 @@ def family_env_kwargs(env_kwargs: dict[str, Any], family: str) -> dict[str, Any]
     return kwargs
 
 
+def normalize_options(value: Any) -> dict[str, Any]:
+    """A hyperparameter file's ``normalize`` entry as VecNormalize's keywords (``true``: observations and
+    rewards; ``false`` or absent: none)."""
+    return {"norm_obs": True, "norm_reward": True} if value is True else dict(value or {})
+
+
 def train(args: Args) -> Path:
     """Run training; returns the path of the final model."""
     import torch
-    import yaml
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    import arm_nav_env  # noqa: F401
-    from arm_nav_env.evaluation import OUTCOMES, run_episodes, summarize
-    from arm_nav_env.files import prepare_output_dir, write_atomically, write_text
-    from arm_nav_env.sb3 import make_sb3_vec_env
-    from train.policy import MODEL_FILE, NORMALIZATION_FILE, NormalizedPolicy, mark_normalization
+    from arm_nav_harness.outputs import prepare_output_dir
+    from train.policy import mark_normalization
 
     params = load_hyperparams(args.hyperparams, args.env_id)
     n_envs = args.n_envs or int(params.pop("n_envs", 16))
     params.pop("n_envs", None)
     total = int(args.total_timesteps or params.pop("n_timesteps"))
     params.pop("n_timesteps", None)
-    normalize = params.pop("normalize", False)
-    normalize = {"norm_obs": True, "norm_reward": True} if normalize is True else (normalize or {})
+    normalize = normalize_options(params.pop("normalize", False))
     policy = params.pop("policy", "MlpPolicy")
-
     if args.torch_threads < 0:
         raise ValueError(f"torch_threads must be >= 0 (0: torch's default), got {args.torch_threads}")
     if args.torch_threads:
         torch.set_num_threads(args.torch_threads)
     out = prepare_output_dir(args.out, args.force)
-    config = {
+    config = _run_config(args, params, n_envs=n_envs, total=total, policy=policy, normalize=normalize)
+    torch.manual_seed(args.seed)
+    model, env = _model_and_env(args, params, n_envs=n_envs, policy=policy, normalize=normalize, out=out)
+    mark_normalization(model, getattr(env, "norm_obs", False))
+    if args.resume is not None:  # a checkpoint brings its own hyperparameters, not the file's
+        config["resolved"].update(_checkpoint_hyperparams(model, env))
+        config["hyperparams_entry"] = f"from the checkpoint {args.resume}"
+    _write_run_record(out, config)
+    _learn(args, model, env, n_envs=n_envs, total=total, out=out)
+    return _save_final(out, model, env)
+
+
+def _run_config(
+    args: Args, params: dict[str, Any], *, n_envs: int, total: int, policy: str, normalize: dict[str, Any]
+) -> dict[str, Any]:
+    """What ``config.json`` records: the options, the hyperparameters as resolved, the file's entry, versions."""
+    import torch
+    import yaml
+
+    return {
         "args": {
             **asdict(args),
             "out": str(args.out),
@@ -229,42 +242,52 @@ def train(args: Args) -> Path:
         "hyperparams_entry": yaml.safe_load(args.hyperparams.read_text(encoding="utf-8"))[args.env_id],
         "versions": _versions(),
     }
-    torch.manual_seed(args.seed)
-    venv = VecMonitor(make_sb3_vec_env(n_envs, seed=args.seed, **args.env_kwargs))
-    if args.resume is not None:
-        from train.policy import _normalization_beside
 
+
+def _model_and_env(
+    args: Args, params: dict[str, Any], *, n_envs: int, policy: str, normalize: dict[str, Any], out: Path
+) -> tuple[Any, Any]:
+    """A new PPO model on the SB3 vector env (normalised as asked), or the ``--resume`` checkpoint's with its
+    statistics."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    import arm_nav_env  # noqa: F401
+    from arm_nav_env.sb3 import make_sb3_vec_env
+    from train.policy import _normalization_beside
+
+    venv = VecMonitor(make_sb3_vec_env(n_envs, seed=args.seed, **args.env_kwargs))
+    tensorboard = str(out / "tensorboard")
+    if args.resume is not None:
         stats = _normalization_beside(Path(args.resume))
         if normalize and stats is None:
             raise FileNotFoundError(f"no VecNormalize statistics beside checkpoint {args.resume}")
         env = VecNormalize.load(str(stats), venv) if stats is not None else venv
-        model = PPO.load(args.resume, env=env, device=args.device, tensorboard_log=str(out / "tensorboard"))
-    else:
-        env = VecNormalize(venv, gamma=params.get("gamma", 0.99), **normalize) if normalize else venv
-        model = PPO(
-            policy,
-            env,
-            seed=args.seed,
-            device=args.device,
-            tensorboard_log=str(out / "tensorboard"),
-            verbose=0,
-            **params,
-        )
+        return PPO.load(args.resume, env=env, device=args.device, tensorboard_log=tensorboard), env
+    env = VecNormalize(venv, gamma=params.get("gamma", 0.99), **normalize) if normalize else venv
+    model = PPO(
+        policy, env, seed=args.seed, device=args.device, tensorboard_log=tensorboard, verbose=0, **params
+    )
+    return model, env
 
-    mark_normalization(model, getattr(env, "norm_obs", False))
-    if args.resume is not None:  # a checkpoint brings its own hyperparameters, not the file's
-        config["resolved"].update(
-            {
-                "normalize": {"norm_obs": getattr(env, "norm_obs", False), "norm_reward": getattr(env, "norm_reward", False)},
-                "policy": type(model.policy).__name__,
-                "policy_kwargs": model.policy_kwargs,
-                **{key: getattr(model, key) for key in ("n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda",
-                                                       "ent_coef", "vf_coef", "max_grad_norm", "target_kl")},
-                "learning_rate_now": model.lr_schedule(1.0),
-            }
-        )  # fmt: skip
-        config["hyperparams_entry"] = f"from the checkpoint {args.resume}"
-    # A resumed run into the same folder keeps the first stage's config and adds its own beside it.
+
+def _checkpoint_hyperparams(model: Any, env: Any) -> dict[str, Any]:
+    """The hyperparameters a resumed checkpoint brings."""
+    return {
+        "normalize": {"norm_obs": getattr(env, "norm_obs", False), "norm_reward": getattr(env, "norm_reward", False)},
+        "policy": type(model.policy).__name__,
+        "policy_kwargs": model.policy_kwargs,
+        **{key: getattr(model, key) for key in ("n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda",
+                                               "ent_coef", "vf_coef", "max_grad_norm", "target_kl")},
+        "learning_rate_now": model.lr_schedule(1.0),
+    }  # fmt: skip
+
+
+def _write_run_record(out: Path, config: dict[str, Any]) -> None:
+    """``config.json`` (a resumed run into the same folder keeps the first's and adds its own) and
+    ``command.txt``."""
+    from arm_nav_harness.outputs import write_text
+
     config_name = "config.json"
     if (out / config_name).exists():
         config_name = f"config-resumed-{len(list(out.glob('config-resumed-*.json'))) + 1}.json"
@@ -273,58 +296,18 @@ def train(args: Args) -> Path:
         out / "command.txt", shlex.join([sys.executable, "-m", "train.ppo", *sys.argv[1:]]) + "\n", force=True
     )
 
+
+def _learn(args: Args, model: Any, env: Any, *, n_envs: int, total: int, out: Path) -> None:
+    """Train up to ``total`` timesteps with the evaluation callback (and checkpoints); a run shorter than
+    ``--eval-freq`` still evaluates once."""
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+
+    from train.callbacks import SuccessRateCallback
+
     scenarios = eval_scenarios(args.eval_episodes, args.env_kwargs) if args.eval_freq > 0 else []
-
-    class SuccessRateCallback(BaseCallback):
-        """Evaluate the deterministic policy on the fixed scenario set; log and append to evaluations.csv."""
-
-        def __init__(self) -> None:
-            super().__init__()
-            self.next_eval = (
-                (model.num_timesteps // args.eval_freq + 1) * args.eval_freq if args.eval_freq else None
-            )
-            self.best: tuple[float, float] | None = _previous_best(out / "evaluations.csv")
-            self.evaluations = 0
-
-        def _on_step(self) -> bool:
-            if self.next_eval is not None and self.num_timesteps >= self.next_eval:
-                self.next_eval += args.eval_freq
-                self.evaluate()
-            return True
-
-        def evaluate(self) -> None:
-            stats = env.obs_rms if isinstance(env, VecNormalize) and env.norm_obs else None
-            frozen = NormalizedPolicy(
-                self.model, stats, getattr(env, "clip_obs", 10.0), getattr(env, "epsilon", 1e-8)
-            )
-            summary = summarize(run_episodes(frozen, scenarios, env_kwargs=args.env_kwargs))
-            row = {"timesteps": self.num_timesteps}
-            for name in OUTCOMES:
-                row[f"{name}_rate"] = summary[f"{name}_rate"]["value"]
-                self.logger.record(f"eval/{name}_rate", row[f"{name}_rate"])
-            row["time_to_target"] = summary["time_to_target"]["value"]
-            self.logger.record("eval/time_to_target", row["time_to_target"])
-            row["mean_reward"] = summary["episode_return"]["value"]
-            self.logger.record("eval/mean_reward", row["mean_reward"])  # as SB3's EvalCallback names it
-            self.evaluations += 1
-            # Keep the best model on the evaluation set (success, then fewer collisions).
-            score = (row["success_rate"], -row["collision_rate"])
-            if self.best is None or score > self.best:
-                self.best = score
-                write_atomically(out / BEST_MODEL_FILE, lambda tmp: self.model.save(tmp), force=True)
-                if isinstance(env, VecNormalize):
-                    write_atomically(
-                        out / BEST_NORMALIZATION_FILE, lambda tmp: env.save(str(tmp)), force=True
-                    )
-            path = out / "evaluations.csv"
-            new = not path.exists()
-            with path.open("a", newline="", encoding="utf-8") as handle:
-                writer = csv.DictWriter(handle, fieldnames=list(row))
-                if new:
-                    writer.writeheader()
-                writer.writerow(row)
-
-    evaluation = SuccessRateCallback()
+    evaluation = SuccessRateCallback(
+        env, scenarios, args.env_kwargs, args.eval_freq, out, model.num_timesteps
+    )
     callbacks: list[Any] = [evaluation]
     if args.checkpoint_freq > 0:
         callbacks.append(
@@ -336,34 +319,33 @@ def train(args: Args) -> Path:
             )
         )
     remaining = total - model.num_timesteps
-    if remaining > 0:
-        model.learn(
-            remaining,
-            callback=CallbackList(callbacks),
-            reset_num_timesteps=args.resume is None,
-            progress_bar=args.progress_bar,
-            tb_log_name="ppo",
-        )
-        if evaluation.evaluations == 0:  # a run shorter than --eval-freq still reports once
-            evaluation.evaluate()
-            model.logger.dump(model.num_timesteps)
+    if remaining <= 0:
+        return
+    model.learn(
+        remaining,
+        callback=CallbackList(callbacks),
+        reset_num_timesteps=args.resume is None,
+        progress_bar=args.progress_bar,
+        tb_log_name="ppo",
+    )
+    if evaluation.evaluations == 0:
+        evaluation.evaluate()
+        model.logger.dump(model.num_timesteps)
+
+
+def _save_final(out: Path, model: Any, env: Any) -> Path:
+    """Write the model (and its statistics) atomically; the model's path."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from arm_nav_harness.outputs import write_atomically
+    from train.policy import MODEL_FILE, NORMALIZATION_FILE
+
     write_atomically(out / MODEL_FILE, lambda tmp: model.save(tmp), force=True)
     if isinstance(env, VecNormalize):
         write_atomically(out / NORMALIZATION_FILE, lambda tmp: env.save(str(tmp)), force=True)
     env.close()
     print(f"trained {model.num_timesteps} timesteps; model at {out / MODEL_FILE}")
     return out / MODEL_FILE
-
-
-def _previous_best(path: Path) -> tuple[float, float] | None:
-    """The best (success rate, −collision rate) in an earlier run's ``evaluations.csv``, if resuming into it."""
-    if not path.exists():
-        return None
-    with path.open(newline="", encoding="utf-8") as handle:
-        scores = [
-            (float(row["success_rate"]), -float(row["collision_rate"])) for row in csv.DictReader(handle)
-        ]
-    return max(scores, default=None)
 
 
 def _versions() -> dict[str, str]:

@@ -181,7 +181,7 @@ def train(args: Args) -> Path:
     import ray
     from ray import tune
 
-    from arm_nav_env.files import prepare_output_dir, write_text
+    from arm_nav_harness.outputs import prepare_output_dir, write_text
 
     out = prepare_output_dir(args.out, args.force)
     write_text(

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
-from arm_nav_env.files import write_atomically
+from arm_nav_harness.outputs import write_atomically
 
 
 def write_video(path: str | Path, frames: Sequence[np.ndarray], fps: int, force: bool = False) -> Path:

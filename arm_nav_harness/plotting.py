@@ -100,7 +100,7 @@ def trajectory_figure(
 
 def save_figure(fig: Figure, path: str | Path, force: bool = False) -> None:
     """Save atomically and close."""
-    from arm_nav_env.files import write_atomically
+    from arm_nav_harness.outputs import write_atomically
 
     write_atomically(path, lambda tmp: fig.savefig(tmp), force)
     plt.close(fig)
