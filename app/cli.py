@@ -10,8 +10,10 @@ import argparse
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from app.compare import RANDOM_SET_SEED
+from app.policies import policy_names_help
 from arm_nav_env.scenario import FAMILIES, PRESETS
 
 
@@ -52,14 +54,23 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``arm-nav`` argument parser."""
     parser = argparse.ArgumentParser(prog="arm-nav", description=__doc__.split("\n\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
+    _add_compare(commands)
+    _add_rollout(commands)
+    _add_scenarios(commands)
+    commands.add_parser(
+        "reproduce", help="reproduce the paper's simulations (python -m baselines.reproduce)", add_help=False
+    )
+    commands.add_parser("train", help="train PPO (python -m train.ppo)", add_help=False)
+    return parser
 
+
+def _add_compare(commands: Any) -> None:
     c = commands.add_parser("compare", help="evaluate policies on the same scenarios (the main job)")
     c.add_argument(
         "--policy",
         action="append",
         default=None,
-        help="policy to evaluate: lyapunov, lyapunov-as-printed, planner, random, ppo (the shipped model), ppo-plain (the earlier one, plain PPO) or a "
-        "model path (an SB3 .zip or run folder, an RLlib checkpoint), each optionally followed by +filter (the safety filter); repeat for several (default: "
+        help=f"policy to evaluate: {policy_names_help()}; repeat for several (default: "
         f"{', '.join(DEFAULT_POLICIES)}, less those whose extra is not installed)",
     )
     c.add_argument(
@@ -100,12 +111,13 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--batch-size", type=_count(1), default=1024, help="envs stepped together (default: 1024)")
     c.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
+
+def _add_rollout(commands: Any) -> None:
     r = commands.add_parser("rollout", help="run one episode; write a video and a trajectory figure")
     r.add_argument(
         "--policy",
         default="lyapunov",
-        help="lyapunov, lyapunov-as-printed, planner, random, ppo (the shipped model), ppo-plain (the earlier one, plain PPO) or a saved SB3 model "
-        "(.zip or run folder), each optionally followed by +filter (default: lyapunov)",
+        help=f"the policy: {policy_names_help()} (default: lyapunov)",
     )
     r.add_argument(
         "--scenario",
@@ -117,6 +129,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--plot", type=Path, default=None, help="PNG trajectory figure to write")
     r.add_argument("--force", action="store_true", help="overwrite existing files")
 
+
+def _add_scenarios(commands: Any) -> None:
     s = commands.add_parser("scenarios", help="write a seeded scenario set of a family as JSON")
     s.add_argument(
         "--family",
@@ -130,12 +144,6 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=_count(0), default=0, help="seed (default: 0)")
     s.add_argument("--out", type=Path, required=True, help="JSON file to write")
     s.add_argument("--force", action="store_true", help="overwrite an existing file")
-
-    commands.add_parser(
-        "reproduce", help="reproduce the paper's simulations (python -m baselines.reproduce)", add_help=False
-    )
-    commands.add_parser("train", help="train PPO (python -m train.ppo)", add_help=False)
-    return parser
 
 
 DEFAULT_POLICIES = ("lyapunov", "ppo", "planner", "lyapunov+filter", "ppo+filter")

@@ -21,10 +21,54 @@ def shipped_model(name: str = "ppo") -> Path:
 FILTER_SUFFIX = "+filter"
 
 
+def _lyapunov(env: Any) -> Any:
+    from baselines import LyapunovPolicy
+
+    return LyapunovPolicy.from_env(env)
+
+
+def _lyapunov_as_printed(env: Any) -> Any:
+    from baselines import LyapunovPolicy
+
+    return LyapunovPolicy.from_env(env, variant="as-printed")
+
+
+def _planner(env: Any) -> Any:
+    from baselines import PlannerPolicy
+
+    return PlannerPolicy.from_env(env)
+
+
+def _random(env: Any) -> Any:
+    from arm_nav_harness.evaluation import RandomPolicy
+
+    return RandomPolicy(seed=0)
+
+
+BUILT_IN: dict[str, tuple[str, Any]] = {
+    "lyapunov": ("the paper's law, eq. (5) with the corrected sign", _lyapunov),
+    "lyapunov-as-printed": ("the law with u2's sign as printed (erratum E1)", _lyapunov_as_printed),
+    "planner": ("the optimal planner's path, the ceiling", _planner),
+    "random": ("uniform random actions", _random),
+}
+"""The policies built from the env alone, by name: what each is, and how it is made."""
+SHIPPED_DESCRIPTIONS = {"ppo": "the shipped learned model", "ppo-plain": "the earlier one, plain PPO"}
+
+
+def policy_names_help() -> str:
+    """Every policy name with what it is, for the commands' ``--help`` (the one list of them)."""
+    named = [f"{name} ({what})" for name, (what, _) in BUILT_IN.items()]
+    named += [f"{name} ({SHIPPED_DESCRIPTIONS[name]})" for name in SHIPPED_MODELS]
+    return (
+        ", ".join(named) + ", or a model path (an SB3 .zip or run folder, an RLlib checkpoint); "
+        f"any of them followed by {FILTER_SUFFIX} runs it through the safety filter"
+    )
+
+
 def make_policy(spec: str, env: Any) -> tuple[str, Any]:
-    """``(name, policy)`` for ``lyapunov``, ``lyapunov-as-printed``, ``planner``, ``random``, ``ppo`` and
-    ``ppo-plain`` (the shipped models, :data:`SHIPPED_MODELS`), a saved SB3 model's path, an RLlib checkpoint folder (``train.rllib_ppo``), or any of those followed by ``+filter`` (wrapped in
-    :class:`baselines.SafetyFilter`)."""
+    """``(name, policy)`` for a name of :data:`BUILT_IN` or :data:`SHIPPED_MODELS`, a saved SB3 model's
+    path, an RLlib checkpoint folder (``train.rllib_ppo``), or any of those followed by ``+filter``
+    (wrapped in :class:`baselines.SafetyFilter`)."""
     if spec.endswith(FILTER_SUFFIX) and len(spec) > len(FILTER_SUFFIX):
         from baselines import SafetyFilter
 
@@ -32,22 +76,14 @@ def make_policy(spec: str, env: Any) -> tuple[str, Any]:
         if isinstance(policy, SafetyFilter):
             raise SystemExit(f"--policy {spec!r}: the policy is already filtered")
         return name + FILTER_SUFFIX, SafetyFilter.from_env(policy, env)
-    from arm_nav_harness.evaluation import RandomPolicy
-    from baselines import LyapunovPolicy, PlannerPolicy
-
-    if spec == "lyapunov":
-        return "lyapunov", LyapunovPolicy.from_env(env)
-    if spec == "lyapunov-as-printed":
-        return "lyapunov-as-printed", LyapunovPolicy.from_env(env, variant="as-printed")
-    if spec == "planner":
-        return "planner", PlannerPolicy.from_env(env)
-    if spec == "random":
-        return "random", RandomPolicy(seed=0)
+    if spec in BUILT_IN:
+        return spec, BUILT_IN[spec][1](env)
     path = shipped_model(spec) if spec in SHIPPED_MODELS else Path(spec)
     if not path.exists():
+        *first, last = (repr(name) for name in (*BUILT_IN, *SHIPPED_MODELS))
+        names = f"{', '.join(first)} or {last}"
         raise SystemExit(
-            f"--policy {spec!r}: not 'lyapunov', 'lyapunov-as-printed', 'planner', 'random', 'ppo', 'ppo-plain' "
-            f"or an existing model path (any of them may end in {FILTER_SUFFIX!r})"
+            f"--policy {spec!r}: not {names} or an existing model path (any of them may end in {FILTER_SUFFIX!r})"
         )
     from train.rllib_ppo import is_checkpoint
 
@@ -70,9 +106,9 @@ def make_policy(spec: str, env: Any) -> tuple[str, Any]:
 
 def policy_extra(spec: str) -> str | None:
     """The extra a policy named ``spec`` needs beyond the core: ``train`` for the shipped models and SB3
-    model paths, ``rllib`` for RLlib checkpoints, None for the law, the planner and random actions."""
+    model paths, ``rllib`` for RLlib checkpoints, None for the built-in ones."""
     base = spec.removesuffix(FILTER_SUFFIX)
-    if base in ("lyapunov", "lyapunov-as-printed", "planner", "random"):
+    if base in BUILT_IN:
         return None
     from train.rllib_ppo import is_checkpoint
 

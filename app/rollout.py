@@ -16,6 +16,41 @@ def rollout(args: argparse.Namespace) -> dict[str, Any]:
     import gymnasium as gym
 
     import arm_nav_env  # noqa: F401
+    from arm_nav_env.scenario import FAMILIES
+
+    _check_outputs(args)
+    _check_scenario(args.scenario)
+    # A family that lifts Assumption 1 was asked for by name: the env allows its obstacles.
+    lifted = args.scenario in FAMILIES and not FAMILIES[args.scenario].assumption_1
+    env = gym.make(
+        "TwoLinkArmObstacles-v0",
+        scenario=args.scenario,
+        render_mode="rgb_array" if args.video else None,
+        enforce_assumption_1=not lifted,
+    )
+    name, policy = make_policy(args.policy, env)
+    episode = run_single_episode(env, policy, seed=args.seed, record=args.video is not None)
+    if args.video is not None:
+        from arm_nav_harness.video import write_video
+
+        write_video(args.video, episode["frames"], fps=env.unwrapped.metadata["render_fps"], force=args.force)
+    if args.plot is not None:
+        _write_figure(args, env.unwrapped.params, name, policy, episode)
+    summary = {key: episode[key] for key in ("outcome", "time", "path_length", "min_clearance", "steps")}
+    print(
+        f"{name} on {args.scenario} (seed {args.seed}): {summary['outcome']} after {summary['time']:.2f} s "
+        f"({summary['steps']} steps), path {summary['path_length']:.2f} m, "
+        f"smallest clearance {summary['min_clearance']:.3f} m"
+    )
+    for label, target in (("video", args.video), ("plot", args.plot)):
+        if target is not None:
+            print(f"{label}: {target}")
+    env.close()
+    return summary
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """The video and figure paths: their suffixes, their extras, distinct and writable."""
     from arm_nav_harness.outputs import check_writable
 
     for flag, target, suffixes in (
@@ -34,50 +69,29 @@ def rollout(args: argparse.Namespace) -> dict[str, Any]:
     for target in (args.video, args.plot):
         if target is not None:
             check_writable(target, args.force)
+
+
+def _check_scenario(scenario: str) -> None:
     from arm_nav_env.scenario import FAMILIES, PRESETS
 
     choices = ["random", *sorted(set(FAMILIES) - {"random"}), *sorted(PRESETS)]
-    if args.scenario not in choices:
-        raise SystemExit(
-            f"arm-nav rollout: --scenario must be one of {', '.join(choices)}, got {args.scenario!r}"
-        )
-    # A family that lifts Assumption 1 was asked for by name: the env allows its obstacles.
-    lifted = args.scenario in FAMILIES and not FAMILIES[args.scenario].assumption_1
-    env = gym.make(
-        "TwoLinkArmObstacles-v0",
-        scenario=args.scenario,
-        render_mode="rgb_array" if args.video else None,
-        enforce_assumption_1=not lifted,
-    )
-    name, policy = make_policy(args.policy, env)
-    episode = run_single_episode(env, policy, seed=args.seed, record=args.video is not None)
-    base = env.unwrapped
-    if args.video is not None:
-        from arm_nav_harness.video import write_video
+    if scenario not in choices:
+        raise SystemExit(f"arm-nav rollout: --scenario must be one of {', '.join(choices)}, got {scenario!r}")
 
-        write_video(args.video, episode["frames"], fps=base.metadata["render_fps"], force=args.force)
-    if args.plot is not None:
-        from arm_nav_harness.plotting import save_figure, trajectory_figure
 
-        theta1, theta2 = np.array(episode["angles"]).T
-        title = f"{name} on {args.scenario} (seed {args.seed}): {episode['outcome']}"
-        fig = trajectory_figure(
-            episode["scenario"],
-            [(name, theta1, theta2)],
-            l1=base.params.l1,
-            l2=base.params.l2,
-            d_max=getattr(policy, "d_max", None),
-            title=title,
-        )
-        save_figure(fig, args.plot, force=args.force)
-    summary = {key: episode[key] for key in ("outcome", "time", "path_length", "min_clearance", "steps")}
-    print(
-        f"{name} on {args.scenario} (seed {args.seed}): {summary['outcome']} after {summary['time']:.2f} s "
-        f"({summary['steps']} steps), path {summary['path_length']:.2f} m, "
-        f"smallest clearance {summary['min_clearance']:.3f} m"
+def _write_figure(
+    args: argparse.Namespace, params: Any, name: str, policy: Any, episode: dict[str, Any]
+) -> None:
+    from arm_nav_harness.plotting import save_figure, trajectory_figure
+
+    theta1, theta2 = np.array(episode["angles"]).T
+    title = f"{name} on {args.scenario} (seed {args.seed}): {episode['outcome']}"
+    fig = trajectory_figure(
+        episode["scenario"],
+        [(name, theta1, theta2)],
+        l1=params.l1,
+        l2=params.l2,
+        d_max=getattr(policy, "d_max", None),
+        title=title,
     )
-    for label, target in (("video", args.video), ("plot", args.plot)):
-        if target is not None:
-            print(f"{label}: {target}")
-    env.close()
-    return summary
+    save_figure(fig, args.plot, force=args.force)

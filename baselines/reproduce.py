@@ -14,6 +14,7 @@ import argparse
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -78,6 +79,62 @@ def _obstacle_arrays(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.nda
     return ox, oy, r, np.ones_like(ox)
 
 
+class _ClosedLoop:
+    """System (1) as printed under the paper's controller, for one scenario: the right-hand side, the
+    clearance and the three terminal events of the integration."""
+
+    def __init__(
+        self, scenario: Scenario, model: EnvParams, *, d_max: float, v0: float, variant: Variant
+    ) -> None:
+        self.scenario, self.model, self.d_max, self.v0, self.variant = scenario, model, d_max, v0, variant
+        self.ox, self.oy, self.r, self.present = _obstacle_arrays(scenario)
+        self.start_distance = math.dist(scenario.start, scenario.target)
+
+    def control(self, theta1: ArrayLike, theta2: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """The law's ``(u1, u2)`` at the joint angles (broadcasts)."""
+        p1, p2 = self.scenario.target
+        return lyapunov_velocity(
+            theta1, theta2, p1, p2, self.start_distance, self.ox, self.oy, self.r, self.present,
+            l1=self.model.l1, l2=self.model.l2, v0=self.v0, d_max=self.d_max, variant=self.variant,
+        )  # fmt: skip
+
+    def rhs(self, _t: float, state: np.ndarray) -> tuple[float, float]:
+        """``θ̇`` of system (1) as printed."""
+        u1, u2 = self.control(state[0], state[1])
+        return joint_rates_as_printed(state[0], state[1], u1, u2, self.model.l1, self.model.l2)
+
+    def clearance(self, theta1: ArrayLike, theta2: ArrayLike) -> np.ndarray:
+        """The smallest clearance of both links to every present obstacle (broadcasts)."""
+        l1, l2 = self.model.l1, self.model.l2
+        x, y = forward_kinematics(theta1, theta2, l1, l2)
+        ex, ey = elbow_position(theta1, l1)
+        link1, link2 = link_clearances(
+            *(np.asarray(v)[..., None] for v in (ex, ey, x, y)), self.ox, self.oy, self.r
+        )
+        return np.where(self.present > 0, np.minimum(link1, link2), np.inf).min(axis=-1)
+
+    def events(self) -> tuple[Any, Any, Any]:
+        """Terminal events, falling through zero: reached the target, collided, singular."""
+        l1, l2 = self.model.l1, self.model.l2
+        (p1, p2), radius = self.scenario.target, self.scenario.target_radius
+
+        def reached(_t: float, s: np.ndarray) -> float:
+            x, y = forward_kinematics(s[0], s[1], l1, l2)
+            return math.hypot(p1 - x, p2 - y) - radius
+
+        def collided(_t: float, s: np.ndarray) -> float:
+            value = float(self.clearance(s[0], s[1]))
+            return value if math.isfinite(value) else 1.0
+
+        def singular(_t: float, s: np.ndarray) -> float:
+            return float(singularity_distance(s[1], l2)) - self.model.singularity_margin
+
+        for event in (reached, collided, singular):
+            event.terminal = True  # type: ignore[attr-defined]
+            event.direction = -1  # type: ignore[attr-defined]
+        return reached, collided, singular
+
+
 def simulate_continuous(
     scenario: Scenario,
     model: EnvParams,
@@ -90,73 +147,12 @@ def simulate_continuous(
 ) -> Run:
     """Integrate system (1) as printed under the controller until target, collision or singularity."""
     l1, l2 = model.l1, model.l2
-    ox, oy, r, present = _obstacle_arrays(scenario)
-    p1, p2 = scenario.target
-    start_distance = math.dist(scenario.start, scenario.target)
-
-    def control(theta1: ArrayLike, theta2: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-        return lyapunov_velocity(
-            theta1,
-            theta2,
-            p1,
-            p2,
-            start_distance,
-            ox,
-            oy,
-            r,
-            present,
-            l1=l1,
-            l2=l2,
-            v0=v0,
-            d_max=d_max,
-            variant=variant,
-        )
-
-    def rhs(_t: float, state: np.ndarray) -> tuple[float, float]:
-        u1, u2 = control(state[0], state[1])
-        return joint_rates_as_printed(state[0], state[1], u1, u2, l1, l2)
-
-    def clearance_of(theta1: ArrayLike, theta2: ArrayLike) -> np.ndarray:
-        x, y = forward_kinematics(theta1, theta2, l1, l2)
-        ex, ey = elbow_position(theta1, l1)
-        link1, link2 = link_clearances(
-            np.asarray(ex)[..., None],
-            np.asarray(ey)[..., None],
-            np.asarray(x)[..., None],
-            np.asarray(y)[..., None],
-            ox,
-            oy,
-            r,
-        )
-        both = np.minimum(link1, link2)
-        return np.where(present > 0, both, np.inf).min(axis=-1)
-
-    def reached(_t: float, s: np.ndarray) -> float:
-        x, y = forward_kinematics(s[0], s[1], l1, l2)
-        return math.hypot(p1 - x, p2 - y) - scenario.target_radius
-
-    def collided(_t: float, s: np.ndarray) -> float:
-        value = float(clearance_of(s[0], s[1]))
-        return value if math.isfinite(value) else 1.0
-
-    def singular(_t: float, s: np.ndarray) -> float:
-        return float(singularity_distance(s[1], l2)) - model.singularity_margin
-
-    events = (reached, collided, singular)
-    for event in events:
-        event.terminal = True
-        event.direction = -1
+    system = _ClosedLoop(scenario, model, d_max=d_max, v0=v0, variant=variant)
     theta0 = inverse_kinematics(*scenario.start, l1, l2)
     solution = solve_ivp(
-        rhs,
-        (0.0, t_max),
-        list(theta0),
-        method="RK45",
-        rtol=1e-9,
-        atol=1e-11,
-        events=events,
+        system.rhs, (0.0, t_max), list(theta0), method="RK45", rtol=1e-9, atol=1e-11, events=system.events(),
         dense_output=True,
-    )
+    )  # fmt: skip
     outcome = "timeout"
     for name, times in zip(("success", "collision", "singularity"), solution.t_events, strict=True):
         if len(times):
@@ -165,7 +161,8 @@ def simulate_continuous(
     times = np.append(np.arange(0.0, t_end, sample_dt), t_end)
     theta1, theta2 = solution.sol(times)
     x, y = forward_kinematics(theta1, theta2, l1, l2)
-    u1, u2 = control(theta1, theta2)
+    u1, u2 = system.control(theta1, theta2)
+    p1, p2 = scenario.target
     lyapunov = 0.5 * ((p1 - x) ** 2 + (p2 - y) ** 2)
     lyapunov_rate = -((p1 - x) * u1 + (p2 - y) * u2)  # dL/dt = −(p − P)·u, exactly
     return Run(
@@ -174,7 +171,7 @@ def simulate_continuous(
         outcome=outcome,
         time=t_end,
         path_length=float(np.sum(np.hypot(np.diff(x), np.diff(y)))),
-        min_clearance=float(np.min(clearance_of(theta1, theta2))),
+        min_clearance=float(np.min(system.clearance(theta1, theta2))),
         min_r0=float(np.min(singularity_distance(theta2, l2))),
         max_lyapunov_rate=float(np.max(lyapunov_rate)),
         theta1=theta1,

@@ -3,6 +3,8 @@ extras from the installed package's metadata, so they are pyproject.toml's and n
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from arm_nav_env.extras import needs_message
@@ -14,3 +16,9 @@ def needs(*extras: str) -> None:
         message = needs_message(extra, "this test")
         if message is not None:
             pytest.skip(message, allow_module_level=True)
+
+
+def examples(count: int) -> int:
+    """``count`` hypothesis examples for a test that sets its own; a twentieth (at least 10) when the kernels
+    run as Python (``NUMBA_DISABLE_JIT=1``, mutation testing), where each example costs ~100x more."""
+    return max(10, count // 20) if os.environ.get("NUMBA_DISABLE_JIT") == "1" else count

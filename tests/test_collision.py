@@ -12,6 +12,7 @@ import os
 
 import numpy as np
 import pytest
+from extras import examples
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -209,7 +210,7 @@ R_LOW = math.sqrt(72 - 72 * math.sqrt(1 - (0.25 / 6) ** 2))
 R_HIGH = math.sqrt(72 + 72 * math.sqrt(1 - (0.25 / 6) ** 2))
 
 
-@settings(max_examples=300)
+@settings(max_examples=examples(300))
 @given(
     radius=st.floats(R_LOW + 0.01, R_HIGH - 0.01),
     angle=st.floats(-math.pi, math.pi),
@@ -240,7 +241,7 @@ def test_the_speed_bounds_hold_for_every_point_of_both_links(radius, angle, head
     assert precise <= cheap * (1 + 1e-9)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(
     radius=st.floats(R_LOW + 0.001, R_HIGH - 0.001),
     angle=st.floats(-math.pi, math.pi),

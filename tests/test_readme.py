@@ -33,11 +33,20 @@ def test_ci_runs_the_readme_rllib_test_command_on_the_gymnasium_ray_pins():
 def test_the_readme_layout_table_lists_every_module_with_its_docstring_job():
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("layout_table", README.parent / "docs/_scripts/layout_table.py")
+    spec = importlib.util.spec_from_file_location(
+        "layout_table", README.parent / "docs/_scripts/layout_table.py"
+    )
     script = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(script)
     text = README.read_text(encoding="utf-8")
     block = text.split(script.START)[1].split(script.END)[0]
-    listed = [tuple(cell.strip() for cell in line.split(" | ")[:2]) for line in block.strip().splitlines()[2:]]
-    assert listed == [(f"| {module}", job) for module, job, _ in script.rows()]  # sizes may drift; names may not
-    assert ("| `arm_nav_env/core/layout.py`", script.job(README.parent / "arm_nav_env/core/layout.py")) in listed
+    listed = [
+        tuple(cell.strip() for cell in line.split(" | ")[:2]) for line in block.strip().splitlines()[2:]
+    ]
+    assert listed == [
+        (f"| {module}", job) for module, job, _ in script.rows()
+    ]  # sizes may drift; names may not
+    assert (
+        "| `arm_nav_env/core/layout.py`",
+        script.job(README.parent / "arm_nav_env/core/layout.py"),
+    ) in listed

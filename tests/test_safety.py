@@ -10,7 +10,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
-from extras import needs
+from extras import examples, needs
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from test_collision import L1, L2, elbow_of, segment_gap
@@ -68,7 +68,7 @@ def arms_near_obstacles(draw):
     return (x, y), tuple(obstacles), action
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@settings(max_examples=examples(300), deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(arms_near_obstacles())
 def test_the_filtered_action_keeps_the_barrier_condition_over_the_exact_next_step(case):
     start, obstacles, action = case

@@ -14,6 +14,7 @@ import time
 import gymnasium as gym
 import numpy as np
 import pytest
+from extras import examples
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from test_collision import L1, L2, elbow_of
@@ -107,7 +108,7 @@ def _run(env, choose, steps=3):
     return reasons, longest
 
 
-@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@settings(max_examples=examples(400), deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(near_contact())
 def test_both_filters_keep_an_arm_a_hair_from_contact_out_of_collision(case):
     scenario = _scenario(case)
@@ -129,7 +130,7 @@ def test_both_filters_keep_an_arm_a_hair_from_contact_out_of_collision(case):
     assert longest < STEP_SECONDS
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@settings(max_examples=examples(200), deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(near_contact())
 def test_an_accepted_start_can_be_held_and_the_planners_first_step_from_it_is_safe(case):
     scenario = _scenario(case)

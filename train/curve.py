@@ -31,33 +31,15 @@ def checkpoints_in(folders: list[Path]) -> list[tuple[int, Path]]:
 def main(argv: list[str] | None = None) -> None:
     """Command-line entry point."""
     from arm_nav_env.extras import require
-    from arm_nav_env.scenario import FAMILIES
 
     require("train", "python -m train.curve")
-    parser = argparse.ArgumentParser(prog="python -m train.curve", description=__doc__.split("\n\n")[0])
-    parser.add_argument("checkpoints", type=Path, nargs="+", help="folders of ppo_<N>_steps.zip checkpoints")
-    parser.add_argument(
-        "--out", type=Path, required=True, help="PNG to write; the rates go to a CSV beside it"
-    )
-    parser.add_argument(
-        "--episodes", type=int, default=200, help="size of each evaluation set (default: 200)"
-    )
-    parser.add_argument(
-        "--family", action="append", choices=sorted(FAMILIES), default=None,
-        help="scenario family to evaluate on (repeatable; default: random)",
-    )  # fmt: skip
-    parser.add_argument("--force", action="store_true", help="overwrite existing files")
-    args = parser.parse_args(argv)
-    families = args.family or ["random"]
-
+    parser, args = _parse(argv)
     from arm_nav_harness.outputs import check_writable, write_text
-    from arm_nav_harness.plotting import plt, save_figure
     from baselines import LyapunovPolicy
     from train.policy import load_policy
     from train.ppo import eval_scenarios, family_rates
 
-    if args.episodes < 1:
-        parser.error(f"--episodes must be >= 1, got {args.episodes}")
+    families = args.family or ["random"]
     try:
         check_writable(args.out, args.force)
         check_writable(args.out.with_suffix(".csv"), args.force)
@@ -83,6 +65,38 @@ def main(argv: list[str] | None = None) -> None:
         f"{s},{n},{a},{b}\n" for s, n, a, b in rows
     )
     write_text(args.out.with_suffix(".csv"), table, force=args.force)
+    _plot(rows, reference, families, args.episodes, args.out, args.force)
+    print(f"wrote {args.out} and {args.out.with_suffix('.csv')}")
+
+
+def _parse(argv: list[str] | None) -> tuple[argparse.ArgumentParser, argparse.Namespace]:
+    from arm_nav_env.scenario import FAMILIES
+
+    parser = argparse.ArgumentParser(prog="python -m train.curve", description=__doc__.split("\n\n")[0])
+    parser.add_argument("checkpoints", type=Path, nargs="+", help="folders of ppo_<N>_steps.zip checkpoints")
+    parser.add_argument(
+        "--out", type=Path, required=True, help="PNG to write; the rates go to a CSV beside it"
+    )
+    parser.add_argument(
+        "--episodes", type=int, default=200, help="size of each evaluation set (default: 200)"
+    )
+    parser.add_argument(
+        "--family", action="append", choices=sorted(FAMILIES), default=None,
+        help="scenario family to evaluate on (repeatable; default: random)",
+    )  # fmt: skip
+    parser.add_argument("--force", action="store_true", help="overwrite existing files")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {args.episodes}")
+    return parser, args
+
+
+def _plot(
+    rows: list[tuple[int, str, float, float]], reference: dict[str, tuple[float, float]], families: list[str],
+    episodes: int, out: Path, force: bool,
+) -> None:  # fmt: skip
+    """The success and collision rates against timesteps, the law's as dotted lines."""
+    from arm_nav_harness.plotting import plt, save_figure
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), dpi=110, sharex=True)
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -95,15 +109,14 @@ def main(argv: list[str] | None = None) -> None:
             )  # fmt: skip
             ax.axhline(100 * reference[name][index], color=colour, ls=":", lw=1)
         ax.set_xlabel("timesteps (millions)")
-        ax.set_ylabel(f"{label} % of {args.episodes} scenarios")
+        ax.set_ylabel(f"{label} % of {episodes} scenarios")
         ax.set_ylim(0, 100)
         ax.grid(alpha=0.3)
         ax.set_title(f"{label} (dotted: the Lyapunov law)", fontsize=10)
     axes[0].legend(fontsize=8)
     fig.suptitle("checkpoints on the fixed evaluation sets (deterministic policy)", fontsize=10)
     fig.tight_layout()
-    save_figure(fig, args.out, force=args.force)
-    print(f"wrote {args.out} and {args.out.with_suffix('.csv')}")
+    save_figure(fig, out, force=force)
 
 
 if __name__ == "__main__":
