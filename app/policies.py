@@ -80,8 +80,7 @@ def make_policy(spec: str, env: Any) -> tuple[str, Any]:
         return spec, BUILT_IN[spec][1](env)
     path = shipped_model(spec) if spec in SHIPPED_MODELS else Path(spec)
     if not path.exists():
-        *first, last = (repr(name) for name in (*BUILT_IN, *SHIPPED_MODELS))
-        names = f"{', '.join(first)} or {last}"
+        names = ", ".join(repr(name) for name in (*BUILT_IN, *SHIPPED_MODELS))
         raise SystemExit(
             f"--policy {spec!r}: not {names} or an existing model path (any of them may end in {FILTER_SUFFIX!r})"
         )

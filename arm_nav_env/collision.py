@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, vectorize
+from numba import njit
 from numpy.typing import NDArray
 
 from arm_nav_env.geometry import (
@@ -95,7 +95,7 @@ def link_speed_bound_scalar(
 def step_speed_bound_scalar(
     x: float, y: float, u1: float, u2: float, t_end: float, l1: float, l2: float, sin_floor: float
 ) -> float:
-    """A cheap bound on the speed of any point of either link over ``[0, t_end]``, ≥ :func:`link_speed_bound`.
+    """A cheap bound on the speed of any point of either link over ``[0, t_end]``, ≥ :func:`link_speed_bound_scalar`.
 
     The end-effector's radius moves at most ``|u| t_end`` either way, ``|sin θ2|``
     is least at an end of a radius interval, and never below ``sin_floor``
@@ -211,24 +211,3 @@ def sweep_is_clear_scalar(
     # A contact exactly at the end is left to the caller by the search: measure the end pose.
     _, _, end_x, end_y, cos1, sin1, _, _ = exact_flow_pose_scalar(theta1, x, y, u1, u2, t_end, l1, l2)
     return arm_clearance_scalar(cos1, sin1, end_x, end_y, grown, 0, 0, count, l1, l2) > CONTACT_TOLERANCE
-
-
-# -- broadcasting versions ---------------------------------------------------------
-
-
-@vectorize(["f8(f8, f8, f8, f8, f8, f8, f8, f8)"], cache=True)
-def link_speed_bound(x, y, u1, u2, t_from, t_to, l1, l2):  # type: ignore[no-untyped-def]
-    """:func:`link_speed_bound_scalar`; broadcasts."""
-    return link_speed_bound_scalar(x, y, u1, u2, t_from, t_to, l1, l2)
-
-
-@vectorize(["f8(f8, f8, f8, f8, f8, f8, f8, f8)"], cache=True)
-def step_speed_bound(x, y, u1, u2, t_end, l1, l2, sin_floor):  # type: ignore[no-untyped-def]
-    """:func:`step_speed_bound_scalar`; broadcasts."""
-    return step_speed_bound_scalar(x, y, u1, u2, t_end, l1, l2, sin_floor)
-
-
-@vectorize(["f8(f8, f8, f8, f8, f8, f8, f8, f8, f8)"], cache=True)
-def safe_advance(x, y, u1, u2, t, gap, t_end, l1, l2):  # type: ignore[no-untyped-def]
-    """:func:`safe_advance_scalar`; broadcasts."""
-    return safe_advance_scalar(x, y, u1, u2, t, gap, t_end, l1, l2)

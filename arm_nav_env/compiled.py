@@ -61,7 +61,11 @@ def serial_and_parallel(body: Callable[..., Any]) -> tuple[Any, Any]:
     The parallel twin is a copy of the function under the name ``<name>_parallel``, so each twin has
     its own cache entry.
     """
-    twin = types.FunctionType(body.__code__, body.__globals__, f"{body.__name__}_parallel", body.__defaults__)
+    if numba.config.DISABLE_JIT:  # both twins are the Python function (mutation testing runs them so)
+        return body, body
+    twin = types.FunctionType(
+        body.__code__, body.__globals__, f"{body.__name__}_parallel", body.__defaults__, body.__closure__
+    )
     twin.__qualname__ = f"{body.__qualname__}_parallel"
     twin.__doc__ = body.__doc__
     return numba.njit(cache=True)(body), numba.njit(cache=True, parallel=True)(twin)

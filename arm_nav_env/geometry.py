@@ -255,9 +255,3 @@ def disk_entry_time(x, y, u1, u2, cx, cy, radius, t_max):  # type: ignore[no-unt
 def annulus_exit_time(x, y, u1, u2, r_low, r_high, t_max):  # type: ignore[no-untyped-def]
     """:func:`annulus_exit_time_scalar`; broadcasts."""
     return annulus_exit_time_scalar(x, y, u1, u2, r_low, r_high, t_max)
-
-
-@guvectorize(["void(f8, f8, f8, f8, f8, f8, f8[:], f8[:], f8[:])"], "(),(),(),(),(),()->(),(),()", **_UFUNC)
-def closest_point_on_segment(ax, ay, bx, by, px, py, x, y, lam):  # type: ignore[no-untyped-def]
-    """``(x, y, λ)`` of :func:`closest_point_on_segment_scalar` (segment length measured); broadcasts."""
-    x[0], y[0], lam[0] = closest_point_on_segment_scalar(ax, ay, bx, by, px, py, math.nan)

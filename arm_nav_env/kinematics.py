@@ -154,16 +154,6 @@ def inverse_kinematics(
     return _inverse_kinematics(x, y, l1, l2, reference)
 
 
-@guvectorize(
-    ["void(f8, f8, f8, f8, f8, f8, f8, f8, f8[:], f8[:], f8[:], f8[:])"],
-    "(),(),(),(),(),(),(),()->(),(),(),()",
-    **_UFUNC,
-)
-def exact_flow(theta1, x, y, u1, u2, t, l1, l2, theta1_t, theta2_t, x_t, y_t):  # type: ignore[no-untyped-def]
-    """``(θ1, θ2, x, y)`` after holding ``u`` for ``t`` seconds (:func:`exact_flow_scalar`); broadcasts."""
-    theta1_t[0], theta2_t[0], x_t[0], y_t[0] = exact_flow_scalar(theta1, x, y, u1, u2, t, l1, l2)
-
-
 def joint_rates_as_printed(
     theta1: ArrayLike, theta2: ArrayLike, u1: ArrayLike, u2: ArrayLike, l1: float, l2: float
 ) -> tuple[Array, Array]:

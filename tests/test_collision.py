@@ -16,7 +16,7 @@ from extras import examples
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from arm_nav_env import Scenario, TwoLinkArmObstaclesEnv
+from arm_nav_env import Scenario, TwoLinkArmObstaclesEnv, collision
 
 L1 = L2 = 6.0
 TRIALS = int(os.environ.get("ARM_NAV_CCD_TRIALS", "2000"))  # fewer for mutation runs
@@ -219,8 +219,6 @@ R_HIGH = math.sqrt(72 + 72 * math.sqrt(1 - (0.25 / 6) ** 2))
     duration=st.floats(0.001, 2.0),
 )
 def test_the_speed_bounds_hold_for_every_point_of_both_links(radius, angle, heading, speed, duration):
-    from arm_nav_env.collision import link_speed_bound, step_speed_bound
-
     x, y = radius * math.cos(angle), radius * math.sin(angle)
     u1, u2 = speed * math.cos(heading), speed * math.sin(heading)
     t = np.linspace(0.0, duration, 20001)
@@ -232,9 +230,8 @@ def test_the_speed_bounds_hold_for_every_point_of_both_links(radius, angle, head
     ex, ey = elbow_of(px, py)
     # No point of either link is faster than the faster of the elbow and the end-effector.
     true_speed = max(speed, float((np.hypot(np.diff(ex), np.diff(ey)) / np.diff(t)).max()))
-    one = np.ones(1)
-    precise = link_speed_bound(x * one, y * one, u1 * one, u2 * one, 0 * one, t[-1] * one, L1, L2)[0]
-    cheap = step_speed_bound(x * one, y * one, u1 * one, u2 * one, t[-1] * one, L1, L2, 0.25 / L2)[0]
+    precise = collision.link_speed_bound_scalar(x, y, u1, u2, 0.0, t[-1], L1, L2)
+    cheap = collision.step_speed_bound_scalar(x, y, u1, u2, t[-1], L1, L2, 0.25 / L2)
     # The bound is attained when u runs along link 2, and the differenced speed carries rounding of
     # about 1e-14 m over steps down to 5e-8 s (about 1e-6 relative): hence 1e-5.
     assert true_speed <= precise * (1 + 1e-5) + 1e-9
@@ -253,8 +250,6 @@ def test_the_speed_bounds_hold_for_every_point_of_both_links(radius, angle, head
 def test_no_point_of_either_link_moves_farther_than_the_gap_within_one_advance(
     radius, angle, heading, speed, gap, start_fraction
 ):
-    from arm_nav_env.collision import safe_advance
-
     x, y = radius * math.cos(angle), radius * math.sin(angle)
     u1, u2 = speed * math.cos(heading), speed * math.sin(heading)
     # The step ends where the end-effector reaches the singularity margin (as the env stops it), or at 3 s.
@@ -265,7 +260,7 @@ def test_no_point_of_either_link_moves_farther_than_the_gap_within_one_advance(
     assume(end > 100)
     t_end = float(t[end - 1])
     t_from = start_fraction * t_end
-    t_to = float(safe_advance(x, y, u1, u2, t_from, gap, t_end, L1, L2))
+    t_to = collision.safe_advance_scalar(x, y, u1, u2, t_from, gap, t_end, L1, L2)
     assert t_to > t_from
     # Independent kinematics: the path length of the elbow and of the end-effector over the advance.
     s = np.linspace(t_from, min(t_to, t_end), 20001)

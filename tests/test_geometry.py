@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -10,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from arm_nav_env.geometry import (
     annulus_exit_time,
-    closest_point_on_segment,
+    closest_point_on_segment_scalar,
     disk_entry_time,
     link_clearances,
     segment_circle_gap,
@@ -21,6 +23,11 @@ from arm_nav_env.kinematics import elbow_position, forward_kinematics
 
 Array = NDArray[np.float64]
 L1 = L2 = 6.0
+
+
+def closest_point_on_segment(ax, ay, bx, by, px, py):
+    """The kernel's ``(x, y, λ)`` over arrays (segment length measured)."""
+    return np.vectorize(closest_point_on_segment_scalar)(ax, ay, bx, by, px, py, math.nan)
 
 
 @pytest.mark.parametrize(

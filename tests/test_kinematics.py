@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 
 from arm_nav_env.kinematics import (
     elbow_position,
-    exact_flow,
+    exact_flow_scalar,
     forward_kinematics,
     inverse_kinematics,
     joint_rates_as_printed,
@@ -133,7 +133,9 @@ def test_exact_flow_equals_tight_integration_of_system_1(start, velocity, durati
 
     times = np.linspace(0.0, duration, 11)
     solution = solve_ivp(rhs, (0.0, duration), [theta1, theta2], rtol=1e-10, atol=1e-12, t_eval=times)
-    flow_t1, flow_t2, x, y = exact_flow(theta1, start[0], start[1], u1, u2, times, L1, L2)
+    flow_t1, flow_t2, x, y = np.vectorize(exact_flow_scalar)(
+        theta1, start[0], start[1], u1, u2, times, L1, L2
+    )
     assert flow_t1 == pytest.approx(solution.y[0], abs=1e-8)
     assert flow_t2 == pytest.approx(solution.y[1], abs=1e-8)
     assert np.array([x, y]) == pytest.approx(np.array(forward_kinematics(flow_t1, flow_t2, L1, L2)), abs=1e-9)

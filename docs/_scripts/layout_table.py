@@ -29,7 +29,10 @@ def rows() -> list[tuple[str, str, str]]:
     found = []
     for package in PACKAGES:
         folder = ROOT / package
-        for path in [folder / "__init__.py", *sorted(p for p in folder.glob("*.py") if p.name != "__init__.py")]:
+        for path in [
+            folder / "__init__.py",
+            *sorted(p for p in folder.glob("*.py") if p.name != "__init__.py"),
+        ]:
             name = f"{package}/" if path.name == "__init__.py" else f"{package}/{path.name}"
             lines = len(path.read_text(encoding="utf-8").splitlines())
             found.append((f"`{name}`", job(path), str(lines)))
