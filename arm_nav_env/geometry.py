@@ -63,6 +63,11 @@ def singularity_free_radii(l1: float, l2: float, margin: float) -> tuple[float, 
     return singularity_free_radii_scalar(float(l1), float(l2), float(margin))
 
 
+def singularity_sine_floor(l2: float, margin: float) -> float:
+    """The ``|sin θ2|`` at which ``R0 = l2 |sin θ2|`` equals ``margin``: no pose outside the margin has less."""
+    return margin / l2
+
+
 @njit(**_SCALAR)
 def closest_point_on_segment_scalar(
     ax: float, ay: float, bx: float, by: float, px: float, py: float, length: float

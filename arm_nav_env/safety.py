@@ -105,16 +105,6 @@ class FilterParams:
         }
         return cls(**{**base, **changes})
 
-    @property
-    def safe_radii(self) -> tuple[float, float]:
-        """Radii of the env's annulus where ``R0 > singularity_margin``."""
-        return singularity_free_radii(self.l1, self.l2, self.singularity_margin)
-
-    @property
-    def sin_floor(self) -> float:
-        """The smallest ``|sin θ2|`` of a pose outside the env's singularity margin."""
-        return self.singularity_margin / self.l2
-
     def constants(self) -> Array:
         """The numbers the kernels read: :data:`~arm_nav_env.core.layout.FILTER_CONSTANT`."""
         return np.array([constant.value(self) for constant in FILTER_CONSTANT])

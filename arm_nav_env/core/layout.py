@@ -24,6 +24,8 @@ from typing import Any, Generic, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from arm_nav_env.geometry import singularity_free_radii, singularity_sine_floor
+
 
 @dataclass(frozen=True)
 class Column:
@@ -258,7 +260,7 @@ REWARD_ROWS = Layout(
 
 
 def _safe_radius(which: int) -> Callable[[Any], float]:
-    return lambda params: params.safe_radii[which]
+    return lambda p: singularity_free_radii(p.l1, p.l2, p.singularity_margin)[which]
 
 
 def _weight(name: str) -> Callable[[Any], float]:
@@ -272,7 +274,12 @@ _ARM_CONSTANTS = (
     Constant("v_max", "largest end-effector speed", "m/s", lambda p: p.v_max),
     Constant("r_low", "inner radius of the singularity-free annulus", "m", _safe_radius(0)),
     Constant("r_high", "outer radius of the singularity-free annulus", "m", _safe_radius(1)),
-    Constant("sin_floor", "|sin θ2| at the singularity margin", "-", lambda p: p.sin_floor),
+    Constant(
+        "sin_floor",
+        "|sin θ2| at the singularity margin",
+        "-",
+        lambda p: singularity_sine_floor(p.l2, p.singularity_margin),
+    ),
 )
 """The arm's and the step's numbers, which the env's and the filter's kernels both read."""
 CONSTANT = Layout(

@@ -220,11 +220,6 @@ class EnvParams:
         """Radii of the annulus where ``R0 > singularity_margin``."""
         return singularity_free_radii(self.l1, self.l2, self.singularity_margin)
 
-    @property
-    def sin_floor(self) -> float:
-        """The smallest ``|sin θ2|`` of a pose outside the singularity margin: ``singularity_margin / l2``."""
-        return self.singularity_margin / self.l2
-
     @cached_property
     def constants(self) -> Array:
         """The numbers the compiled step kernels read, in one float64 array: :data:`~.layout.CONSTANT`."""
