@@ -510,7 +510,7 @@ def _extra_obstacles(
     l2: float,
     start: np.ndarray,
     target: np.ndarray,
-    fits: Any,
+    obstacles_fit: Any,
     *,
     inner: bool,
 ) -> tuple[np.ndarray, np.ndarray] | None:
@@ -524,7 +524,7 @@ def _extra_obstacles(
         centre_radius = rng.uniform(r + config.assumption_1_spare, l1 + r)
         angle = rng.uniform(-np.pi, np.pi, size=(rows, candidates))
         ox, oy = centre_radius * np.cos(angle), centre_radius * np.sin(angle)
-        good = fits(ox, oy, r, start[:, None, :], target[:, None, :])
+        fitting = obstacles_fit(ox, oy, r, start[:, None, :], target[:, None, :])
     else:
         # Beside link 2 at the start, at a clearance drawn from the range, then measured for both links.
         low, high = config.near_start_clearance  # type: ignore[misc]
@@ -539,9 +539,9 @@ def _extra_obstacles(
         ox = elbow_x[:, None] + along * link_x[:, None] - offset * link_y[:, None]
         oy = elbow_y[:, None] + along * link_y[:, None] + offset * link_x[:, None]
         near = _arm_clearance_batch(start[:, None, 0], start[:, None, 1], ox, oy, r, l1, l2)
-        far_at_target = fits(ox, oy, r, target[:, None, :], target[:, None, :])
-        good = (near >= low) & (near <= high) & far_at_target
-    return np.stack((ox, oy, r), axis=-1), good
+        far_at_target = obstacles_fit(ox, oy, r, target[:, None, :], target[:, None, :])
+        fitting = (near >= low) & (near <= high) & far_at_target
+    return np.stack((ox, oy, r), axis=-1), fitting
 
 
 def random_scenarios(
@@ -601,7 +601,7 @@ class _RandomScenarioSampler:
         angle = self.rng.uniform(-np.pi, np.pi, size=shape)
         return np.stack((radius * np.cos(angle), radius * np.sin(angle)), axis=-1)
 
-    def fits(
+    def obstacles_fit(
         self, ox: np.ndarray, oy: np.ndarray, r: np.ndarray, start: np.ndarray, target: np.ndarray
     ) -> np.ndarray:
         """Assumption 1 with ``assumption_1_spare`` and the arm clear at both ends; broadcasts."""
@@ -631,7 +631,7 @@ class _RandomScenarioSampler:
         by = starts[..., 1] + along * gap[..., 1] + offset * normal[..., 1]
         counts = rng.integers(config.min_obstacles, config.max_obstacles + 1, size=k)
         fitting = length >= config.min_start_target_distance
-        fitting &= self.fits(bx, by, r, starts, targets) | (counts == 0)[:, None]
+        fitting &= self.obstacles_fit(bx, by, r, starts, targets) | (counts == 0)[:, None]
         rows, pick = np.arange(k), fitting.argmax(axis=1)
         blocking = np.stack((bx[rows, pick], by[rows, pick], r[rows, pick]), axis=-1)
         return starts[rows, pick], targets[rows, pick], blocking, counts, fitting.any(axis=1)
@@ -646,23 +646,25 @@ class _RandomScenarioSampler:
         centre_radius = rng.uniform(centre_low + config.assumption_1_spare, l1 + l2 + r)
         angle = rng.uniform(-np.pi, np.pi, size=(k, others))
         ox, oy = centre_radius * np.cos(angle), centre_radius * np.sin(angle)
-        return np.stack((ox, oy, r), axis=-1), self.fits(ox, oy, r, start[:, None, :], target[:, None, :])
+        return np.stack((ox, oy, r), axis=-1), self.obstacles_fit(
+            ox, oy, r, start[:, None, :], target[:, None, :]
+        )
 
     def round(self, k: int) -> tuple[list[Scenario], np.ndarray]:
         """One round for ``k`` pending rows: the scenarios found and the rows (of the ``k``) they are for."""
         config = self.config
-        start, target, blocking, counts, ok = self.path_blockers(k)
+        start, target, blocking, counts, complete = self.path_blockers(k)
         others, other_fits = self.other_obstacles(start, target)
         needed = np.maximum(counts - 1, 0)
-        ok &= other_fits.sum(axis=1) >= needed
+        complete &= other_fits.sum(axis=1) >= needed
         extras = []
         for inner, wanted in ((True, config.inner_obstacles), (False, 1)):
             extra = _extra_obstacles(self.rng, k, self.candidates, config, self.l1, self.l2, start, target,
-                                     self.fits, inner=inner)  # fmt: skip
+                                     self.obstacles_fit, inner=inner)  # fmt: skip
             if extra is not None:
-                ok &= extra[1].sum(axis=1) >= wanted
+                complete &= extra[1].sum(axis=1) >= wanted
                 extras.append((extra, wanted))
-        found = np.flatnonzero(ok)
+        found = np.flatnonzero(complete)
         # The first fitting candidates of each row, in order (a stable sort puts them first).
         first_fits = np.argsort(~other_fits[found], axis=1, kind="stable")[:, : max(needed.max(initial=0), 0)]
         chosen = np.take_along_axis(others[found], first_fits[..., None], axis=1).tolist()
