@@ -348,7 +348,5 @@ def scenario_table_of_observations(observation: np.ndarray, max_obstacles: int) 
         obstacles[:, :, column] = np.take_along_axis(np.where(present, values, 0.0), order, axis=1)
     table[:, T.obstacle_count] = present.sum(axis=1)
     positions = np.stack((fields.end_effector_x, fields.end_effector_y), axis=-1).astype(np.float64)
-    errors = rounding_bound(np.hypot(positions[:, 0], positions[:, 1]))
-    # A row whose arm or obstacles are not finite gets an unknown error: the filter stops that arm.
-    errors[~np.isfinite(table).all(axis=1) | ~np.isfinite(positions).all(axis=1)] = np.nan
-    return table, positions, errors
+    # unpack_observation refuses non-finite entries, so every bound here is finite.
+    return table, positions, rounding_bound(np.hypot(positions[:, 0], positions[:, 1]))

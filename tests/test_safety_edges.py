@@ -171,3 +171,30 @@ def test_the_contact_tolerance_is_the_acceptance_rule():
     env.reset()
     assert env.step(np.zeros(2, dtype=np.float32))[4].get("termination_reason") is None
     assert L1 == L2 == 6.0
+
+
+def test_the_filter_reads_an_observation_with_its_present_slots_packed_first_and_grown_by_their_rounding():
+    from arm_nav_env.core import OBSTACLE, TASK
+    from arm_nav_env.safety import scenario_table_of_observations
+
+    obs = np.zeros(19 + 4 * 7, dtype=np.float32)
+    obs[4:6] = (8.0, -5.0)  # the end-effector
+    slots = obs[19:].reshape(4, 7)
+    slots[0, :4] = (6.0, 4.0, 0.8, 1.0)
+    slots[1, :4] = (9.0, 9.0, 3.0, 0.0)  # an empty slot with numbers in it: never read as an obstacle
+    slots[2, :4] = (-5.0, 7.0, 0.5, 1.0)
+    table, positions, errors = scenario_table_of_observations(obs[None], 4)
+    assert table.shape == (1, TASK.size + 4 * OBSTACLE.size)
+    assert table[0, TASK.index.obstacle_count] == 2
+    obstacles = table[0, TASK.size :].reshape(4, 3)
+    assert obstacles[:2, :2].tolist() == [[6.0, 4.0], [-5.0, 7.0]]
+    assert obstacles[2:].tolist() == [[0.0] * 3] * 2
+    # Each radius grows by the rounding bound 2·2⁻²⁴ of its centre's norm and of itself.
+    for (x, y, radius), grown in ((slots[0, :3], obstacles[0, 2]), (slots[2, :3], obstacles[1, 2])):
+        expected = float(radius) + 2.0**-23 * (math.hypot(float(x), float(y)) + float(radius))
+        assert grown == pytest.approx(expected, rel=1e-12) and grown > radius
+    assert positions.tolist() == [[8.0, -5.0]]
+    assert errors[0] == pytest.approx(2.0**-23 * math.hypot(8.0, 5.0), rel=1e-9)
+    obs[19] = np.nan
+    with pytest.raises(ValueError, match=r"observation must be finite .*slot_0\.x"):
+        scenario_table_of_observations(obs[None], 4)
