@@ -169,16 +169,16 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"action must have shape (2,), got {action.shape}")
         state, step, obs, measured = core.step(self.params, state, action.reshape(1, 2), name="action")
         self._set_state(state, restarted=_NO_ROWS)
-        reward, terms = step.row(0)
+        rewards = step.row(0)  # the reward, then each term
         info = core.info_row(self.params, state, 0, measured)
-        info.update(terms)
+        info.update(zip(_REWARD_TERMS, rewards[1:], strict=True))
         if self.render_mode == "human":
             self.render()
         terminated = info["termination_code"] != 0
         limit = self.params.max_episode_steps
         truncated = limit is not None and info["episode_steps"] >= limit
         self._ended = terminated or truncated
-        return obs[0], reward, terminated, truncated, info
+        return obs[0], rewards[0], terminated, truncated, info
 
     # -- read-only state ---------------------------------------------------
 
@@ -213,6 +213,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
 
 
 _NO_ROWS = np.empty(0, dtype=np.intp)
+_REWARD_TERMS = core.REWARD_TERMS
 
 
 def _signature() -> inspect.Signature:

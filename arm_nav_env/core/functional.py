@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from arm_nav_env.compiled import use_threads
 from arm_nav_env.core import kernels
-from arm_nav_env.core.layout import ARM, INFO, REWARD, REWARD_ROWS, SUCCESS, TASK
+from arm_nav_env.core.layout import ARM, INFO, REWARD, REWARD_ROWS, SUCCESS, TASK, TERMINATION_REASONS
 from arm_nav_env.core.params import EnvParams
 from arm_nav_env.core.state import ScenarioBatch, State
 from arm_nav_env.core.validation import checked_actions, refuse_non_finite
@@ -77,12 +77,10 @@ class Transition:
         """The weighted reward terms by their ``info`` key (``reward_<name>``), each ``(N,)``."""
         return {f"reward_{name}": self.rewards[getattr(REWARD_ROWS.index, name)] for name in REWARD.names}
 
-    def row(self, row: int) -> tuple[float, dict[str, float]]:
-        """Row ``row``'s reward and its terms by ``info`` key, as Python floats (what a single env returns)."""
-        values = self.rewards[:, row].tolist()
-        return values[REWARD_ROWS.index.reward], {
-            f"reward_{name}": values[getattr(REWARD_ROWS.index, name)] for name in REWARD.names
-        }
+    def row(self, row: int) -> list[float]:
+        """Row ``row`` as Python floats: the reward, then each term in the order of ``REWARD_TERMS`` (the
+        single env's reward and info entries)."""
+        return self.rewards[:, row].tolist()
 
 
 def transition(
@@ -180,10 +178,11 @@ def info_row(params: EnvParams, state: State, row: int = 0, measured: Array | No
         if measured is None
         else measured[:, row]
     )
-    outcome = int(state.arm[row, _A.outcome])
+    arm = state.arm[row, : ARM.size].tolist()  # one conversion, not one per entry
+    outcome = int(arm[_A.outcome])
     values: dict[str, Any] = {"is_success": outcome == SUCCESS, "termination_code": outcome}
     if outcome:  # the name only where there is one: a vectorised info never holds an all-None array
-        values["termination_reason"] = state.termination_reason(row)
-    values["episode_steps"] = int(state.arm[row, _A.steps])
+        values["termination_reason"] = TERMINATION_REASONS[outcome]
+    values["episode_steps"] = int(arm[_A.steps])
     values.update(zip(INFO.names, row_measured.tolist(), strict=True))
     return values

@@ -237,23 +237,23 @@ def pose_trigonometry(constants: Array, arm: Array, i: int) -> tuple[float, floa
 
 def _transition_rows(constants, table, arm, actions):  # type: ignore[no-untyped-def]
     out, rewards = np.empty_like(arm), np.empty((REWARD_ROWS_SIZE, len(arm)))
-    finite = np.empty(len(arm), dtype=np.bool_)
+    refused = 0  # rows with a non-finite action (a prange sum reduction)
     for i in prange(len(arm)):
-        finite[i] = transition_row(constants, table, arm, actions, out, rewards, i)[0]
-    return finite.all(), out, rewards
+        refused += 0 if transition_row(constants, table, arm, actions, out, rewards, i)[0] else 1
+    return refused == 0, out, rewards
 
 
 def _step_rows(constants, table, arm, actions, size):  # type: ignore[no-untyped-def]
     out, rewards = np.empty_like(arm), np.empty((REWARD_ROWS_SIZE, len(arm)))
     obs = np.empty((len(arm), size), dtype=np.float32)
     measured = np.empty((INFO_SIZE, len(arm)))
-    finite = np.empty(len(arm), dtype=np.bool_)
+    refused = 0  # rows with a non-finite action (a prange sum reduction)
     for i in prange(len(arm)):
-        ok, cos1, sin1, cos2, sin2 = transition_row(constants, table, arm, actions, out, rewards, i)
-        finite[i] = ok
+        finite, cos1, sin1, cos2, sin2 = transition_row(constants, table, arm, actions, out, rewards, i)
+        refused += 0 if finite else 1
         observation_fill(constants, table, out, i, obs, i, cos1, sin1, cos2, sin2)
         info_fill(constants, out, i, sin2, measured, i)
-    return finite.all(), out, rewards, obs, measured
+    return refused == 0, out, rewards, obs, measured
 
 
 def _observation_rows(constants, table, arm, size):  # type: ignore[no-untyped-def]

@@ -49,6 +49,8 @@ def boolean(name: str, value: Any) -> bool:
 def real_array(value: Any, name: str) -> Array:
     """``value`` as a float64 array, or a ``ValueError`` naming ``name`` unless it holds real numbers only
     (complex numbers, strings, dicts, ragged or object arrays are refused, not cast or half-read)."""
+    if type(value) is np.ndarray and value.dtype.kind in "iuf":  # the step's common case, kept cheap
+        return np.ascontiguousarray(value, dtype=np.float64)
     try:
         array = np.asarray(value)
     except (ValueError, TypeError):  # ragged nesting
