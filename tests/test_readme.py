@@ -30,18 +30,27 @@ def test_ci_runs_the_readme_rllib_test_command_on_the_gymnasium_ray_pins():
     assert command in (README.parent / ".ci" / "run").read_text(encoding="utf-8")
 
 
-def test_the_readme_layout_table_lists_every_module_with_its_docstring_job():
+def _generator():
     import importlib.util
 
     spec = importlib.util.spec_from_file_location(
-        "layout_table", README.parent / "docs/_scripts/layout_table.py"
+        "readme_tables", README.parent / "docs/_scripts/readme_tables.py"
     )
     script = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(script)
-    text = README.read_text(encoding="utf-8")
-    block = text.split(script.START)[1].split(script.END)[0]
+    return script
+
+
+def _block(script, name):
+    start, end = script.markers(name)
+    return README.read_text(encoding="utf-8").split(start)[1].split(end)[0].strip()
+
+
+def test_the_readme_layout_table_lists_every_module_with_its_docstring_job():
+    script = _generator()
     listed = [
-        tuple(cell.strip() for cell in line.split(" | ")[:2]) for line in block.strip().splitlines()[2:]
+        tuple(cell.strip() for cell in line.split(" | ")[:2])
+        for line in _block(script, "layout").splitlines()[2:]
     ]
     assert listed == [
         (f"| {module}", job) for module, job, _ in script.rows()
@@ -50,3 +59,13 @@ def test_the_readme_layout_table_lists_every_module_with_its_docstring_job():
         "| `arm_nav_env/core/layout.py`",
         script.job(README.parent / "arm_nav_env/core/layout.py"),
     ) in listed
+
+
+def test_the_readme_reward_and_info_tables_are_the_declarations():
+    script = _generator()
+    generated = script.tables()
+    for name in ("rewards", "info"):
+        assert _block(script, name) == generated[name], (
+            f"run python docs/_scripts/readme_tables.py --write ({name})"
+        )
+    assert "| `reward_collision`   | 50" in _block(script, "rewards")  # the default weight, in numbers

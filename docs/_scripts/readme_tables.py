@@ -1,7 +1,8 @@
-"""The project's layout as a Markdown table: each package and module, its job (the first sentence of its
-docstring) and its size; ``--write`` puts it into the README between its layout markers.
+"""The README's generated tables: the project's layout (each package and module, its job, the first
+sentence of its docstring, and its size), the reward terms and the info entries (from the core's
+declaration). ``--write`` puts each into the README between its markers; without it, they are printed.
 
-    python docs/_scripts/layout_table.py [--write]
+    python docs/_scripts/readme_tables.py [--write]
 """
 
 from __future__ import annotations
@@ -13,7 +14,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("arm_nav_env", "arm_nav_env/core", "arm_nav_harness", "baselines", "train", "app")
-START, END = "<!-- layout:start (docs/_scripts/layout_table.py --write) -->", "<!-- layout:end -->"
+
+
+def markers(name: str) -> tuple[str, str]:
+    """The README's start and end markers of the table ``name``."""
+    return f"<!-- {name}:start (docs/_scripts/readme_tables.py --write) -->", f"<!-- {name}:end -->"
 
 
 def job(path: Path) -> str:
@@ -39,24 +44,34 @@ def rows() -> list[tuple[str, str, str]]:
     return found
 
 
-def table() -> str:
+def layout_table() -> str:
     """The Markdown table of :func:`rows`."""
     lines = ["| module | job | lines |", "|---|---|---|"]
     lines += [f"| {module} | {what} | {size} |" for module, what, size in rows()]
     return "\n".join(lines)
 
 
+def tables() -> dict[str, str]:
+    """Every generated table of the README, by marker name."""
+    from arm_nav_env.core import tables as core_tables
+
+    return {"layout": layout_table(), "rewards": core_tables.reward_table(), "info": core_tables.info_table()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--write", action="store_true", help="replace the README's layout table")
+    parser.add_argument("--write", action="store_true", help="replace the README's generated tables")
+    generated = tables()
     if not parser.parse_args().write:
-        print(table())
+        print("\n\n".join(generated.values()))
         return
     readme = ROOT / "README.md"
     text = readme.read_text(encoding="utf-8")
-    before, rest = text.split(START)
-    after = rest.split(END)[1]
-    readme.write_text(f"{before}{START}\n{table()}\n{END}{after}", encoding="utf-8")
+    for name, table in generated.items():
+        start, end = markers(name)
+        before, rest = text.split(start)
+        text = f"{before}{start}\n{table}\n{end}{rest.split(end)[1]}"
+    readme.write_text(text, encoding="utf-8")
 
 
 if __name__ == "__main__":
