@@ -198,3 +198,50 @@ def test_the_filter_reads_an_observation_with_its_present_slots_packed_first_and
     obs[19] = np.nan
     with pytest.raises(ValueError, match=r"observation must be finite .*slot_0\.x"):
         scenario_table_of_observations(obs[None], 4)
+
+
+def test_the_filters_parameters_are_checked_by_name_and_stored_as_floats():
+    from arm_nav_env.safety import FilterParams
+
+    for kwargs, message in (
+        ({"dt": 0.0}, "dt must be > 0.0, got 0.0"),
+        ({"l2": -1.0}, "l2 must be > 0.0, got -1.0"),
+        ({"margin": -0.1}, "margin must be >= 0.0, got -0.1"),
+        ({"singularity_spare": "0.1"}, "singularity_spare must be a real number"),
+        ({"gamma": 0.0}, "gamma must be > 0.0, got 0.0"),
+        ({"gamma": 1.5}, r"gamma must lie in \(0, 1\], got 1.5"),
+        ({"singularity_margin": 5.9, "singularity_spare": 0.2}, "singularity"),  # R0 can never exceed l2 = 6
+    ):
+        with pytest.raises(ValueError, match=message):
+            FilterParams(**kwargs)
+    params = FilterParams(gamma=np.float32(1.0), margin=np.float32(0.0), l1=np.float64(5.0))
+    assert (params.gamma, params.margin, params.l1) == (1.0, 0.0, 5.0)
+    assert all(type(value) is float for value in (params.gamma, params.margin, params.l1))
+    assert FilterParams(singularity_margin=5.7, singularity_spare=0.2).singularity_spare == 0.2
+
+
+def test_filter_actions_clips_huge_actions_sends_float32_and_stops_an_arm_within_its_position_error():
+    from arm_nav_env import core
+    from arm_nav_env.safety import FilterParams, filter_actions
+
+    start = (8.0, -5.0)
+    ex, ey = (float(v[0]) for v in elbow_of(np.array([start[0]]), np.array([start[1]])))
+    mx, my = (ex + start[0]) / 2, (ey + start[1]) / 2
+    length = math.hypot(start[0] - ex, start[1] - ey)
+    nx, ny = -(start[1] - ey) / length, (start[0] - ex) / length
+    obstacle = (mx + 0.51 * nx, my + 0.51 * ny, 0.5)  # 0.01 m from link 2's middle
+    params = core.EnvParams(scenario=Scenario(start=start, target=(-3.0, -3.0), obstacles=(obstacle,)),
+                            enforce_assumption_1=False)  # fmt: skip
+    state = core.initial_at(params, [params.scenario])
+    assert state.clearance[0] == pytest.approx(0.01, abs=1e-9)
+    table, positions = state.batch.table, state.arm[:, [core.ARM.index.x, core.ARM.index.y]]
+    filter_params = FilterParams.of_env(params)
+    away = [[-nx, -ny]]  # link 2's middle moves away from the obstacle
+    free, moved = filter_actions(filter_params, table, positions, away)
+    assert free.dtype == np.float32 and np.hypot(*free[0]) > 0.1 and moved[0] < 1.0
+    huge, _ = filter_actions(filter_params, table, positions, [[-nx * 1e31, -ny * 1e31]])
+    assert huge.dtype == np.float32 and huge[0].tolist() == pytest.approx(free[0].tolist(), abs=1e-6)
+    # An end-effector known only to within 1 mm: link points within 1 mm / sin_floor = 24 mm, beyond the
+    # clearance, so only standing still is certain.
+    stopped, moved = filter_actions(filter_params, table, positions, away, np.array([1e-3]))
+    assert stopped.tolist() == [[0.0, 0.0]] and moved[0] == pytest.approx(1.0)
