@@ -9,6 +9,7 @@ here from ``test_collision``'s own kinematics, not the package's.
 """
 
 import math
+import os
 import time
 
 import gymnasium as gym
@@ -25,7 +26,7 @@ from arm_nav_env.scenario import Scenario
 from arm_nav_env.wrappers import SafetyFilterWrapper
 from baselines import PlannerPolicy, SafetyFilter
 
-STEP_SECONDS = 5.0
+STEP_SECONDS = 5.0 * (200 if os.environ.get("NUMBA_DISABLE_JIT") == "1" else 1)  # interpreted: far slower
 """A filtered step that took this long would be a hang (a step takes well under a millisecond)."""
 
 
