@@ -1,22 +1,19 @@
 """Mutation-test the compiled kernels: mutmut on a copy of the tree whose kernels run as Python.
 
-    python tools/mutate_kernels.py [--keep DIR] [--sample 'arm_nav_env.safety.*=250']
+    python tools/mutate_kernels.py [--keep DIR]
 
 mutmut leaves decorated functions alone, so it never reached an ``@njit`` kernel. This copies the
 tracked files to a scratch folder, removes the ``@njit(...)`` lines of the files ``[tool.mutmut]``
 mutates (with ``NUMBA_DISABLE_JIT=1`` numba returns the Python function anyway, so the code that runs
 is the same), compiles the broadcasting ufuncs into the copy's cache (numba cannot build them with the
-JIT off), and runs ``mutmut run`` there with the JIT off: every mutant, or with ``--sample PATTERN=N`` a
-seeded random ``N`` of those whose name matches ``PATTERN`` (the rest in full). It prints the counts and
-every survivor (``cd DIR && mutmut show NAME`` shows one).
+JIT off), and runs ``mutmut run`` there with the JIT off. It prints the counts and every survivor
+(``cd DIR && mutmut show NAME`` shows one).
 """
 
 from __future__ import annotations
 
 import argparse
-import fnmatch
 import os
-import random
 import re
 import shutil
 import subprocess
@@ -51,9 +48,6 @@ def stripped_copy(folder: Path) -> list[str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--keep", type=Path, default=None, help="scratch folder to use and keep")
-    parser.add_argument(
-        "--sample", action="append", default=[], help="PATTERN=N: run N mutants of those matching"
-    )
     args = parser.parse_args()
     folder = args.keep or Path(tempfile.mkdtemp(prefix="arm-nav-mutants-"))
     folder.mkdir(parents=True, exist_ok=True)
@@ -66,29 +60,9 @@ def main() -> None:
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1", "PYTHONPATH": str(folder)}
     mutmut = [sys.executable, "-m", "mutmut"]
 
-    def listed() -> list[tuple[str, str]]:
-        out = subprocess.run([*mutmut, "results", "--all", "true"], cwd=folder, env=env, capture_output=True,
+    subprocess.run([*mutmut, "run"], cwd=folder, env=env, check=False)
+    results = subprocess.run([*mutmut, "results", "--all", "true"], cwd=folder, env=env, capture_output=True,
                              text=True, check=False).stdout  # fmt: skip
-        return [tuple(line.strip().rsplit(": ", 1)) for line in out.splitlines() if ": " in line]  # type: ignore[misc]
-
-    chosen: list[str] = []
-    if args.sample:
-        subprocess.run(
-            [*mutmut, "print-time-estimates"], cwd=folder, env=env, capture_output=True, check=False
-        )
-        names = [name for name, _ in listed()]
-        rng = random.Random(0)
-        sampled = set()
-        for rule in args.sample:
-            pattern, count = rule.rsplit("=", 1)
-            matching = [name for name in names if fnmatch.fnmatch(name, pattern)]
-            picked = rng.sample(matching, min(int(count), len(matching)))
-            sampled.update(matching)
-            chosen += picked
-            print(f"{pattern}: {len(picked)} of {len(matching)} mutants, drawn with seed 0", flush=True)
-        chosen += [name for name in names if name not in sampled]
-    subprocess.run([*mutmut, "run", *chosen], cwd=folder, env=env, check=False)
-    results = "\n".join(f"{name}: {status}" for name, status in listed() if not chosen or name in set(chosen))
     statuses = [line.rsplit(": ", 1)[-1] for line in results.splitlines() if ": " in line]
     counts = {status: statuses.count(status) for status in sorted(set(statuses))}
     detected = counts.get("killed", 0) + counts.get("timeout", 0)
