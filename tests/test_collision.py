@@ -269,3 +269,34 @@ def test_no_point_of_either_link_moves_farther_than_the_gap_within_one_advance(
     elbow_path = float(np.hypot(np.diff(ex), np.diff(ey)).sum())
     end_path = float(np.hypot(np.diff(qx), np.diff(qy)).sum())
     assert max(elbow_path, end_path) <= gap * (1 + 1e-6) + 1e-12
+
+
+def test_the_sweep_check_agrees_with_a_dense_check_of_the_whole_motion():
+    # sweep_is_clear_scalar (the filter's and the planner's check) against dense sampling of both links: it
+    # never calls a sweep clear that comes within the margin, and calls clear one that stays well away.
+    from arm_nav_env.geometry import singularity_free_radii
+
+    r_low, r_high = singularity_free_radii(L1, L2, 0.25)
+    rng = np.random.default_rng(11)
+    margin, verdicts = 0.05, {True: 0, False: 0}
+    for _ in range(150):
+        radius, angle = rng.uniform(r_low + 0.5, r_high - 0.5), rng.uniform(-math.pi, math.pi)
+        x, y = radius * math.cos(angle), radius * math.sin(angle)
+        u1, u2 = rng.normal(size=2) * 1.5
+        obstacles = [(x + rng.normal() * 3, y + rng.normal() * 3, rng.uniform(0.2, 1.0)) for _ in range(3)]
+        if arm_gap(np.array([x]), np.array([y]), obstacles)[0] <= margin:
+            continue
+        table = np.array([[9.0, *np.ravel(obstacles)]])  # a leading column, as a scenario table's task has
+        clear = collision.sweep_is_clear_scalar(
+            x, y, u1, u2, 1.0, table, 0, 1, 3, margin, r_low, r_high, L1, L2
+        )
+        t = np.linspace(0.0, 1.0, 4001)
+        px, py = x + u1 * t, y + u2 * t
+        inside = ((np.hypot(px, py) > r_low) & (np.hypot(px, py) < r_high)).all()
+        gap = arm_gap(px[np.hypot(px, py) < L1 + L2], py[np.hypot(px, py) < L1 + L2], obstacles).min()
+        if not inside or gap <= margin:
+            assert not clear, (x, y, u1, u2, obstacles)
+        elif gap > margin + 0.05:
+            assert clear, (x, y, u1, u2, obstacles)
+        verdicts[clear] += 1
+    assert min(verdicts.values()) >= 20  # both verdicts were exercised

@@ -430,3 +430,16 @@ def test_observation_direction_and_empty_slots_and_the_first_steps_metrics():
         _, _, _, _, info = env.step(np.array([0.3, -0.4]))
         clearances.append(info["clearance"])
     assert info["episode_min_clearance"] == pytest.approx(min(clearances), abs=1e-12)
+
+
+def test_a_transition_refuses_a_non_finite_action_in_any_row_of_a_batch():
+    from arm_nav_env import core
+
+    params = core.EnvParams(scenario="paper-ex1")
+    state = core.initial(params, ["paper-ex1"] * 3, np.random.default_rng(0))
+    for row in range(3):
+        actions = np.zeros((3, 2))
+        actions[row, 1] = np.inf
+        with pytest.raises(ValueError, match=rf"actions\[{row}\] = \[0.0, inf\]"):
+            core.transition(params, state, actions)
+    assert core.transition(params, state, np.zeros((3, 2)))[1].reward == pytest.approx([-0.01] * 3)

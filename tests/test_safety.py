@@ -203,3 +203,102 @@ def test_the_env_wrapper_filters_with_the_envs_own_state_and_reports_it():
     assert any(seen) and "collision" not in reasons
     with pytest.raises(ValueError, match="wraps TwoLinkArmObstacles-v0"):
         SafetyFilterWrapper(gym.make("CartPole-v1"))
+
+
+def test_the_qp_finds_the_nearest_feasible_velocity_a_dense_search_finds():
+    # An independent oracle: the nearest feasible point of a fine grid over the disk |u| <= v_max. The exact
+    # optimum is feasible and at least as near as every grid point; the grid's best lies within a cell of it.
+    v_max, step = 2.0, 0.01
+    axis = np.arange(-v_max, v_max + step / 2, step)
+    grid = np.stack(np.meshgrid(axis, axis), axis=-1).reshape(-1, 2)
+    grid = grid[np.hypot(*grid.T) <= v_max]
+    rng = np.random.default_rng(3)
+    solved = 0
+    for _ in range(80):
+        count = int(rng.integers(1, 4))
+        gradients = rng.normal(size=(count, 2))
+        bounds = rng.uniform(-1.5, 0.6, count)
+        want = rng.normal(size=2) * 1.6
+        u = np.array(closest_feasible_scalar(want[0], want[1], gradients, bounds, count, v_max))
+        feasible = grid[(grid @ gradients.T >= bounds).all(axis=1)]
+        if len(feasible) < 20:  # empty or a sliver the grid cannot resolve
+            continue
+        solved += 1
+        best_on_grid = np.hypot(*(feasible - want).T).min()
+        assert np.hypot(*u) <= v_max * (1 + 1e-9)
+        assert (gradients @ u >= bounds - 1e-9).all()
+        assert np.hypot(*(u - want)) <= best_on_grid + 1e-9
+        assert best_on_grid <= np.hypot(*(u - want)) + 2 * step
+    assert solved >= 50
+
+
+def test_the_filters_velocity_is_the_action_clipped_to_norm_one_times_v_max():
+    from arm_nav_env.safety import _velocity_of
+
+    assert _velocity_of(3.0, 4.0, 2.0) == pytest.approx((1.2, 1.6))  # |a| = 5: clipped to the unit circle
+    assert _velocity_of(0.3, -0.4, 2.0) == pytest.approx((0.6, -0.8))  # inside: scaled by v_max only
+    assert _velocity_of(0.0, -1.5, 0.5) == pytest.approx((0.0, -0.5))
+
+
+def test_the_barriers_are_each_obstacles_link_clearances_less_the_margin_then_the_singular_distance():
+    from arm_nav_env.safety import barriers_scalar
+
+    params = FilterParams(margin=0.05, singularity_spare=0.05)
+    obstacles = ((9.0, 4.0, 0.6), (-2.0, 10.0, 0.8), (3.0, -9.0, 0.5))
+    table = np.zeros((1, core.TASK.size + 3 * core.OBSTACLE.size))
+    table[0, core.TASK.index.obstacle_count] = 3
+    table[0, core.TASK.size :] = np.ravel(obstacles)
+    x, y = 7.0, 5.0
+    out = np.empty(7)
+    assert barriers_scalar(x, y, table, 0, params.constants(), out) == 7
+    ex, ey = (float(v[0]) for v in elbow_of(np.array([x]), np.array([y])))
+    for k, (ox, oy, r) in enumerate(obstacles):
+        assert out[2 * k] == pytest.approx(segment_gap(0.0, 0.0, ex, ey, ox, oy, r) - 0.05, abs=1e-9)
+        assert out[2 * k + 1] == pytest.approx(segment_gap(x, y, ex, ey, ox, oy, r) - 0.05, abs=1e-9)
+    # R0 = l2 |sin θ2| from the law of cosines at |P|, less the env's margin 0.25 and the spare 0.05.
+    cos2 = (L1**2 + L2**2 - (x * x + y * y)) / (2 * L1 * L2)
+    assert out[6] == pytest.approx(L2 * math.sqrt(1 - cos2**2) - 0.30, abs=1e-9)
+
+
+def test_the_filter_removes_the_part_of_an_action_that_breaks_the_barrier_and_keeps_the_rest():
+    # The filter's answer against the QP worked out here from an independent gradient: central differences
+    # of the dense link clearance (test_collision's kinematics), on an arm with v_max = 2.
+    start = (8.0, -5.0)
+    ex, ey = (float(v[0]) for v in elbow_of(np.array([start[0]]), np.array([start[1]])))
+    mx, my = (ex + start[0]) / 2, (ey + start[1]) / 2
+    length = math.hypot(start[0] - ex, start[1] - ey)
+    nx, ny = -(start[1] - ey) / length, (start[0] - ex) / length
+    obstacle = (mx + 0.65 * nx, my + 0.65 * ny, 0.5)  # 0.15 m from link 2's middle
+    params = EnvParams(v_max=2.0, scenario=Scenario(start=start, target=(-3.0, -3.0), obstacles=(obstacle,)),
+                       enforce_assumption_1=False)  # fmt: skip
+    state = core.initial_at(params, [params.scenario])
+    filter_params = FilterParams.of_env(params, gamma=0.3, margin=0.05)
+
+    def link2_gap(px, py):
+        ex, ey = elbow_of(np.array([px]), np.array([py]))
+        return float(segment_gap(px, py, ex[0], ey[0], *obstacle))
+
+    step = 1e-5
+    gradient = np.array(
+        [
+            (link2_gap(start[0] + step, start[1]) - link2_gap(start[0] - step, start[1])) / (2 * step),
+            (link2_gap(start[0], start[1] + step) - link2_gap(start[0], start[1] - step)) / (2 * step),
+        ]
+    )
+    h = link2_gap(*start) - 0.05
+    bound = -0.3 * h / 0.1  # ∇h·u ≥ −γ h / dt
+    want = -2.0 * gradient / np.linalg.norm(gradient)  # full speed straight into the obstacle's side
+    want = want + 0.5 * np.array([-gradient[1], gradient[0]]) / np.linalg.norm(gradient)
+    want *= 2.0 / np.linalg.norm(want)
+    assert gradient @ want < bound  # the wanted step breaks the barrier condition
+    expected = want + (bound - gradient @ want) / (gradient @ gradient) * gradient  # its projection
+    positions = state.arm[:, [core.ARM.index.x, core.ARM.index.y]]
+    filtered, moved = filter_actions(filter_params, state.batch.table, positions, [want / 2.0])
+    velocity = filtered[0].astype(np.float64) * 2.0
+    # The exact check may shrink the linearised optimum a few times by 0.75: same direction, 42-100 % of it.
+    cosine = velocity @ expected / (np.linalg.norm(velocity) * np.linalg.norm(expected))
+    assert cosine > 0.9995
+    assert (
+        0.42 * np.linalg.norm(expected) <= np.linalg.norm(velocity) <= np.linalg.norm(expected) * (1 + 1e-6)
+    )
+    assert moved[0] > 0.1
