@@ -37,6 +37,16 @@ def segment_gap(ax, ay, bx, by, cx, cy, radius):
     return np.hypot(ax + s * dx - cx, ay + s * dy - cy) - radius
 
 
+def beside_link2(start, clearance, radius=0.5):
+    """``(obstacle, outward normal)``: a disk of ``radius`` ``clearance`` from the middle of link 2 of the arm
+    at ``start``, on the side the normal points to (the elbow from :func:`elbow_of`)."""
+    ex, ey = (float(v[0]) for v in elbow_of(np.array([start[0]]), np.array([start[1]])))
+    mx, my = (ex + start[0]) / 2, (ey + start[1]) / 2
+    length = math.hypot(start[0] - ex, start[1] - ey)
+    nx, ny = -(start[1] - ey) / length, (start[0] - ex) / length
+    return (mx + (radius + clearance) * nx, my + (radius + clearance) * ny, radius), (nx, ny)
+
+
 def arm_gap(px, py, obstacles):
     """Smallest clearance of both links over all obstacles, for end-effector points (any shape)."""
     ex, ey = elbow_of(px, py)

@@ -13,7 +13,7 @@ import pytest
 from extras import examples, needs
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from test_collision import L1, L2, elbow_of, segment_gap
+from test_collision import L1, L2, beside_link2, elbow_of, segment_gap
 
 import arm_nav_env  # noqa: F401
 from arm_nav_env import core
@@ -264,11 +264,7 @@ def test_the_filter_removes_the_part_of_an_action_that_breaks_the_barrier_and_ke
     # The filter's answer against the QP worked out here from an independent gradient: central differences
     # of the dense link clearance (test_collision's kinematics), on an arm with v_max = 2.
     start = (8.0, -5.0)
-    ex, ey = (float(v[0]) for v in elbow_of(np.array([start[0]]), np.array([start[1]])))
-    mx, my = (ex + start[0]) / 2, (ey + start[1]) / 2
-    length = math.hypot(start[0] - ex, start[1] - ey)
-    nx, ny = -(start[1] - ey) / length, (start[0] - ex) / length
-    obstacle = (mx + 0.65 * nx, my + 0.65 * ny, 0.5)  # 0.15 m from link 2's middle
+    obstacle, _ = beside_link2(start, 0.15)
     params = EnvParams(v_max=2.0, scenario=Scenario(start=start, target=(-3.0, -3.0), obstacles=(obstacle,)),
                        enforce_assumption_1=False)  # fmt: skip
     state = core.initial_at(params, [params.scenario])

@@ -18,7 +18,7 @@ import pytest
 from extras import examples
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from test_collision import L1, L2, elbow_of
+from test_collision import L1, L2, beside_link2, elbow_of
 
 import arm_nav_env  # noqa: F401
 from arm_nav_env.collision import CONTACT_TOLERANCE
@@ -149,20 +149,11 @@ def test_an_accepted_start_can_be_held_and_the_planners_first_step_from_it_is_sa
 
 
 def test_the_contact_tolerance_is_the_acceptance_rule():
-    # Link 2 points along +x from the elbow at (6, 0)... placed 0.5·tolerance and 2·tolerance off its side.
-    start = (6.0, 6.0)  # elbow (6, 0) for l1 = l2 = 6 on the paper's branch? measured below instead
-    ex, ey = (float(v[0]) for v in elbow_of(np.array([start[0]]), np.array([start[1]])))
-    mx, my = (ex + start[0]) / 2, (ey + start[1]) / 2
-    length = math.hypot(start[0] - ex, start[1] - ey)
-    nx, ny = -(start[1] - ey) / length, (start[0] - ex) / length
-    r = 0.5
+    # An obstacle half a tolerance, then three tolerances, off the side of link 2's middle.
+    start = (6.0, 6.0)
 
     def at(clearance):
-        return Scenario(
-            start=start,
-            target=(-3.0, -3.0),
-            obstacles=((mx + (r + clearance) * nx, my + (r + clearance) * ny, r),),
-        )
+        return Scenario(start=start, target=(-3.0, -3.0), obstacles=(beside_link2(start, clearance)[0],))
 
     with pytest.raises(ValueError, match=r"scenario\.start=.*contact tolerance 1e-09 m"):
         gym.make(
@@ -226,11 +217,7 @@ def test_filter_actions_clips_huge_actions_sends_float32_and_stops_an_arm_within
     from arm_nav_env.safety import FilterParams, filter_actions
 
     start = (8.0, -5.0)
-    ex, ey = (float(v[0]) for v in elbow_of(np.array([start[0]]), np.array([start[1]])))
-    mx, my = (ex + start[0]) / 2, (ey + start[1]) / 2
-    length = math.hypot(start[0] - ex, start[1] - ey)
-    nx, ny = -(start[1] - ey) / length, (start[0] - ex) / length
-    obstacle = (mx + 0.51 * nx, my + 0.51 * ny, 0.5)  # 0.01 m from link 2's middle
+    obstacle, (nx, ny) = beside_link2(start, 0.01)
     params = core.EnvParams(scenario=Scenario(start=start, target=(-3.0, -3.0), obstacles=(obstacle,)),
                             enforce_assumption_1=False)  # fmt: skip
     state = core.initial_at(params, [params.scenario])
