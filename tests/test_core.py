@@ -443,3 +443,13 @@ def test_a_transition_refuses_a_non_finite_action_in_any_row_of_a_batch():
         with pytest.raises(ValueError, match=rf"actions\[{row}\] = \[0.0, inf\]"):
             core.transition(params, state, actions)
     assert core.transition(params, state, np.zeros((3, 2)))[1].reward == pytest.approx([-0.01] * 3)
+
+
+def test_an_action_of_norm_between_one_and_two_is_clipped_to_v_max():
+    from arm_nav_env import core
+
+    params = core.EnvParams(scenario="paper-sim1", v_max=2.0)
+    state = core.initial(params, ["paper-sim1"], np.random.default_rng(0))
+    after, _ = core.transition(params, state, np.array([[0.9, 1.2]]))  # |a| = 1.5
+    assert after.path_length[0] == pytest.approx(2.0 * 0.1)  # v_max dt, not 1.5 v_max dt
+    assert (after.x[0] - 6.0, after.y[0] - 7.0) == pytest.approx((0.12, 0.16))

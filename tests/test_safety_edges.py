@@ -233,3 +233,15 @@ def test_filter_actions_clips_huge_actions_sends_float32_and_stops_an_arm_within
     # clearance, so only standing still is certain.
     stopped, moved = filter_actions(filter_params, table, positions, away, np.array([1e-3]))
     assert stopped.tolist() == [[0.0, 0.0]] and moved[0] == pytest.approx(1.0)
+
+
+def test_the_filter_stops_an_arm_it_cannot_place_and_leaves_a_non_finite_action_for_the_env_to_refuse():
+    from arm_nav_env import core
+    from arm_nav_env.safety import FilterParams, filter_actions
+
+    table = np.zeros((2, core.TASK.size + core.OBSTACLE.size))
+    filtered, _ = filter_actions(
+        FilterParams(), table, [[np.nan, 1.0], [8.0, -5.0]], [[0.5, 0.5], [np.nan, 0.2]]
+    )
+    assert filtered[0].tolist() == [0.0, 0.0]  # where the arm is, is unknown: only stopping is certain
+    assert np.isnan(filtered[1, 0]) and filtered[1, 1] == pytest.approx(0.2)  # the env names it
