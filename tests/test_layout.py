@@ -1,6 +1,7 @@
 """The one declaration of the layouts and everything derived from it: indices, space bounds, unpacking,
 the goal env's slice, constants, reward terms, info keys and the docstring tables."""
 
+import math
 import re
 
 import numpy as np
@@ -124,9 +125,8 @@ def test_reward_weights_and_rows_follow_the_reward_terms():
     _, reward, *_, info = env.step(np.array([0.6, 0.0], dtype=np.float32))
     assert info["reward_time"] == -0.25
     assert info["reward_control"] == pytest.approx(-0.5 * 0.36)
-    assert info["reward_progress"] == pytest.approx(
-        info["episode_path_length"] * 0 + (13.153 - info["distance"]), abs=2e-3
-    )
+    # Progress: the start's distance to the target, |(8, −6) − (6, 7)| = √173, less the distance after.
+    assert info["reward_progress"] == pytest.approx(math.sqrt(173.0) - info["distance"], abs=1e-9)
     assert reward == pytest.approx(sum(info[f"reward_{name}"] for name in REWARD.names))
 
 
@@ -157,4 +157,4 @@ def test_the_docstring_tables_are_the_declaration():
     arguments = _doc_table("Arguments", 3)
     assert [row[0].strip("`") for row in arguments][:3] == ["scenario", "l1", "l2"]
     assert dict((row[0], row[1]) for row in arguments)["`max_obstacles`"] == "`8`"
-    assert "|" in tables.markdown_table(("a",), [("x | y",)]).splitlines()[2].replace("\\|", "")
+    assert tables.markdown_table(("a",), [("x | y",)]).splitlines()[2] == "| x \\| y |"  # a cell's | escaped
