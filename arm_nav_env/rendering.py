@@ -42,6 +42,21 @@ TRAIL = (120, 130, 200)
 TEXT = (40, 44, 52)
 
 
+OFFSCREEN_DRIVERS = ("offscreen", "dummy")
+"""SDL video drivers that show nothing: ``human`` mode draws there without waiting for real time."""
+
+
+def headless() -> bool:
+    """A Linux machine with no display to open a window on (and no SDL driver chosen by the user)."""
+    return (
+        os.name == "posix"
+        and os.uname().sysname == "Linux"
+        and not os.environ.get("DISPLAY")
+        and not os.environ.get("WAYLAND_DISPLAY")
+        and not os.environ.get("SDL_VIDEODRIVER")
+    )
+
+
 class ArmRenderer:
     """Draws frames for one env. ``draw`` returns an ``(H, W, 3)`` uint8 array in rgb_array mode."""
 
@@ -64,6 +79,10 @@ class ArmRenderer:
         if render_mode == "human":
             # Only the display, not pygame.init(): the mixer would probe audio devices.
             # rgb_array needs no display at all, so it works headless without SDL warnings.
+            if headless():
+                # SDL would probe Wayland first and print "XDG_RUNTIME_DIR is invalid" before falling
+                # back to drawing offscreen; go there directly, and skip the real-time wait nobody sees.
+                os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
             pygame.display.init()
             self.window = pygame.display.set_mode((size, size))
             pygame.display.set_caption("TwoLinkArmObstacles-v0")
@@ -147,7 +166,8 @@ class ArmRenderer:
             self.window.blit(surface, (0, 0))
             pygame.event.pump()
             pygame.display.flip()
-            self.clock.tick(self.fps)
+            if pygame.display.get_driver() not in OFFSCREEN_DRIVERS:
+                self.clock.tick(self.fps)
             return None
         return np.transpose(np.array(pygame.surfarray.pixels3d(surface)), axes=(1, 0, 2)).copy()
 

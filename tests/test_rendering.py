@@ -1,5 +1,6 @@
 """Rendering: frames show what the world-to-screen mapping says, videos decode, rollout writes files."""
 
+import os
 import subprocess
 import sys
 
@@ -199,3 +200,27 @@ def test_pygame_is_pygame_ce_alone_and_gymnasiums_renderers_share_it():
     assert ours.render().shape == (600, 600, 3) and theirs.render().shape == (400, 600, 3)
     ours.close()
     theirs.close()
+
+
+def test_human_mode_on_a_headless_machine_draws_offscreen_silently_and_without_waiting():
+    # SDL alone would probe Wayland first and print "error: XDG_RUNTIME_DIR is invalid" on stderr, then
+    # tick at 1/dt fps for nobody: 20 steps at dt = 0.1 s would take 2 s.
+    script = (
+        "import time, gymnasium as gym, arm_nav_env, pygame\n"
+        "env = gym.make('TwoLinkArmObstacles-v0', scenario='paper-ex1', render_mode='human')\n"
+        "env.reset(seed=0)\n"
+        "start = time.perf_counter()\n"
+        "for _ in range(20): env.step([0.0, 0.0])\n"
+        "print(pygame.display.get_driver(), time.perf_counter() - start < 1.0)\n"
+    )
+    bare = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER", "XDG_RUNTIME_DIR")
+    }
+    result = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, env=bare, timeout=300
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ["offscreen", "True"]
+    assert "XDG_RUNTIME_DIR" not in result.stderr and result.stderr == "", result.stderr
