@@ -139,7 +139,7 @@ class GoalRewards:
         collision or singularity; batched over the goals' leading axes (``info``: a dict or an array of them).
         A NaN goal is never reached."""
         reached, failed = self._reached_and_failed(achieved_goal, desired_goal, info)
-        return -(~reached).astype(np.float64) - self.failure_penalty * failed
+        return np.where(reached, 0.0, -1.0) - self.failure_penalty * failed  # 0.0, never −0.0
 
     def compute_terminated(
         self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any
