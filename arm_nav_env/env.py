@@ -148,6 +148,8 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode: ``(observation, info)``. ``seed`` seeds the random scenarios;
+        ``options={"scenario": spec}`` sets this episode's scenario (validated before anything changes)."""
         super().reset(seed=seed)
         options = core.reset_options(options)
         spec = options.get("scenario", self.params.scenario)
@@ -160,6 +162,8 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         return obs, info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
+        """Hold ``action`` for ``dt``: ``(observation, reward, terminated, truncated, info)``. A non-finite
+        action raises ``ValueError``; stepping an ended episode raises ``ResetNeeded``."""
         state = self._require_reset()
         if self._ended:
             reason = state.termination_reason(0) or "truncated"

@@ -33,39 +33,28 @@ def test_ci_runs_the_readme_rllib_test_command_on_the_gymnasium_ray_pins():
 def _generator():
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location(
-        "readme_tables", README.parent / "docs/_scripts/readme_tables.py"
-    )
+    spec = importlib.util.spec_from_file_location("generated", README.parent / "docs/_scripts/generated.py")
     script = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(script)
     return script
 
 
-def _block(script, name):
-    start, end = script.markers(name)
-    return README.read_text(encoding="utf-8").split(start)[1].split(end)[0].strip()
-
-
-def test_the_readme_layout_table_lists_every_module_with_its_docstring_job():
+def test_the_design_page_lists_every_module_with_its_docstring_job():
     script = _generator()
     listed = [
         tuple(cell.strip() for cell in line.split(" | ")[:2])
-        for line in _block(script, "layout").splitlines()[2:]
+        for line in script.block(README.parent / "docs/design.md", "layout").splitlines()[2:]
     ]
-    assert listed == [
-        (f"| {module}", job) for module, job, _ in script.rows()
-    ]  # sizes may drift; names may not
+    assert listed == [(f"| {module}", job) for module, job, _ in script.rows()]
     assert (
         "| `arm_nav_env/core/layout.py`",
         script.job(README.parent / "arm_nav_env/core/layout.py"),
     ) in listed
 
 
-def test_the_readme_reward_and_info_tables_are_the_declarations():
-    script = _generator()
-    generated = script.tables()
-    for name in ("rewards", "info"):
-        assert _block(script, name) == generated[name], (
-            f"run python docs/_scripts/readme_tables.py --write ({name})"
-        )
-    assert "| `reward_collision`   | 50" in _block(script, "rewards")  # the default weight, in numbers
+def test_the_env_page_holds_the_declarations_reward_and_info_tables():
+    from arm_nav_env.core import tables
+
+    page = _generator().block(README.parent / "docs/env.md", "env-reference")
+    assert tables.reward_table() in page and tables.info_table() in page
+    assert "| `reward_collision`   | 50" in page  # the default weight, in numbers

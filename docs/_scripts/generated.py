@@ -1,24 +1,38 @@
-"""The README's generated tables: the project's layout (each package and module, its job, the first
-sentence of its docstring, and its size), the reward terms and the info entries (from the core's
-declaration). ``--write`` puts each into the README between its markers; without it, they are printed.
+"""Every generated block of the README and the docs pages, written from the code and the committed results,
+never by hand: the env reference (from the env docstrings and the core's declaration), the scenario families,
+the results tables (from each results folder's ``results.json``) and the project's layout.
 
-    python docs/_scripts/readme_tables.py [--write]
+``--write`` puts each block into its file between its markers; ``--check`` exits with status 1 naming every
+block that differs (``tests/test_docs.py`` runs the same check); with neither, the blocks are printed.
+
+    python docs/_scripts/generated.py [--write | --check]
 """
 
 from __future__ import annotations
 
 import argparse
 import ast
+import inspect
+import json
+import math
 import re
+import sys
+from collections.abc import Callable, Sequence
+from functools import cache
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("arm_nav_env", "arm_nav_env/core", "arm_nav_harness", "baselines", "train", "app")
+FAMILY_SETS = ("random", "clutter", "near-start", "tiny", "unassumed")
 
 
 def markers(name: str) -> tuple[str, str]:
-    """The README's start and end markers of the table ``name``."""
-    return f"<!-- {name}:start (docs/_scripts/readme_tables.py --write) -->", f"<!-- {name}:end -->"
+    """The start and end markers of the block ``name``."""
+    return f"<!-- {name}:start (docs/_scripts/generated.py --write) -->", f"<!-- {name}:end -->"
+
+
+# ---- the project's layout -------------------------------------------------------------------------------
 
 
 def job(path: Path) -> str:
@@ -51,28 +65,198 @@ def layout_table() -> str:
     return "\n".join(lines)
 
 
-def tables() -> dict[str, str]:
-    """Every generated table of the README, by marker name."""
-    from arm_nav_env.core import tables as core_tables
+# ---- the env reference ----------------------------------------------------------------------------------
 
-    return {"layout": layout_table(), "rewards": core_tables.reward_table(), "info": core_tables.info_table()}
+
+def env_reference(env_id: str = "TwoLinkArmObstacles-v0") -> str:
+    """Gymnasium's env page: a header table of the spaces and the ``make`` call, then the env's docstring."""
+    import gymnasium as gym
+
+    import arm_nav_env  # noqa: F401  (registers the ids)
+
+    env = gym.make(env_id)
+    unwrapped = env.unwrapped
+    space = env.observation_space
+    observation = (
+        f"`Box(low, high, {space.shape}, {space.dtype})`"
+        if isinstance(space, gym.spaces.Box)
+        else f"`Dict({', '.join(f'{k}: Box{v.shape}' for k, v in space.spaces.items())})`"
+    )
+    header = [
+        "| | |",
+        "|---|---|",
+        f"| Action Space | `{env.action_space}` |",
+        f"| Observation Space | {observation} |",
+        f'| import | `gymnasium.make("{env_id}")` |',
+        f"| Vector env | `{type(gym.make_vec(env_id, 2, vectorization_mode='vector_entry_point').unwrapped).__name__}` "
+        f'(`gymnasium.make_vec("{env_id}", N, vectorization_mode="vector_entry_point")`) |',
+        f"| Class | `{type(unwrapped).__module__}.{type(unwrapped).__name__}` |",
+    ]
+    env.close()
+    body = inspect.cleandoc(type(unwrapped).__doc__ or "")
+    return "\n".join(header) + "\n\n" + body
+
+
+# ---- scenario families ----------------------------------------------------------------------------------
+
+
+def families_table() -> str:
+    """The scenario families: name, rules, what differs from ``random``, Assumption 1."""
+    from arm_nav_env.scenario import FAMILIES
+
+    lines = ["| family | obstacles | differs from `random` in | Assumption 1 |", "|---|---|---|---|"]
+    for family in FAMILIES.values():
+        changes = ", ".join(f"`{k}={v!r}`" for k, v in family.changes.items()) or "—"
+        rule = "honoured" if family.assumption_1 else "lifted (`enforce_assumption_1=False`)"
+        lines.append(
+            f"| `{family.name}` | {family.description.replace('|', chr(92) + '|')} | {changes} | {rule} |"
+        )
+    return "\n".join(lines)
+
+
+# ---- results --------------------------------------------------------------------------------------------
+
+
+@cache
+def results(folder: str) -> dict[str, Any]:
+    """``docs/<folder>/results.json``, as ``arm-nav compare`` wrote it."""
+    return json.loads((ROOT / "docs" / folder / "results.json").read_text(encoding="utf-8"))
+
+
+def _percent(metric: dict[str, float] | None, interval: bool = True) -> str:
+    if metric is None or not math.isfinite(metric["value"]):
+        return "—"
+    digits = 2 if 0 < 100 * metric["high"] < 1 else 1  # 0 of 10,000 has the interval [0, 0.04]
+    value = f"{100 * metric['value']:.1f}"
+    return f"{value} [{100 * metric['low']:.1f}, {100 * metric['high']:.{digits}f}]" if interval else value
+
+
+def _ratio(metric: dict[str, float] | None) -> str:
+    return "—" if metric is None or not math.isfinite(metric["value"]) else f"{metric['value']:.2f}"
+
+
+def outcome_table(folder: str) -> str:
+    """The whole ``table.md`` that ``arm-nav compare`` writes beside ``results.json``."""
+    from app.reports import markdown_table
+
+    data = results(folder)
+    return markdown_table(data["results"], data["ceiling"])
+
+
+def ceiling_table(folder: str, sets: Sequence[str] = FAMILY_SETS) -> str:
+    """Per family and policy: success among solvable scenarios and collisions (%, 95% intervals), stalls,
+    time over the planner's optimal time (median, p90) and the filter's share of changed steps."""
+    data = results(folder)
+    lines = [
+        "| family (solvable / scenarios) | policy | success among solvable % | collision % | stalled % | "
+        "time / optimal: median | p90 | filter interventions % |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for set_name in sets:
+        ceiling = data["ceiling"][set_name]
+        label = f"{set_name} ({ceiling['solvable']:,} / {ceiling['scenarios']:,})"
+        for policy, per_set in data["results"].items():
+            s = per_set[set_name]
+            interventions = f"{100 * s['intervention_rate']['value']:.1f}" if s["interventions"] else "—"
+            lines.append(
+                f"| {label} | {policy} | {_percent(s['success_among_solvable_rate'])} | "
+                f"{_percent(s['collision_rate'])} | {_percent(s['stalled_rate'], interval=False)} | "
+                f"{_ratio(s.get('time_ratio_median'))} | {_ratio(s.get('time_ratio_p90'))} | {interventions} |"
+            )
+            label = ""
+    return "\n".join(lines)
+
+
+def headline_table(folder: str = "compare") -> str:
+    """The README's one table: per family, each policy's success among solvable scenarios, collisions and
+    median time over the optimal time."""
+    data = results(folder)
+    policies = list(data["results"])
+    lines = [
+        "| family (solvable) | " + " | ".join(f"`{p}`" for p in policies) + " |",
+        "|---|" + "---|" * len(policies),
+    ]
+    for set_name in FAMILY_SETS:
+        ceiling = data["ceiling"][set_name]
+        cells = []
+        for policy in policies:
+            s = data["results"][policy][set_name]
+            cells.append(
+                f"{_percent(s['success_among_solvable_rate'], False)} / {_percent(s['collision_rate'], False)}"
+                f" / {_ratio(s.get('time_ratio_median'))}×"
+            )
+        lines.append(
+            f"| {set_name} ({ceiling['solvable']}/{ceiling['scenarios']}) | " + " | ".join(cells) + " |"
+        )
+    return "\n".join(lines)
+
+
+def command_of(folder: str) -> str:
+    """The command that wrote ``docs/<folder>``, as ``results.json`` records it, with machine paths cut."""
+    command = results(folder)["meta"]["command"]
+    return re.sub(r"\S*/train/models/ppo(\+filter)?", r"ppo-plain\1", command)
+
+
+# ---- where each block goes ------------------------------------------------------------------------------
+
+BLOCKS: dict[tuple[str, str], Callable[[], str]] = {
+    ("README.md", "headline"): headline_table,
+    ("docs/env.md", "env-reference"): env_reference,
+    ("docs/scenarios.md", "families"): families_table,
+    ("docs/results.md", "compare-ceiling"): lambda: ceiling_table("compare"),
+    ("docs/results.md", "compare-outcomes"): lambda: outcome_table("compare"),
+    ("docs/results.md", "ceiling-1000"): lambda: ceiling_table("ceiling-1000"),
+    ("docs/results.md", "filter-10000"): lambda: ceiling_table("filter-10000"),
+    ("docs/results.md", "learned-1000"): lambda: ceiling_table("learned-1000"),
+    ("docs/design.md", "layout"): layout_table,
+}
+"""``(file, block name)`` -> the function that writes the block."""
+
+
+def block(path: Path, name: str) -> str:
+    """The block ``name`` as it stands in ``path``."""
+    start, end = markers(name)
+    text = path.read_text(encoding="utf-8")
+    if start not in text or end not in text:
+        raise ValueError(f"{path.relative_to(ROOT)} has no block {name!r} (markers {start} … {end})")
+    return text.split(start)[1].split(end)[0].strip()
+
+
+def stale() -> list[str]:
+    """``file: block`` for each block that differs from what its function writes."""
+    return [
+        f"{file}: {name}" for (file, name), write in BLOCKS.items() if block(ROOT / file, name) != write()
+    ]
+
+
+def write_all() -> None:
+    """Replace every block with what its function writes."""
+    for (file, name), write in BLOCKS.items():
+        path = ROOT / file
+        start, end = markers(name)
+        before, rest = path.read_text(encoding="utf-8").split(start)
+        path.write_text(f"{before}{start}\n{write()}\n{end}{rest.split(end)[1]}", encoding="utf-8")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--write", action="store_true", help="replace the README's generated tables")
-    generated = tables()
-    if not parser.parse_args().write:
-        print("\n\n".join(generated.values()))
-        return
-    readme = ROOT / "README.md"
-    text = readme.read_text(encoding="utf-8")
-    for name, table in generated.items():
-        start, end = markers(name)
-        before, rest = text.split(start)
-        text = f"{before}{start}\n{table}\n{end}{rest.split(end)[1]}"
-    readme.write_text(text, encoding="utf-8")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--write", action="store_true", help="replace every generated block")
+    mode.add_argument("--check", action="store_true", help="exit 1 if a block differs from what is generated")
+    arguments = parser.parse_args()
+    if arguments.write:
+        write_all()
+    elif arguments.check:
+        differing = stale()
+        if differing:
+            sys.exit(
+                "stale generated blocks (python docs/_scripts/generated.py --write):\n" + "\n".join(differing)
+            )
+    else:
+        for (file, name), write in BLOCKS.items():
+            print(f"## {file}: {name}\n\n{write()}\n")
 
 
 if __name__ == "__main__":
+    sys.path.insert(0, str(ROOT))
     main()
