@@ -11,7 +11,7 @@ from gymnasium import spaces
 
 from arm_nav_env import core
 from arm_nav_env.core import EnvParams, ScenarioSpec, tables
-from arm_nav_env.scenario import Scenario
+from arm_nav_env.scenario import RandomScenarioConfig, Scenario
 from arm_nav_env.shell import ArmNavShell
 
 
@@ -74,7 +74,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
     The end-effector at the scenario's start with the paper's initial joint
     angles θ1(0), θ2(0). With `scenario="random"` each reset draws a scenario
     from the env's `np_random`: start and target in the singularity-free
-    annulus at least 4 m apart, 1 to 4 obstacles (radius 0.4–1 m) that satisfy
+    annulus at least {{start_target_distance}} m apart, {{random_obstacles}} obstacles (radius {{random_radius}} m) that satisfy
     Assumption 1 (`|o| > l1 + r`), one of them blocking the straight path.
 
     ## Episode End
@@ -85,8 +85,8 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
     says which (0 while running, 1 success, 2 collision, 3 singularity:
     `arm_nav_env.TERMINATION_REASONS[code]`), and `info["termination_reason"]`
     names it once the episode has terminated (the key is absent before, so a
-    vectorised info never holds an array of `None`). Truncates after `max_episode_steps` = 1000 steps (100 s at
-    `dt = 0.1`; `gym.make`'s TimeLimit uses the same number): the paper's
+    vectorised info never holds an array of `None`). Truncates after `max_episode_steps` = {{max_episode_steps}} steps ({{episode_seconds}} s at
+    `dt = {{dt}}`; `gym.make`'s TimeLimit uses the same number): the paper's
     controller slows exponentially and needs about `(D0/|v0|) ln(D0/r_T)`
     seconds, 55 s for Table I. Stepping an ended episode without `reset()`
     raises `ResetNeeded`.
@@ -234,6 +234,19 @@ def _signature() -> inspect.Signature:
     return inspect.Signature(parameters)
 
 
+def _prose_defaults() -> dict[str, str]:
+    rules, params = RandomScenarioConfig(), EnvParams()
+    low, high = rules.obstacle_radius
+    return {
+        "start_target_distance": f"{rules.min_start_target_distance:g}",
+        "random_obstacles": f"{params.min_random_obstacles} to {params.max_random_obstacles}",
+        "random_radius": f"{low:g}–{high:g}",
+        "max_episode_steps": str(params.max_episode_steps),
+        "episode_seconds": f"{params.max_episode_steps * params.dt:g}",
+        "dt": f"{params.dt:g}",
+    }
+
+
 TwoLinkArmObstaclesEnv.__init__.__signature__ = _signature()  # type: ignore[attr-defined]
 TwoLinkArmObstaclesEnv.__doc__ = (
     tables.fill_doc(
@@ -246,3 +259,5 @@ TwoLinkArmObstaclesEnv.__doc__ = (
     .replace("{{head_size}}", str(core.OBSERVATION_HEAD.size))
     .replace("{{slot_size}}", str(core.OBSERVATION_SLOT.size))
 )
+for _name, _value in _prose_defaults().items():  # the defaults the prose names, from where they are set
+    TwoLinkArmObstaclesEnv.__doc__ = TwoLinkArmObstaclesEnv.__doc__.replace("{{" + _name + "}}", _value)

@@ -68,7 +68,6 @@ def test_the_generated_blocks_are_there_and_hold_the_results_json_numbers():
 
 @pytest.mark.parametrize("folder", RESULT_FOLDERS)
 def test_each_committed_table_md_is_written_from_its_results_json(folder):
-    needs("plot")  # app.reports imports matplotlib lazily only for the chart, but the app needs numpy only
     table = (DOCS / folder / "table.md").read_text(encoding="utf-8").strip()
     assert table == generator().outcome_table(folder).strip()
 
@@ -167,3 +166,12 @@ def test_the_docs_build_with_warnings_as_errors_and_every_tutorial_runs(tmp_path
     quickstart = (source / "_tutorials" / "1_quickstart.rst").read_text(encoding="utf-8")
     assert "success after 57.50 s, path 14.08 m" in quickstart  # what the tutorial printed when it ran
     assert (tmp_path / "html" / "env.html").read_text(encoding="utf-8").count("<table") >= 6
+
+
+def test_the_env_docstring_prose_names_the_defaults_where_they_are_set():
+    import arm_nav_env
+
+    doc = arm_nav_env.TwoLinkArmObstaclesEnv.__doc__
+    assert "{{" not in doc
+    assert arm_nav_env.MAX_EPISODE_STEPS == 1000 and "`max_episode_steps` = 1000 steps (100 s at\n" in doc
+    assert "at least 4 m apart, 1 to 4 obstacles (radius 0.4–1 m)" in doc
