@@ -65,6 +65,7 @@ sphinx_gallery_conf = {
     "image_scrapers": ("matplotlib",),
     "reset_modules": ("matplotlib",),
     "min_reported_time": 1,
+    "within_subsection_order": "FileNameSortKey",  # in their numbered order
 }
 
 _TABLE_ROW = re.compile(r"^\s*\|.*\|\s*$")
