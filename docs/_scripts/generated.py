@@ -75,12 +75,24 @@ def env_reference(env_id: str = "TwoLinkArmObstacles-v0") -> str:
     import arm_nav_env  # noqa: F401  (registers the ids)
 
     env = gym.make(env_id)
+    body = inspect.cleandoc(type(env.unwrapped).__doc__ or "")
+    env.close()
+    return header_table(env_id) + "\n\n" + body
+
+
+def header_table(env_id: str) -> str:
+    """Gymnasium's header table of an env page: the spaces, the ``make`` call, the vector env, the class."""
+    import gymnasium as gym
+
+    import arm_nav_env  # noqa: F401  (registers the ids)
+
+    env = gym.make(env_id)
     unwrapped = env.unwrapped
     space = env.observation_space
     observation = (
         f"`Box(low, high, {space.shape}, {space.dtype})`"
         if isinstance(space, gym.spaces.Box)
-        else f"`Dict({', '.join(f'{k}: Box{v.shape}' for k, v in space.spaces.items())})`"
+        else f"`Dict({', '.join(f'{k}: Box({v.shape}, {v.dtype})' for k, v in space.spaces.items())})`"
     )
     header = [
         "| | |",
@@ -93,8 +105,7 @@ def env_reference(env_id: str = "TwoLinkArmObstacles-v0") -> str:
         f"| Class | `{type(unwrapped).__module__}.{type(unwrapped).__name__}` |",
     ]
     env.close()
-    body = inspect.cleandoc(type(unwrapped).__doc__ or "")
-    return "\n".join(header) + "\n\n" + body
+    return "\n".join(header)
 
 
 # ---- scenario families ----------------------------------------------------------------------------------
@@ -202,6 +213,7 @@ def command_of(folder: str) -> str:
 BLOCKS: dict[tuple[str, str], Callable[[], str]] = {
     ("README.md", "headline"): headline_table,
     ("docs/env.md", "env-reference"): env_reference,
+    ("docs/env.md", "goal-header"): lambda: header_table("TwoLinkArmObstaclesGoal-v0"),
     ("docs/scenarios.md", "families"): families_table,
     ("docs/results.md", "compare-ceiling"): lambda: ceiling_table("compare"),
     ("docs/results.md", "compare-outcomes"): lambda: outcome_table("compare"),
