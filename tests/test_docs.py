@@ -87,6 +87,9 @@ def test_every_relative_link_of_a_page_exists(page):
         if re.match(r"[a-z]+:", target) or target.startswith("#"):
             continue
         path = (page.parent / target.split("#")[0]).resolve()
+        if "_tutorials" in path.parts:  # written by the build: its source is the tutorial script
+            built = path.relative_to(DOCS / "_tutorials")
+            path = DOCS / "tutorials" / ("README.rst" if built.stem == "index" else f"{built.stem}.py")
         assert path.exists(), f"{page.relative_to(ROOT)} links to {target}, which does not exist"
 
 

@@ -1,6 +1,7 @@
 """The one declaration of the layouts and everything derived from it: indices, space bounds, unpacking,
 the goal env's slice, constants, reward terms, info keys and the docstring tables."""
 
+import inspect
 import math
 import re
 
@@ -139,8 +140,8 @@ def test_info_holds_every_declared_measurement():
 
 
 def _doc_table(section: str, columns: int) -> list[tuple[str, ...]]:
-    doc = TwoLinkArmObstaclesEnv.__doc__
-    text = doc.split(f"## {section}")[1].split("\n    ## ")[0]
+    doc = inspect.cleandoc(TwoLinkArmObstaclesEnv.__doc__)  # Python 3.13 dedents docstrings itself
+    text = doc.split(f"\n## {section}")[1].split("\n## ")[0]
     rows = []
     for line in text.splitlines():
         cells = tuple(cell.strip().replace("\\|", "|") for cell in re.split(r"(?<!\\)\|", line.strip())[1:-1])
