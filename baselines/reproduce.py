@@ -19,7 +19,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.integrate import solve_ivp
 
 import arm_nav_env  # noqa: F401  (registers the env)
 from arm_nav_env.core import EnvParams
@@ -146,6 +145,8 @@ def simulate_continuous(
     sample_dt: float = 0.01,
 ) -> Run:
     """Integrate system (1) as printed under the controller until target, collision or singularity."""
+    from scipy.integrate import solve_ivp  # scipy is optional: reproduce() names its extra first
+
     l1, l2 = model.l1, model.l2
     system = _ClosedLoop(scenario, model, d_max=d_max, v0=v0, variant=variant)
     theta0 = inverse_kinematics(*scenario.start, l1, l2)
