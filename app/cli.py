@@ -57,11 +57,29 @@ def build_parser() -> argparse.ArgumentParser:
     _add_compare(commands)
     _add_rollout(commands)
     _add_scenarios(commands)
-    commands.add_parser(
-        "reproduce", help="reproduce the paper's simulations (python -m baselines.reproduce)", add_help=False
-    )
-    commands.add_parser("train", help="train PPO (python -m train.ppo)", add_help=False)
+    for name, (module, what) in DELEGATED.items():
+        commands.add_parser(name, help=f"{what} (python -m {module})", add_help=False)
     return parser
+
+
+DELEGATED = {
+    "reproduce": ("baselines.reproduce", "reproduce the paper's simulations"),
+    "train": ("train.ppo", "train PPO"),
+    "imitate": ("train.imitate", "behaviour cloning from the planner with DAgger, PPO's first stage"),
+    "curve": ("train.curve", "plot a run's checkpoints against timesteps"),
+    "zoo": ("train.zoo", "run an rl-zoo3 script with the env registered"),
+    "rllib": ("train.rllib_ppo", "train Ray RLlib PPO"),
+}
+"""Commands that are another module's command line, by name: the module and what it does. Through the
+console script they are immune to a user's own ``train.py`` or ``baselines.py`` in the working folder,
+which ``python -m`` would import instead."""
+
+
+def _delegate(name: str, argv: list[str]) -> None:
+    """Run ``DELEGATED[name]``'s ``main`` on ``argv``, its usage lines naming ``arm-nav NAME``."""
+    import importlib
+
+    importlib.import_module(DELEGATED[name][0]).main(argv, prog=f"arm-nav {name}")
 
 
 def _add_compare(commands: Any) -> None:
@@ -171,14 +189,8 @@ def _installed_defaults() -> list[str]:
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``arm-nav`` console script."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["reproduce"]:
-        from baselines.reproduce import main as reproduce_main
-
-        return reproduce_main(argv[1:], prog="arm-nav reproduce")
-    if argv[:1] == ["train"]:
-        from train.ppo import main as train_main
-
-        return train_main(argv[1:], prog="arm-nav train")
+    if argv[:1] and argv[0] in DELEGATED:
+        return _delegate(argv[0], argv[1:])
     args = build_parser().parse_args(argv)
     from arm_nav_harness.outputs import OutputBusyError, OutputExistsError
 

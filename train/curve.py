@@ -28,12 +28,12 @@ def checkpoints_in(folders: list[Path]) -> list[tuple[int, Path]]:
     )
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Command-line entry point."""
+def main(argv: list[str] | None = None, prog: str = "python -m train.curve") -> None:
+    """Command-line entry point (``arm-nav curve`` passes its own ``prog``)."""
     from arm_nav_env.extras import require
 
-    require("train", "python -m train.curve")
-    parser, args = _parse(argv)
+    require("train", prog)
+    parser, args = _parse(argv, prog)
     from arm_nav_harness.outputs import check_writable, write_text
     from baselines import LyapunovPolicy
     from train.policy import load_policy
@@ -69,10 +69,10 @@ def main(argv: list[str] | None = None) -> None:
     print(f"wrote {args.out} and {args.out.with_suffix('.csv')}")
 
 
-def _parse(argv: list[str] | None) -> tuple[argparse.ArgumentParser, argparse.Namespace]:
+def _parse(argv: list[str] | None, prog: str) -> tuple[argparse.ArgumentParser, argparse.Namespace]:
     from arm_nav_env.scenario import FAMILIES
 
-    parser = argparse.ArgumentParser(prog="python -m train.curve", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     parser.add_argument("checkpoints", type=Path, nargs="+", help="folders of ppo_<N>_steps.zip checkpoints")
     parser.add_argument(
         "--out", type=Path, required=True, help="PNG to write; the rates go to a CSV beside it"

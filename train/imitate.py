@@ -124,14 +124,14 @@ def _problem(args: Args) -> str | None:
     )
 
 
-def parse_args(argv: list[str] | None = None) -> Args:
+def parse_args(argv: list[str] | None = None, prog: str = "python -m train.imitate") -> Args:
     """:class:`Args` from the command line, checked before anything runs."""
     from train.options import parse_options
 
     return parse_options(
         Args,
         argv,
-        prog="python -m train.imitate",
+        prog=prog,
         description=__doc__.split("\n\n")[0],
         kinds={"out": Path, "hyperparams": Path},
         problem=_problem,
@@ -513,12 +513,12 @@ def _save_imitation(out: Path, model: Any, venv: Any, rows: list[dict[str, Any]]
     return out / MODEL_FILE
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Command-line entry point."""
+def main(argv: list[str] | None = None, prog: str = "python -m train.imitate") -> None:
+    """Command-line entry point (``arm-nav imitate`` passes its own ``prog``)."""
     from arm_nav_env.extras import require
 
-    require("train", "python -m train.imitate")
-    imitate(parse_args(argv))
+    require("train", prog)
+    imitate(parse_args(argv, prog))
 
 
 if __name__ == "__main__":

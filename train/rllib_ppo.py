@@ -111,12 +111,12 @@ def address_problem(address: str) -> str | None:
     return None
 
 
-def parse_args(argv: list[str] | None = None) -> Args:
+def parse_args(argv: list[str] | None = None, prog: str = "python -m train.rllib_ppo") -> Args:
     """:class:`Args` from the command line, checked before Ray starts."""
     from train.options import parse_options
 
     return parse_options(
-        Args, argv, prog="python -m train.rllib_ppo", description=__doc__.split("\n\n")[0],
+        Args, argv, prog=prog, description=__doc__.split("\n\n")[0],
         kinds={"out": Path}, problem=_problem,
     )  # fmt: skip
 
@@ -276,9 +276,9 @@ def is_checkpoint(path: str | Path) -> bool:
     return (Path(path) / "rllib_checkpoint.json").is_file()
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Command-line entry point."""
-    train(parse_args(argv))
+def main(argv: list[str] | None = None, prog: str = "python -m train.rllib_ppo") -> None:
+    """Command-line entry point (``arm-nav rllib`` passes its own ``prog``)."""
+    train(parse_args(argv, prog))
 
 
 if __name__ == "__main__":

@@ -1,11 +1,11 @@
-"""rl-zoo3's scripts with the env registered: ``python -m train.zoo SCRIPT [zoo's arguments]``.
+"""rl-zoo3's scripts with the env registered: ``arm-nav zoo SCRIPT [zoo's arguments]``.
 
 rl-zoo3's ``record_video`` has no ``--gym-packages`` option and looks the
 env id up in its own table (a prefixed ``arm_nav_env:...`` id raises
 ``KeyError``), so it cannot import the package. This runs any of its scripts
 (``record_video``, ``enjoy``, ``train``) after importing ``arm_nav_env``::
 
-    python -m train.zoo record_video --algo ppo --env TwoLinkArmObstacles-v0 -f train/models --exp-id 2 -n 500
+    arm-nav zoo record_video --algo ppo --env TwoLinkArmObstacles-v0 -f train/models --exp-id 2 -n 500
 """
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ import sys
 SCRIPTS = ("record_video", "enjoy", "train")
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Run ``rl_zoo3.<script>`` with ``argv[1:]`` as its arguments."""
+def main(argv: list[str] | None = None, prog: str = "python -m train.zoo") -> None:
+    """Run ``rl_zoo3.<script>`` with ``argv[1:]`` as its arguments (``arm-nav zoo`` passes its own ``prog``)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] not in SCRIPTS:
-        raise SystemExit(f"usage: python -m train.zoo {{{','.join(SCRIPTS)}}} [rl-zoo3's arguments]")
+        raise SystemExit(f"usage: {prog} {{{','.join(SCRIPTS)}}} [rl-zoo3's arguments]")
     import arm_nav_env  # noqa: F401  (registers TwoLinkArmObstacles-v0)
 
     sys.argv = [f"rl_zoo3.{argv[0]}", *argv[1:]]
