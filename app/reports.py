@@ -41,6 +41,11 @@ def _fmt_quantile(metric: dict[str, float] | None) -> str:
     return f"{metric['value']:.2f} [{metric['low']:.2f}, {metric['high']:.2f}]"
 
 
+def interventions_cell(summary: dict[str, Any]) -> str:
+    """The share of steps a safety filter changed the action, in %; "—" for a policy without a filter."""
+    return f"{100 * summary['intervention_rate']['value']:.1f}" if summary["interventions"] else "—"
+
+
 def markdown_table(
     results: dict[str, dict[str, Any]], ceiling: dict[str, dict[str, Any]] | None = None
 ) -> str:
@@ -81,7 +86,7 @@ def markdown_table(
         c = ceiling[set_name]
         for policy_name, per_set in results.items():
             s = per_set[set_name]
-            interventions = f"{100 * s['intervention_rate']['value']:.1f}" if s["interventions"] else "—"
+            interventions = interventions_cell(s)
             rows.append(
                 f"| {set_name} | {c['solvable']}/{c['scenarios']} | {c['optimal_time_median']:.1f} | {policy_name} | "
                 f"{_fmt_rate(s['success_among_solvable_rate']) if c['solvable'] else '—'} | "

@@ -157,6 +157,8 @@ def outcome_table(folder: str) -> str:
 def ceiling_table(folder: str, sets: Sequence[str] = FAMILY_SETS) -> str:
     """Per family and policy: success among solvable scenarios and collisions (%, 95% intervals), stalls,
     time over the planner's optimal time (median, p90) and the filter's share of changed steps."""
+    from app.reports import interventions_cell
+
     data = results(folder)
     lines = [
         "| family (solvable / scenarios) | policy | success among solvable % | collision % | stalled % | "
@@ -168,7 +170,7 @@ def ceiling_table(folder: str, sets: Sequence[str] = FAMILY_SETS) -> str:
         label = f"{set_name} ({ceiling['solvable']:,} / {ceiling['scenarios']:,})"
         for policy, per_set in data["results"].items():
             s = per_set[set_name]
-            interventions = f"{100 * s['intervention_rate']['value']:.1f}" if s["interventions"] else "—"
+            interventions = interventions_cell(s)
             lines.append(
                 f"| {label} | {policy} | {_percent(s['success_among_solvable_rate'])} | "
                 f"{_percent(s['collision_rate'])} | {_percent(s['stalled_rate'], interval=False)} | "
