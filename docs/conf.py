@@ -1,7 +1,9 @@
 """Sphinx configuration of the docs site: MyST pages beside the code, the API from its docstrings,
 tutorials as sphinx-gallery scripts that every build executes.
 
-    pip install -e ".[docs]" && sphinx-build -W --keep-going -b html docs docs/_build/html
+    pip install -e ".[all]" && sphinx-build -W --keep-going -b html docs docs/_build/html
+
+(the ``docs`` extra builds the pages; the tutorials also need ``train``.)
 """
 
 from __future__ import annotations
