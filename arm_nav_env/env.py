@@ -235,9 +235,12 @@ def _signature() -> inspect.Signature:
 
 
 def _prose_defaults() -> dict[str, str]:
+    """The numbers the docstring's prose names (``{{name}}``), from where each is declared."""
     rules, params = RandomScenarioConfig(), EnvParams()
     low, high = rules.obstacle_radius
     return {
+        "head_size": str(core.OBSERVATION_HEAD.size),
+        "slot_size": str(core.OBSERVATION_SLOT.size),
         "start_target_distance": f"{rules.min_start_target_distance:g}",
         "random_obstacles": f"{params.min_random_obstacles} to {params.max_random_obstacles}",
         "random_radius": f"{low:g}–{high:g}",
@@ -248,16 +251,12 @@ def _prose_defaults() -> dict[str, str]:
 
 
 TwoLinkArmObstaclesEnv.__init__.__signature__ = _signature()  # type: ignore[attr-defined]
-TwoLinkArmObstaclesEnv.__doc__ = (
-    tables.fill_doc(
-        TwoLinkArmObstaclesEnv.__doc__ or "",
-        observation_table=tables.observation_table(),
-        reward_table=tables.reward_table(),
-        info_table=tables.info_table(),
-        arguments_table=tables.arguments_table(EnvParams),
-    )
-    .replace("{{head_size}}", str(core.OBSERVATION_HEAD.size))
-    .replace("{{slot_size}}", str(core.OBSERVATION_SLOT.size))
+TwoLinkArmObstaclesEnv.__doc__ = tables.fill_doc(
+    TwoLinkArmObstaclesEnv.__doc__ or "",
+    observation_table=tables.observation_table(),
+    reward_table=tables.reward_table(),
+    info_table=tables.info_table(),
+    arguments_table=tables.arguments_table(EnvParams),
 )
-for _name, _value in _prose_defaults().items():  # the defaults the prose names, from where they are set
+for _name, _value in _prose_defaults().items():
     TwoLinkArmObstaclesEnv.__doc__ = TwoLinkArmObstaclesEnv.__doc__.replace("{{" + _name + "}}", _value)

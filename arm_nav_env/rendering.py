@@ -86,7 +86,8 @@ class ArmRenderer:
             pygame.display.init()
             self.window = pygame.display.set_mode((size, size))
             pygame.display.set_caption("TwoLinkArmObstacles-v0")
-            self.clock = pygame.time.Clock()
+            # Keep real time only where a window shows it.
+            self.clock = None if pygame.display.get_driver() in OFFSCREEN_DRIVERS else pygame.time.Clock()
         else:
             self.window = None
             self.clock = None
@@ -166,7 +167,7 @@ class ArmRenderer:
             self.window.blit(surface, (0, 0))
             pygame.event.pump()
             pygame.display.flip()
-            if pygame.display.get_driver() not in OFFSCREEN_DRIVERS:
+            if self.clock is not None:
                 self.clock.tick(self.fps)
             return None
         return np.transpose(np.array(pygame.surfarray.pixels3d(surface)), axes=(1, 0, 2)).copy()

@@ -204,14 +204,17 @@ def test_pygame_is_pygame_ce_alone_and_gymnasiums_renderers_share_it():
 
 def test_human_mode_on_a_headless_machine_draws_offscreen_silently_and_without_waiting():
     # SDL alone would probe Wayland first and print "error: XDG_RUNTIME_DIR is invalid" on stderr, then
-    # tick at 1/dt fps for nobody: 20 steps at dt = 0.1 s would take 2 s.
+    # tick at 1/dt fps for nobody. The script counts the clock's ticks instead of timing them.
     script = (
-        "import time, gymnasium as gym, arm_nav_env, pygame\n"
+        "import gymnasium as gym, arm_nav_env, pygame\n"
+        "ticks = []\n"
+        "class Clock:\n"
+        "    def tick(self, fps): ticks.append(fps)\n"
+        "pygame.time.Clock = Clock\n"
         "env = gym.make('TwoLinkArmObstacles-v0', scenario='paper-ex1', render_mode='human')\n"
         "env.reset(seed=0)\n"
-        "start = time.perf_counter()\n"
         "for _ in range(20): env.step([0.0, 0.0])\n"
-        "print(pygame.display.get_driver(), time.perf_counter() - start < 1.0)\n"
+        "print(pygame.display.get_driver(), len(ticks))\n"
     )
     bare = {
         k: v
@@ -222,5 +225,5 @@ def test_human_mode_on_a_headless_machine_draws_offscreen_silently_and_without_w
         [sys.executable, "-c", script], capture_output=True, text=True, env=bare, timeout=300
     )
     assert result.returncode == 0, result.stderr
-    assert result.stdout.split() == ["offscreen", "True"]
+    assert result.stdout.split() == ["offscreen", "0"]
     assert "XDG_RUNTIME_DIR" not in result.stderr and result.stderr == "", result.stderr

@@ -204,12 +204,6 @@ def headline_table(folder: str = "compare") -> str:
     return "\n".join(lines)
 
 
-def command_of(folder: str) -> str:
-    """The command that wrote ``docs/<folder>``, as ``results.json`` records it, with machine paths cut."""
-    command = results(folder)["meta"]["command"]
-    return re.sub(r"\S*/train/models/ppo(\+filter)?", r"ppo-plain\1", command)
-
-
 # ---- where each block goes ------------------------------------------------------------------------------
 
 BLOCKS: dict[tuple[str, str], Callable[[], str]] = {
