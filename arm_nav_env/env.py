@@ -109,7 +109,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
     place they are validated: a wrong type or value raises `ValueError` naming
     the field (`enforce_assumption_1="False"` is refused, not read as true).
     The paper's sensing region `d_max` belongs to its controller
-    (`baselines.LyapunovPolicy`), not to the env.
+    (`arm_nav_baselines.LyapunovPolicy`), not to the env.
 
     ## Version History
 

@@ -24,7 +24,7 @@ kinematic control ``u = 0`` keeps every ``h`` unchanged, which meets both
 conditions: the filter is safe by construction.
 
 Compiled (numba); :func:`filter_actions` is the batched entry point used by
-the policy wrapper :class:`baselines.SafetyFilter` and the env wrapper
+the policy wrapper :class:`arm_nav_baselines.SafetyFilter` and the env wrapper
 :class:`arm_nav_env.wrappers.SafetyFilterWrapper`.
 """
 

@@ -4,8 +4,8 @@
 ceiling) and ``SafetyFilter`` (any policy made collision-free).
 """
 
-from baselines.lyapunov import LyapunovPolicy, lyapunov_velocity
-from baselines.planner import Plan, Planner, PlannerPolicy
-from baselines.safety_filter import SafetyFilter
+from arm_nav_baselines.lyapunov import LyapunovPolicy, lyapunov_velocity
+from arm_nav_baselines.planner import Plan, Planner, PlannerPolicy
+from arm_nav_baselines.safety_filter import SafetyFilter
 
 __all__ = ["LyapunovPolicy", "Plan", "Planner", "PlannerPolicy", "SafetyFilter", "lyapunov_velocity"]

@@ -26,11 +26,11 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from arm_nav_baselines.policy import BatchedPolicy
 from arm_nav_env.core import EnvParams, as_params, params_of, real_number
 from arm_nav_env.geometry import link_clearances, norm, singularity_distance
 from arm_nav_env.kinematics import elbow_position, forward_kinematics
 from arm_nav_env.observation import unpack_observation
-from baselines.policy import BatchedPolicy
 
 Variant = Literal["corrected", "as-printed"]
 VARIANTS: tuple[Variant, ...] = ("corrected", "as-printed")

@@ -45,6 +45,7 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
+from arm_nav_baselines.policy import BatchedPolicy
 from arm_nav_env.collision import CONTACT_TOLERANCE, arm_clearance_scalar, sweep_is_clear_scalar
 from arm_nav_env.core import EnvParams, as_params, env_default, params_of, real_number
 from arm_nav_env.geometry import (
@@ -60,7 +61,6 @@ from arm_nav_env.observation import (
     unpack_observation,
 )
 from arm_nav_env.scenario import Scenario
-from baselines.policy import BatchedPolicy
 
 Array = NDArray[np.float64]
 

@@ -36,7 +36,7 @@ class BatchedPolicy:
         raise NotImplementedError
 
     def share_plans(self, scenarios: Sequence[Any], plans: Sequence[Any]) -> None:
-        """Plans the caller made for ``scenarios`` (:meth:`baselines.Planner.plan_all`), for a policy that
+        """Plans the caller made for ``scenarios`` (:meth:`arm_nav_baselines.Planner.plan_all`), for a policy that
         plans; the others ignore them."""
 
     def predict(

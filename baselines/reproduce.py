@@ -5,7 +5,7 @@ Each scenario runs two ways: the continuous-time closed loop of system (1)
 :class:`LyapunovPolicy`. Prints one Markdown table and writes one figure per
 scenario, like the paper's Figs. 2–4::
 
-    python -m baselines.reproduce --out docs/reproduction
+    python -m arm_nav_baselines.reproduce --out docs/reproduction
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 import arm_nav_env  # noqa: F401  (registers the env)
+from arm_nav_baselines.lyapunov import LyapunovPolicy, Variant, lyapunov_velocity
 from arm_nav_env.core import EnvParams
 from arm_nav_env.geometry import link_clearances, singularity_distance
 from arm_nav_env.kinematics import (
@@ -31,7 +32,6 @@ from arm_nav_env.kinematics import (
 )
 from arm_nav_env.scenario import PRESETS, Scenario
 from arm_nav_harness.outputs import output_folder, write_text
-from baselines.lyapunov import LyapunovPolicy, Variant, lyapunov_velocity
 
 PAPER_CASES = {
     "paper-sim1": "Simulation 1 (Fig. 2)",
@@ -253,7 +253,7 @@ def _run_cases(out: Path | None, model: EnvParams, d_max: float, variants: tuple
     return runs
 
 
-def main(argv: list[str] | None = None, prog: str = "python -m baselines.reproduce") -> None:
+def main(argv: list[str] | None = None, prog: str = "python -m arm_nav_baselines.reproduce") -> None:
     """Command-line entry point (``arm-nav reproduce`` passes its own ``prog``)."""
     from arm_nav_harness.outputs import OutputBusyError, OutputExistsError
 

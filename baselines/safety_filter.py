@@ -6,9 +6,9 @@ from typing import Any
 
 import numpy as np
 
+from arm_nav_baselines.policy import BatchedPolicy
 from arm_nav_env.core import env_default, params_of, whole_number
 from arm_nav_env.safety import FilterParams, filter_actions, scenario_table_of_observations
-from baselines.policy import BatchedPolicy
 
 
 class SafetyFilter(BatchedPolicy):

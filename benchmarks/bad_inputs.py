@@ -128,8 +128,8 @@ def _filtered_steps(scenario: object, action: np.ndarray, form: str, constant: t
     """Three steps of ``action`` through one form of the filter: lost if the arm collides."""
     import gymnasium as gym
 
+    from arm_nav_baselines import SafetyFilter
     from arm_nav_env.wrappers import SafetyFilterWrapper
-    from baselines import SafetyFilter
 
     try:
         env = gym.make("TwoLinkArmObstacles-v0", scenario=scenario, enforce_assumption_1=False)
@@ -153,9 +153,9 @@ def api_cases() -> list[tuple[str, str, str]]:
     import numba
 
     import arm_nav_env
+    from arm_nav_baselines import LyapunovPolicy, Planner, PlannerPolicy, SafetyFilter
     from arm_nav_env import Scenario
     from arm_nav_env.goal_env import TwoLinkArmObstaclesGoalEnv
-    from baselines import LyapunovPolicy, Planner, PlannerPolicy, SafetyFilter
 
     make = lambda **kw: gym.make("TwoLinkArmObstacles-v0", **kw)  # noqa: E731
 
@@ -334,8 +334,12 @@ def cli_cases(work: Path) -> list[tuple[str, str, str]]:
         "--family",
         "random",
     ]
-    compare = ["-m", "app.cli", "compare", *quick]
-    ppo, imitate, rllib = ["-m", "train.ppo"], ["-m", "train.imitate"], ["-m", "train.rllib_ppo"]
+    compare = ["-m", "arm_nav_app.cli", "compare", *quick]
+    ppo, imitate, rllib = (
+        ["-m", "arm_nav_train.ppo"],
+        ["-m", "arm_nav_train.imitate"],
+        ["-m", "arm_nav_train.rllib_ppo"],
+    )
     for name, extra in [
         ("--device nonsense", ["--device", "nonsense"]),
         ("--seed -1", ["--seed", "-1"]),
@@ -359,7 +363,7 @@ def cli_cases(work: Path) -> list[tuple[str, str, str]]:
 
         run(
             "training options",
-            f"train.ppo {name}",
+            f"arm_nav_train.ppo {name}",
             [*ppo, *extra, "--out", "out", "--total-timesteps", "64"],
             setup,
         )
@@ -373,7 +377,7 @@ def cli_cases(work: Path) -> list[tuple[str, str, str]]:
         ("--hyperparams missing", ["--hyperparams", "missing.yml"]),
         ("--seed -1", ["--seed", "-1"]),
     ]:
-        run("training options", f"train.imitate {name}", [*imitate, *extra, "--out", "out", "--demo-scenarios", "4",
+        run("training options", f"arm_nav_train.imitate {name}", [*imitate, *extra, "--out", "out", "--demo-scenarios", "4",
             "--rounds", "0", "--epochs", "1", "--eval-episodes", "2"], timeout=180)  # fmt: skip
     for name, extra in [
         ("--learning-rate nan", ["--learning-rate", "nan"]),
@@ -381,7 +385,7 @@ def cli_cases(work: Path) -> list[tuple[str, str, str]]:
     ]:
         run(
             "training options",
-            f"train.rllib_ppo {name}",
+            f"arm_nav_train.rllib_ppo {name}",
             [*rllib, *extra, "--out", "out", "--iterations", "1"],
             timeout=60,
         )
@@ -414,7 +418,7 @@ def cli_cases(work: Path) -> list[tuple[str, str, str]]:
         watch=None, check=lambda f: mine_kept(f) or no_hidden(f))  # fmt: skip
     run("output paths", "compare --out /proc/x", [*compare, "--out", "/proc/arm-nav-x"], watch=None)
     run("output paths", "compare --out /sys/x", [*compare, "--out", "/sys/arm-nav-x"], watch=None)
-    run("output paths", "rollout --plot /proc/x.png", ["-m", "app.cli", "rollout", "--plot", "/proc/arm-nav-x.png"],
+    run("output paths", "rollout --plot /proc/x.png", ["-m", "arm_nav_app.cli", "rollout", "--plot", "/proc/arm-nav-x.png"],
         watch=None)  # fmt: skip
     run("output paths", "compare --out . --force", [*compare, "--out", ".", "--force"], user_file, watch=None,
         check=mine_kept)  # fmt: skip
@@ -434,7 +438,7 @@ def cli_cases(work: Path) -> list[tuple[str, str, str]]:
         ["-c", "import sys, gymnasium as gym, arm_nav_env\ntry:\n    gym.make('TwoLinkArmObstacles-v0', "
          "max_obstacles=10**6).reset()\nexcept ValueError as error:\n    sys.exit(str(error))"],
         watch=None, timeout=30)  # fmt: skip
-    run("smaller", "rollout --scenario unassumed", ["-m", "app.cli", "rollout", "--scenario", "unassumed"],
+    run("smaller", "rollout --scenario unassumed", ["-m", "arm_nav_app.cli", "rollout", "--scenario", "unassumed"],
         expect="succeed", failure=WRONG)  # fmt: skip
     return found
 
@@ -445,8 +449,8 @@ def load_policy_cases(work: Path) -> list[tuple[str, str, str]]:
         import stable_baselines3  # noqa: F401
     except ImportError:
         return []
-    from app.policies import shipped_model
-    from train.policy import load_policy
+    from arm_nav_app.policies import shipped_model
+    from arm_nav_train.policy import load_policy
 
     plain = shipped_model("ppo-plain")
     cases = []

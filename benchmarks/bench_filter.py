@@ -16,8 +16,8 @@ import gymnasium as gym
 import numpy as np
 
 import arm_nav_env  # noqa: F401
+from arm_nav_baselines import LyapunovPolicy, SafetyFilter
 from arm_nav_harness.evaluation import RandomPolicy
-from baselines import LyapunovPolicy, SafetyFilter
 
 
 def per_row(predict, batch: np.ndarray, rows: int) -> float:

@@ -19,8 +19,8 @@ import gymnasium as gym
 import numpy as np
 
 import arm_nav_env  # noqa: F401
+from arm_nav_baselines import LyapunovPolicy, Planner, SafetyFilter
 from arm_nav_env.scenario import FAMILIES
-from baselines import LyapunovPolicy, Planner, SafetyFilter
 
 
 def main() -> None:

@@ -10,7 +10,7 @@ import time
 import gymnasium as gym
 
 import arm_nav_env  # noqa: F401
-from baselines import LyapunovPolicy
+from arm_nav_baselines import LyapunovPolicy
 
 
 def main() -> None:

@@ -20,9 +20,9 @@ import numba
 import numpy as np
 
 import arm_nav_env  # noqa: F401
+from arm_nav_baselines import LyapunovPolicy
 from arm_nav_env.core import EnvParams
 from arm_nav_harness.evaluation import run_episodes
-from baselines import LyapunovPolicy
 
 KWARGS = {"min_random_obstacles": 4, "max_random_obstacles": 4}
 

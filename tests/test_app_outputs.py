@@ -38,7 +38,11 @@ FILE_QUICK = [arg for arg in QUICK if arg not in ("--family", "random")]
 
 def arm_nav(*args: str, **kwargs) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=600, **kwargs
+        [sys.executable, "-m", "arm_nav_app.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        **kwargs,
     )
 
 
@@ -105,7 +109,7 @@ def test_a_run_interrupted_while_writing_leaves_the_previous_results_byte_identi
     # The tables are written first and the video last: interrupt between the two.
     run = quick(videos=1)
     process = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "compare", "--out", str(out), "--force", *run],
+        [sys.executable, "-m", "arm_nav_app.cli", "compare", "--out", str(out), "--force", *run],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -135,7 +139,7 @@ def test_two_runs_on_one_folder_one_wins_and_the_other_is_refused(tmp_path):
         "--no-progress",
     ]
     first = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "compare", "--out", str(out), *slower],
+        [sys.executable, "-m", "arm_nav_app.cli", "compare", "--out", str(out), *slower],
         stderr=subprocess.PIPE,
         text=True,
     )
@@ -279,7 +283,7 @@ def test_two_model_folders_of_one_name_are_refused_up_front(tmp_path):
     needs("train")  # the models are loaded (and named) before the refusal
     import shutil
 
-    from app.policies import shipped_model
+    from arm_nav_app.policies import shipped_model
 
     for parent in ("a", "b"):
         shutil.copytree(shipped_model(), tmp_path / parent / "ppo", ignore=shutil.ignore_patterns("stage*"))

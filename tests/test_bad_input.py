@@ -2,7 +2,7 @@
 nothing created and nothing lost.
 
 The fuzz runs every command line (``arm-nav compare|rollout|scenarios|reproduce|train``, ``python -m
-train.ppo|train.imitate|train.rllib_ppo|train.curve``) in this process over generated bad values of each of
+arm_nav_train.ppo|arm_nav_train.imitate|arm_nav_train.rllib_ppo|arm_nav_train.curve``) in this process over generated bad values of each of
 its options: each must exit through ``SystemExit`` (argparse's code 2, or our one-line message), print no
 traceback, and leave the folder it ran in as it was. The other tests take the constructors, the env's
 ``step``/``reset``, the policies, scenario files and output paths one class of bad input at a time.
@@ -87,7 +87,7 @@ def bad_paths(tmp: Path) -> st.SearchStrategy[str]:
 
 def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.SearchStrategy[str]]]]:
     """Each entry point: its main, the arguments a run needs, and a strategy of bad values per option."""
-    from app.cli import main as arm_nav
+    from arm_nav_app.cli import main as arm_nav
 
     def entry(module: str) -> callable:
         def run(argv):
@@ -96,7 +96,7 @@ def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.Se
         return run
 
     ppo, imitate, rllib_ppo, curve = (
-        entry(f"train.{name}") for name in ("ppo", "imitate", "rllib_ppo", "curve")
+        entry(f"arm_nav_train.{name}") for name in ("ppo", "imitate", "rllib_ppo", "curve")
     )
     out = str(tmp / "out")
     paths = bad_paths(tmp)
@@ -145,7 +145,7 @@ def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.Se
             {"--count": BAD_POSITIVE, "--seed": BAD_SEED, "--family": BAD_FAMILY, "--out": paths},
         ),
         "arm-nav reproduce": (arm_nav, ["reproduce", "--out", out], {"--out": paths}),
-        "train.ppo": (
+        "arm_nav_train.ppo": (
             ppo,
             ["--out", out, "--total-timesteps", "64"],
             {
@@ -163,7 +163,7 @@ def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.Se
                 "--out": paths,
             },
         ),
-        "train.imitate": (
+        "arm_nav_train.imitate": (
             imitate,
             ["--out", out, "--demo-scenarios", "2"],
             {
@@ -180,7 +180,7 @@ def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.Se
                 "--out": paths,
             },
         ),
-        "train.rllib_ppo": (
+        "arm_nav_train.rllib_ppo": (
             rllib_ppo,
             ["--out", out, "--iterations", "1"],
             {
@@ -193,7 +193,7 @@ def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.Se
                 "--out": paths,
             },
         ),
-        "train.curve": (
+        "arm_nav_train.curve": (
             curve,
             [str(tmp), "--out", str(tmp / "curve.png")],
             {
@@ -211,14 +211,14 @@ def _snapshot(folder: Path) -> set[str]:
 
 @pytest.mark.parametrize(
     "command",
-    ["arm-nav compare", "arm-nav rollout", "arm-nav scenarios", "arm-nav reproduce", "train.ppo", "train.imitate",
-     "train.rllib_ppo", "train.curve"],
+    ["arm-nav compare", "arm-nav rollout", "arm-nav scenarios", "arm-nav reproduce", "arm_nav_train.ppo", "arm_nav_train.imitate",
+     "arm_nav_train.rllib_ppo", "arm_nav_train.curve"],
 )  # fmt: skip
 def test_every_command_refuses_generated_bad_values_in_one_line_and_creates_nothing(
     command, tmp_path_factory, capsys
 ):
     needs(*{"arm-nav compare": ["plot"], "arm-nav reproduce": ["plot"]}.get(command, []))
-    if command.startswith("train."):
+    if command.startswith("arm_nav_train."):
         needs("train")
     tmp = tmp_path_factory.mktemp("fuzz")
     work = tmp / "work"
@@ -350,14 +350,14 @@ def test_huge_mixture_weights_are_scaled_not_overflowed():
     ],
 )
 def test_policy_constructors_refuse_bad_arguments_with_the_field(build, message):
-    import baselines
+    import arm_nav_baselines
 
     with pytest.raises(ValueError, match=message):
-        build(baselines)
+        build(arm_nav_baselines)
 
 
 def test_policies_refuse_a_nan_observation_naming_the_entry_and_stop_where_the_law_is_undefined():
-    from baselines import LyapunovPolicy, PlannerPolicy, SafetyFilter
+    from arm_nav_baselines import LyapunovPolicy, PlannerPolicy, SafetyFilter
 
     env = gym.make("TwoLinkArmObstacles-v0", scenario="paper-ex1")
     obs, _ = env.reset(seed=0)
@@ -391,7 +391,7 @@ def test_the_filter_stops_an_arm_whose_position_it_cannot_know():
 
 def test_a_broken_rllib_checkpoint_is_named(tmp_path):
     needs("rllib")
-    from train.rllib_ppo import MODULE_PATH, RLlibPolicy
+    from arm_nav_train.rllib_ppo import MODULE_PATH, RLlibPolicy
 
     module = tmp_path.joinpath("checkpoint", *MODULE_PATH)
     module.mkdir(parents=True)
@@ -487,7 +487,7 @@ def test_a_signal_during_the_final_swap_leaves_the_finished_results_and_no_old_f
 
 def test_env_kwarg_values_read_exponents_as_numbers():
     needs("train")
-    from train.options import yaml_value
+    from arm_nav_train.options import yaml_value
 
     assert yaml_value("1e300") == 1e300 and yaml_value("5E-3") == 5e-3 and yaml_value("-2e2") == -200.0
     assert yaml_value("1.5") == 1.5 and yaml_value("7") == 7 and yaml_value("abc") == "abc"
@@ -495,7 +495,7 @@ def test_env_kwarg_values_read_exponents_as_numbers():
 
 
 def test_rollout_of_a_family_that_lifts_assumption_1_runs(tmp_path, monkeypatch, capsys):
-    from app.cli import main
+    from arm_nav_app.cli import main
 
     monkeypatch.chdir(tmp_path)
     main(["rollout", "--scenario", "unassumed", "--seed", "3"])

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from extras import needs
 
-from app.cli import main
+from arm_nav_app.cli import main
 
 # compare always draws outcomes.png
 needs("plot")
@@ -93,9 +93,9 @@ def test_the_env_package_imports_neither_the_baselines_nor_the_harness_nor_train
         "    try:\n"
         "        importlib.import_module(module.name)\n"
         "    except ImportError as error:  # a module of an extra that is not installed (sb3.py)\n"
-        "        if (error.name or '').split('.')[0] in ('baselines', 'train', 'app', 'arm_nav_harness'):\n"
+        "        if (error.name or '').split('.')[0] in ('arm_nav_baselines', 'arm_nav_train', 'arm_nav_app', 'arm_nav_harness'):\n"
         "            raise\n"
-        "print(sorted({name.split('.')[0] for name in sys.modules} & {'baselines', 'train', 'app', 'arm_nav_harness'}))\n"
+        "print(sorted({name.split('.')[0] for name in sys.modules} & {'arm_nav_baselines', 'arm_nav_train', 'arm_nav_app', 'arm_nav_harness'}))\n"
     )
     result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]
@@ -105,9 +105,9 @@ def test_the_env_package_imports_neither_the_baselines_nor_the_harness_nor_train
 def test_the_shipped_model_is_found_through_the_installed_package():
     from importlib.resources import files
 
-    from app.policies import shipped_model
+    from arm_nav_app.policies import shipped_model
 
-    models = Path(str(files("train"))) / "models" / "ppo"
+    models = Path(str(files("arm_nav_train"))) / "models" / "ppo"
     assert shipped_model() == models / "TwoLinkArmObstacles-v0_2"
     assert shipped_model("ppo-plain") == models / "TwoLinkArmObstacles-v0_1"
     for folder in (shipped_model(), shipped_model("ppo-plain")):
@@ -172,8 +172,8 @@ def test_policies_by_name_and_with_the_filter():
     needs("train")  # the shipped model is among the names
     import gymnasium as gym
 
-    from app.policies import make_policy
-    from baselines import LyapunovPolicy, PlannerPolicy, SafetyFilter
+    from arm_nav_app.policies import make_policy
+    from arm_nav_baselines import LyapunovPolicy, PlannerPolicy, SafetyFilter
 
     env = gym.make("TwoLinkArmObstacles-v0")
     name, policy = make_policy("ppo+filter", env)

@@ -29,7 +29,7 @@ CITING_FILES = [
             "arm_nav_harness",
             "baselines",
             "train",
-            "app",
+            "arm_nav_app",
             "tests",
             "benchmarks",
             "tools",

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from arm_nav_baselines import LyapunovPolicy
 from arm_nav_env import PRESETS
 from arm_nav_env.core import EnvParams
 from arm_nav_harness.evaluation import (
@@ -16,7 +17,6 @@ from arm_nav_harness.evaluation import (
     summarize,
     wilson_interval,
 )
-from baselines import LyapunovPolicy
 
 
 class RecordingPolicy:

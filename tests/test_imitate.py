@@ -1,4 +1,4 @@
-"""Imitation of the planner (train.imitate) and the set-of-obstacles extractor the shipped model uses."""
+"""Imitation of the planner (arm_nav_train.imitate) and the set-of-obstacles extractor the shipped model uses."""
 
 from __future__ import annotations
 
@@ -18,8 +18,8 @@ import arm_nav_env  # noqa: F401
 from arm_nav_env import Scenario
 from arm_nav_env.core import EnvParams
 from arm_nav_env.observation import HEAD_SIZE, SLOT_FIELDS
-from train import imitate
-from train.features import ObstacleSetExtractor
+from arm_nav_train import imitate
+from arm_nav_train.features import ObstacleSetExtractor
 
 SMOKE = ["--demo-scenarios", "16", "--rounds", "1", "--round-scenarios", "8", "--eval-episodes", "3",
          "--epochs", "1", "--rollout-steps", "60", "--batch-size", "256", "--torch-threads", "1"]  # fmt: skip
@@ -96,8 +96,8 @@ def test_the_extractor_measures_link_1_by_hand():
 def test_smoke_imitation_writes_a_model_that_ppo_loads_alone_and_train_ppo_resumes(tmp_path):
     from stable_baselines3 import PPO
 
-    from train.policy import load_policy
-    from train.ppo import main as ppo_main
+    from arm_nav_train.policy import load_policy
+    from arm_nav_train.ppo import main as ppo_main
 
     out = tmp_path / "imitate"
     imitate.main([*SMOKE, "--out", str(out), "--seed", "2", "--log-std", "-1.2"])
@@ -151,8 +151,8 @@ def test_a_short_imitation_stage_lifts_held_out_success_far_above_its_start(tmp_
     network: success on the held-out ``tiny`` family rises from its start (an untrained policy: 0 of
     100, it stalls or times out) to at least 60 of 100 (measured here: 79 of 100, 21 collisions)."""
     from arm_nav_harness.evaluation import run_episodes, summarize
-    from train.policy import load_policy
-    from train.ppo import eval_scenarios, family_env_kwargs
+    from arm_nav_train.policy import load_policy
+    from arm_nav_train.ppo import eval_scenarios, family_env_kwargs
 
     out = tmp_path / "short"
     imitate.main(["--out", str(out), "--demo-scenarios", "400", "--rounds", "1", "--round-scenarios", "200",

@@ -16,7 +16,7 @@ from arm_nav_env.extras import missing
 COMMANDS = {
     "compare": [
         "-m",
-        "app.cli",
+        "arm_nav_app.cli",
         "compare",
         "--episodes",
         "2",
@@ -26,15 +26,15 @@ COMMANDS = {
         "--out",
         "cmp",
     ],
-    "rollout": ["-m", "app.cli", "rollout"],
-    "rollout --video --plot": ["-m", "app.cli", "rollout", "--video", "r.mp4", "--plot", "r.png"],
-    "scenarios": ["-m", "app.cli", "scenarios", "--count", "3", "--out", "s.json"],
-    "reproduce --no-files": ["-m", "baselines.reproduce", "--no-files"],
-    "reproduce": ["-m", "app.cli", "reproduce", "--out", "rep"],
-    "train --help": ["-m", "app.cli", "train", "--help"],
-    "train.imitate --help": ["-m", "train.imitate", "--help"],
-    "train.curve --help": ["-m", "train.curve", "--help"],
-    "train.rllib_ppo --help": ["-m", "train.rllib_ppo", "--help"],
+    "rollout": ["-m", "arm_nav_app.cli", "rollout"],
+    "rollout --video --plot": ["-m", "arm_nav_app.cli", "rollout", "--video", "r.mp4", "--plot", "r.png"],
+    "scenarios": ["-m", "arm_nav_app.cli", "scenarios", "--count", "3", "--out", "s.json"],
+    "reproduce --no-files": ["-m", "arm_nav_baselines.reproduce", "--no-files"],
+    "reproduce": ["-m", "arm_nav_app.cli", "reproduce", "--out", "rep"],
+    "train --help": ["-m", "arm_nav_app.cli", "train", "--help"],
+    "arm_nav_train.imitate --help": ["-m", "arm_nav_train.imitate", "--help"],
+    "arm_nav_train.curve --help": ["-m", "arm_nav_train.curve", "--help"],
+    "arm_nav_train.rllib_ppo --help": ["-m", "arm_nav_train.rllib_ppo", "--help"],
 }
 """What a user of each install runs (recipes shortened to a smoke size)."""
 

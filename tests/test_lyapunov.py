@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import arm_nav_env
+from arm_nav_baselines.lyapunov import LyapunovPolicy, avoidance_sum, lyapunov_velocity
+from arm_nav_baselines.reproduce import simulate_continuous, simulate_env
 from arm_nav_env import Scenario, core
 from arm_nav_env.kinematics import elbow_position, forward_kinematics, inverse_kinematics
-from baselines.lyapunov import LyapunovPolicy, avoidance_sum, lyapunov_velocity
-from baselines.reproduce import simulate_continuous, simulate_env
 
 L1 = L2 = 6.0
 D_MAX = 1.0

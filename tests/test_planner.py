@@ -14,9 +14,9 @@ import pytest
 from test_collision import L1, L2, arm_gap
 
 import arm_nav_env  # noqa: F401
+from arm_nav_baselines import Planner, PlannerPolicy
 from arm_nav_env.scenario import FAMILIES, Scenario
 from arm_nav_harness.evaluation import run_episodes
-from baselines import Planner, PlannerPolicy
 
 SINGULARITY_MARGIN = 0.25
 

@@ -112,7 +112,7 @@ def test_missing_pygame_gives_the_install_hint():
 
 
 def test_rollout_command_writes_files_and_refuses_to_overwrite(tmp_path):
-    from app.cli import main
+    from arm_nav_app.cli import main
 
     video, plot = tmp_path / "out.mp4", tmp_path / "out.png"
     args = [
@@ -141,8 +141,8 @@ def test_rollout_command_writes_files_and_refuses_to_overwrite(tmp_path):
 
 def test_rollout_takes_a_saved_model(tmp_path, capsys):
     needs("train")
-    from app.cli import main
-    from app.policies import shipped_model
+    from arm_nav_app.cli import main
+    from arm_nav_app.policies import shipped_model
 
     main(
         [

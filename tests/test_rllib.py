@@ -15,7 +15,7 @@ from extras import needs
 needs("rllib")
 
 from arm_nav_env import TwoLinkArmObstaclesVectorEnv
-from train import rllib_ppo
+from arm_nav_train import rllib_ppo
 
 
 def test_the_runner_env_is_the_native_vector_env_with_observations_rescaled_by_their_bounds():
@@ -63,7 +63,7 @@ def test_rllib_ppo_trains_two_iterations_and_its_checkpoint_is_a_policy_of_arm_n
     one, _ = policy.predict(plain[0])
     np.testing.assert_allclose(one, actions[0], atol=1e-6)
 
-    from app.cli import main
+    from arm_nav_app.cli import main
 
     result = tmp_path / "cmp"
     main(["compare", "--policy", str(checkpoint), "--family", "tiny", "--episodes", "3", "--videos", "0",

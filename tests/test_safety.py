@@ -16,13 +16,13 @@ from hypothesis import strategies as st
 from test_collision import L1, L2, beside_link2, elbow_of, segment_gap
 
 import arm_nav_env  # noqa: F401
+from arm_nav_baselines import LyapunovPolicy, PlannerPolicy, SafetyFilter
 from arm_nav_env import core
 from arm_nav_env.core import EnvParams
 from arm_nav_env.safety import FilterParams, closest_feasible_scalar, filter_actions
 from arm_nav_env.scenario import FAMILIES, Scenario
 from arm_nav_env.wrappers import SafetyFilterWrapper
 from arm_nav_harness.evaluation import RandomPolicy, run_episodes
-from baselines import LyapunovPolicy, PlannerPolicy, SafetyFilter
 
 PARAMS = EnvParams(enforce_assumption_1=False)
 FILTER = FilterParams.of_env(PARAMS)
@@ -155,8 +155,8 @@ def test_filtered_random_and_lyapunov_policies_never_collide(family):
 
 def test_the_filter_composes_with_the_planner_and_a_trained_model():
     needs("train")
-    from app.policies import shipped_model
-    from train.policy import load_policy
+    from arm_nav_app.policies import shipped_model
+    from arm_nav_train.policy import load_policy
 
     env = gym.make("TwoLinkArmObstacles-v0")
     scenarios = FAMILIES["clutter"].draw(np.random.default_rng(4), 30, l1=L1, l2=L2, singularity_margin=0.25)

@@ -21,10 +21,10 @@ from hypothesis import strategies as st
 from test_collision import L1, L2, beside_link2, elbow_of
 
 import arm_nav_env  # noqa: F401
+from arm_nav_baselines import PlannerPolicy, SafetyFilter
 from arm_nav_env.collision import CONTACT_TOLERANCE
 from arm_nav_env.scenario import Scenario
 from arm_nav_env.wrappers import SafetyFilterWrapper
-from baselines import PlannerPolicy, SafetyFilter
 
 STEP_SECONDS = 5.0 * (200 if os.environ.get("NUMBA_DISABLE_JIT") == "1" else 1)  # interpreted: far slower
 """A filtered step that took this long would be a hang (a step takes well under a millisecond)."""

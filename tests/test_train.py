@@ -11,9 +11,9 @@ from extras import needs
 needs("train")
 
 import arm_nav_env  # noqa: F401
-from app.policies import shipped_model
-from train.policy import load_policy
-from train.ppo import load_hyperparams, main
+from arm_nav_app.policies import shipped_model
+from arm_nav_train.policy import load_policy
+from arm_nav_train.ppo import load_hyperparams, main
 
 SMOKE = [
     "--total-timesteps",
@@ -247,7 +247,7 @@ def test_a_model_that_reads_normalised_observations_says_so_inside_its_zip(tmp_p
     import json
     import shutil
 
-    from train.policy import NORMALIZED_OBSERVATIONS
+    from arm_nav_train.policy import NORMALIZED_OBSERVATIONS
 
     plain, shipped = shipped_model("ppo-plain"), shipped_model()
     # The plain model's zip alone, with no config.json anywhere near: still refused without its statistics.

@@ -9,12 +9,12 @@ from extras import needs
 
 needs("zoo")
 
-from app.policies import shipped_model
+from arm_nav_app.policies import shipped_model
 
 
 @pytest.mark.parametrize("name", ["ppo", "ppo-plain"])
 def test_zoo_enjoy_runs_the_shipped_models_with_their_normalisation(tmp_path, name):
-    from app.policies import SHIPPED_MODELS
+    from arm_nav_app.policies import SHIPPED_MODELS
 
     folder = shipped_model(name).parent.parent  # zoo's -f: the folder holding ppo/ENV_<id>
     command = [
@@ -36,7 +36,7 @@ def test_zoo_record_video_runs_through_train_zoo(tmp_path):
     needs("render")
     folder = shipped_model().parent.parent
     command = [
-        sys.executable, "-m", "train.zoo", "record_video", "--algo", "ppo", "--env", "TwoLinkArmObstacles-v0",
+        sys.executable, "-m", "arm_nav_train.zoo", "record_video", "--algo", "ppo", "--env", "TwoLinkArmObstacles-v0",
         "-f", str(folder), "--exp-id", "2", "-n", "60", "--deterministic", "--seed", "0", "-o", str(tmp_path),
     ]  # fmt: skip
     result = subprocess.run(command, capture_output=True, text=True, timeout=600, cwd=tmp_path)
@@ -46,7 +46,7 @@ def test_zoo_record_video_runs_through_train_zoo(tmp_path):
 
 
 def test_train_zoo_names_its_scripts():
-    from train.zoo import main
+    from arm_nav_train.zoo import main
 
-    with pytest.raises(SystemExit, match=r"usage: python -m train.zoo \{record_video,enjoy,train\}"):
+    with pytest.raises(SystemExit, match=r"usage: python -m arm_nav_train.zoo \{record_video,enjoy,train\}"):
         main(["plot"])

@@ -11,7 +11,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from arm_nav_harness.evaluation import OUTCOMES, run_episodes, summarize
 from arm_nav_harness.outputs import write_atomically
-from train.policy import NormalizedPolicy
+from arm_nav_train.policy import NormalizedPolicy
 
 BEST_MODEL_FILE = "best/model.zip"
 BEST_NORMALIZATION_FILE = "best/vecnormalize.pkl"

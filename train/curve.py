@@ -2,10 +2,10 @@
 
 Every checkpoint (``ppo_<N>_steps.zip`` with its VecNormalize statistics, if
 any) is evaluated on the fixed evaluation set of each ``--family`` (seed
-``EVAL_SEED``, the sets of training's callback and of ``train.imitate``); the
+``EVAL_SEED``, the sets of training's callback and of ``arm_nav_train.imitate``); the
 Lyapunov policy on the same sets is the reference::
 
-    python -m train.curve runs/imitate/checkpoints runs/finetune/checkpoints \\
+    python -m arm_nav_train.curve runs/imitate/checkpoints runs/finetune/checkpoints \\
         --family random --family tiny --family unassumed --out docs/training-curve.png
 """
 
@@ -28,16 +28,16 @@ def checkpoints_in(folders: list[Path]) -> list[tuple[int, Path]]:
     )
 
 
-def main(argv: list[str] | None = None, prog: str = "python -m train.curve") -> None:
+def main(argv: list[str] | None = None, prog: str = "python -m arm_nav_train.curve") -> None:
     """Command-line entry point (``arm-nav curve`` passes its own ``prog``)."""
     from arm_nav_env.extras import require
 
     require("train", prog)
     parser, args = _parse(argv, prog)
+    from arm_nav_baselines import LyapunovPolicy
     from arm_nav_harness.outputs import check_writable, write_text
-    from baselines import LyapunovPolicy
-    from train.policy import load_policy
-    from train.ppo import eval_scenarios, family_rates
+    from arm_nav_train.policy import load_policy
+    from arm_nav_train.ppo import eval_scenarios, family_rates
 
     families = args.family or ["random"]
     try:

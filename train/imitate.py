@@ -1,7 +1,7 @@
 """Behaviour cloning from the planner with DAgger: a PPO policy that starts where the ceiling is.
 
-Stage 1 of the shipped model (stage 2 fine-tunes it with ``train.ppo --resume``).
-The expert is :class:`baselines.PlannerPolicy` keeping ``demo_margin`` from every
+Stage 1 of the shipped model (stage 2 fine-tunes it with ``arm_nav_train.ppo --resume``).
+The expert is :class:`arm_nav_baselines.PlannerPolicy` keeping ``demo_margin`` from every
 obstacle (falling back to the planner's default margin, then to none, where the
 wider one finds no path). Round 0 rolls the expert out on the training mixture;
 each DAgger round rolls the *learner* out and labels the states it visits with
@@ -9,10 +9,10 @@ the expert's action from there (a fresh plan from the visited pose), so the
 policy learns to recover from its own mistakes. After the last round the critic
 is fitted to the learner's normalised discounted returns, so PPO's first updates
 start from a sensible value function. The result is an SB3 ``PPO`` model with its
-``VecNormalize`` statistics, which ``train.ppo --resume`` continues::
+``VecNormalize`` statistics, which ``arm_nav_train.ppo --resume`` continues::
 
-    python -m train.imitate --out runs/imitate
-    python -m train.ppo --resume runs/imitate/model.zip --out runs/finetune ...
+    python -m arm_nav_train.imitate --out runs/imitate
+    python -m arm_nav_train.ppo --resume runs/imitate/model.zip --out runs/finetune ...
 
 The held-out families (:data:`HELD_OUT`) never appear in training; every round is
 evaluated on a fixed set of every family (``evaluations.csv``).
@@ -40,7 +40,7 @@ FINETUNE_HYPERPARAMS = Path(__file__).with_name("hyperparams") / "ppo-finetune.y
 
 @dataclass
 class Args:
-    """Command-line options of ``python -m train.imitate``."""
+    """Command-line options of ``python -m arm_nav_train.imitate``."""
 
     out: Path = Path("runs/imitate")
     """Run folder: config, command, checkpoints per round, evaluations.csv, the final model."""
@@ -73,7 +73,7 @@ class Args:
     log_std: float = -1.6
     """The Gaussian's log standard deviation the saved policy explores with in PPO."""
     eval_episodes: int = 200
-    """Scenarios per family of the fixed evaluation sets (seed train.ppo.EVAL_SEED)."""
+    """Scenarios per family of the fixed evaluation sets (seed arm_nav_train.ppo.EVAL_SEED)."""
     seed: int = 0
     """Seed of the scenarios, the network and the sampling."""
     torch_threads: int = 0
@@ -81,12 +81,12 @@ class Args:
     hyperparams: Path = FINETUNE_HYPERPARAMS
     """The PPO hyperparameters (and network) the saved model carries into fine-tuning."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
-    """Keyword arguments of the env (rewards for the critic), as train.ppo's ``--env-kwarg``."""
+    """Keyword arguments of the env (rewards for the critic), as arm_nav_train.ppo's ``--env-kwarg``."""
 
 
 def _problem(args: Args) -> str | None:
     from arm_nav_env.scenario import FAMILIES
-    from train.options import (
+    from arm_nav_train.options import (
         env_kwargs_problem,
         first_problem,
         hyperparams_problem,
@@ -124,9 +124,9 @@ def _problem(args: Args) -> str | None:
     )
 
 
-def parse_args(argv: list[str] | None = None, prog: str = "python -m train.imitate") -> Args:
+def parse_args(argv: list[str] | None = None, prog: str = "python -m arm_nav_train.imitate") -> Args:
     """:class:`Args` from the command line, checked before anything runs."""
-    from train.options import parse_options
+    from arm_nav_train.options import parse_options
 
     return parse_options(
         Args,
@@ -156,7 +156,7 @@ class Expert:
     """The planner's action from any pose: a fresh plan from where the arm is, widest margin first."""
 
     def __init__(self, params: Any, margin: float) -> None:
-        from baselines.planner import Planner
+        from arm_nav_baselines.planner import Planner
 
         arm = {"l1": params.l1, "l2": params.l2, "singularity_margin": params.singularity_margin,
                "v_max": params.v_max}  # fmt: skip
@@ -173,14 +173,14 @@ class Expert:
 
     def plans(self, scenarios: list[Any]) -> list[Any]:
         """Plans of ``scenarios`` from their starts."""
-        from baselines.planner import plan_with_fallback
+        from arm_nav_baselines.planner import plan_with_fallback
 
         return plan_with_fallback(self.planners, scenarios)
 
     def label(self, observations: np.ndarray) -> np.ndarray:
         """The expert's action for each observation row; NaN rows where no margin finds a path."""
+        from arm_nav_baselines.planner import follow_paths, scenario_of_observation
         from arm_nav_env.observation import unpack_observation
-        from baselines.planner import follow_paths, scenario_of_observation
 
         fields = unpack_observation(observations, self.max_obstacles)
         positions = np.stack((fields.end_effector_x, fields.end_effector_y), axis=-1).astype(np.float64)
@@ -308,7 +308,7 @@ def fit(
 def evaluate(policy: Any, count: int, env_kwargs: dict[str, Any]) -> dict[str, dict[str, float]]:
     """Every outcome's rate for ``policy`` on every family's fixed evaluation set."""
     from arm_nav_env.scenario import FAMILIES
-    from train.ppo import eval_scenarios, family_rates
+    from arm_nav_train.ppo import eval_scenarios, family_rates
 
     return {
         name: family_rates(policy, eval_scenarios(count, env_kwargs, name), env_kwargs, name)
@@ -323,8 +323,8 @@ def imitate(args: Args) -> Path:
 
     from arm_nav_env.core import EnvParams
     from arm_nav_harness.outputs import prepare_output_dir
-    from train.policy import NormalizedPolicy
-    from train.ppo import load_hyperparams
+    from arm_nav_train.policy import NormalizedPolicy
+    from arm_nav_train.ppo import load_hyperparams
 
     if args.torch_threads:
         torch.set_num_threads(args.torch_threads)
@@ -372,8 +372,8 @@ def _student(
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from arm_nav_env.sb3 import make_sb3_vec_env
-    from train.policy import mark_normalization
-    from train.ppo import normalize_options
+    from arm_nav_train.policy import mark_normalization
+    from arm_nav_train.ppo import normalize_options
 
     n_envs = int(hyper.pop("n_envs", 16))
     hyper.pop("n_timesteps", None)
@@ -395,7 +395,7 @@ def _write_run_record(args: Args, out: Path, env_kwargs: dict[str, Any], normali
     import torch
 
     from arm_nav_harness.outputs import write_text
-    from train.ppo import _versions
+    from arm_nav_train.ppo import _versions
 
     config = {
         "args": {**asdict(args), "out": str(args.out), "hyperparams": str(args.hyperparams)},
@@ -408,7 +408,7 @@ def _write_run_record(args: Args, out: Path, env_kwargs: dict[str, Any], normali
         "versions": _versions(),
     }
     write_text(out / "config.json", json.dumps(config, indent=2, default=str) + "\n", force=True)
-    write_text(out / "command.txt", shlex.join([sys.executable, "-m", "train.imitate", *sys.argv[1:]]) + "\n",
+    write_text(out / "command.txt", shlex.join([sys.executable, "-m", "arm_nav_train.imitate", *sys.argv[1:]]) + "\n",
                force=True)  # fmt: skip
 
 
@@ -417,7 +417,7 @@ def _demonstrations(
 ) -> Samples:
     """Round 0: the expert's own rollouts. Unsolvable scenarios stay in: the expert's answer there, standing
     still, is the safe one to learn."""
-    from baselines.planner import PlannerPolicy
+    from arm_nav_baselines.planner import PlannerPolicy
 
     scenarios = params.draw([params.scenario] * args.demo_scenarios, rng)
     teacher = PlannerPolicy(expert.planners[0], params)
@@ -499,7 +499,7 @@ def _fit_critic(
 def _save_imitation(out: Path, model: Any, venv: Any, rows: list[dict[str, Any]], collected: int) -> Path:
     """``evaluations.csv``, the model and its statistics (atomically); the model's path."""
     from arm_nav_harness.outputs import write_atomically
-    from train.policy import MODEL_FILE, NORMALIZATION_FILE
+    from arm_nav_train.policy import MODEL_FILE, NORMALIZATION_FILE
 
     with (out / "evaluations.csv").open("w", newline="", encoding="utf-8") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
@@ -513,7 +513,7 @@ def _save_imitation(out: Path, model: Any, venv: Any, rows: list[dict[str, Any]]
     return out / MODEL_FILE
 
 
-def main(argv: list[str] | None = None, prog: str = "python -m train.imitate") -> None:
+def main(argv: list[str] | None = None, prog: str = "python -m arm_nav_train.imitate") -> None:
     """Command-line entry point (``arm-nav imitate`` passes its own ``prog``)."""
     from arm_nav_env.extras import require
 

@@ -159,7 +159,7 @@ def device_problem(device: str) -> str | None:
 
 def hyperparams_problem(path: Path, env_id: str) -> str | None:
     """The refusal of a hyperparameter file that cannot be read, is not zoo-format YAML or lacks ``env_id``."""
-    from train.ppo import load_hyperparams
+    from arm_nav_train.ppo import load_hyperparams
 
     path = Path(path)
     if not path.is_file():

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.policy import BatchedPolicy
+from arm_nav_baselines.policy import BatchedPolicy
 
 MODEL_FILE = "model.zip"
 NORMALIZATION_FILE = "vecnormalize.pkl"

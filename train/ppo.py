@@ -6,8 +6,8 @@ adapter, VecNormalize, an evaluation callback on a fixed seeded scenario set,
 checkpoints, TensorBoard and a progress bar. The run folder keeps its config,
 command, evaluations and the final model::
 
-    python -m train.ppo --total-timesteps 3000000 --out runs/ppo
-    python -m train.ppo --resume runs/ppo/checkpoints/ppo_1000000_steps.zip --out runs/ppo --force
+    python -m arm_nav_train.ppo --total-timesteps 3000000 --out runs/ppo
+    python -m arm_nav_train.ppo --resume runs/ppo/checkpoints/ppo_1000000_steps.zip --out runs/ppo --force
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ EVAL_SEED = 20261213
 
 @dataclass
 class Args:
-    """Command-line options of ``python -m train.ppo``."""
+    """Command-line options of ``python -m arm_nav_train.ppo``."""
 
     env_id: str = "TwoLinkArmObstacles-v0"
     """Gymnasium id; the key into the hyperparameter file."""
@@ -61,13 +61,13 @@ class Args:
     """Show a progress bar (tqdm and rich)."""
 
 
-def parse_args(argv: list[str] | None = None, prog: str = "python -m train.ppo") -> Args:
+def parse_args(argv: list[str] | None = None, prog: str = "python -m arm_nav_train.ppo") -> Args:
     """Build :class:`Args` from the command line and check it; each option's help is its field docstring.
 
     Every value is checked here, before anything is created: a bad one exits
     with a one-line message (argparse's ``error``).
     """
-    from train.options import parse_options
+    from arm_nav_train.options import parse_options
 
     return parse_options(
         Args,
@@ -86,7 +86,7 @@ VECTOR_ENV_ONLY = ("num_threads",)
 def _problem(args: Args) -> str | None:
     """What is wrong with ``args``, if anything, as a message naming the option."""
     from arm_nav_env import ENV_IDS
-    from train.options import (
+    from arm_nav_train.options import (
         checkpoint_problem,
         device_problem,
         env_kwargs_problem,
@@ -129,7 +129,7 @@ def load_hyperparams(path: Path, env_id: str) -> dict[str, Any]:
     params = dict(table[env_id])
     import torch.nn as nn
 
-    from train.features import ObstacleSetExtractor
+    from arm_nav_train.features import ObstacleSetExtractor
 
     namespace = {"__builtins__": {}, "dict": dict, "nn": nn, "ObstacleSetExtractor": ObstacleSetExtractor}
     for key in ("policy_kwargs", "normalize"):
@@ -191,7 +191,7 @@ def train(args: Args) -> Path:
     import torch
 
     from arm_nav_harness.outputs import prepare_output_dir
-    from train.policy import mark_normalization
+    from arm_nav_train.policy import mark_normalization
 
     params = load_hyperparams(args.hyperparams, args.env_id)
     n_envs = args.n_envs or int(params.pop("n_envs", 16))
@@ -254,7 +254,7 @@ def _model_and_env(
 
     import arm_nav_env  # noqa: F401
     from arm_nav_env.sb3 import make_sb3_vec_env
-    from train.policy import _normalization_beside
+    from arm_nav_train.policy import _normalization_beside
 
     venv = VecMonitor(make_sb3_vec_env(n_envs, seed=args.seed, **args.env_kwargs))
     tensorboard = str(out / "tensorboard")
@@ -293,7 +293,9 @@ def _write_run_record(out: Path, config: dict[str, Any]) -> None:
         config_name = f"config-resumed-{len(list(out.glob('config-resumed-*.json'))) + 1}.json"
     write_text(out / config_name, json.dumps(config, indent=2, default=str) + "\n", force=True)
     write_text(
-        out / "command.txt", shlex.join([sys.executable, "-m", "train.ppo", *sys.argv[1:]]) + "\n", force=True
+        out / "command.txt",
+        shlex.join([sys.executable, "-m", "arm_nav_train.ppo", *sys.argv[1:]]) + "\n",
+        force=True,
     )
 
 
@@ -302,7 +304,7 @@ def _learn(args: Args, model: Any, env: Any, *, n_envs: int, total: int, out: Pa
     ``--eval-freq`` still evaluates once."""
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
 
-    from train.callbacks import SuccessRateCallback
+    from arm_nav_train.callbacks import SuccessRateCallback
 
     scenarios = eval_scenarios(args.eval_episodes, args.env_kwargs) if args.eval_freq > 0 else []
     evaluation = SuccessRateCallback(
@@ -338,7 +340,7 @@ def _save_final(out: Path, model: Any, env: Any) -> Path:
     from stable_baselines3.common.vec_env import VecNormalize
 
     from arm_nav_harness.outputs import write_atomically
-    from train.policy import MODEL_FILE, NORMALIZATION_FILE
+    from arm_nav_train.policy import MODEL_FILE, NORMALIZATION_FILE
 
     write_atomically(out / MODEL_FILE, lambda tmp: model.save(tmp), force=True)
     if isinstance(env, VecNormalize):
@@ -356,7 +358,7 @@ def _versions() -> dict[str, str]:
     }
 
 
-def main(argv: list[str] | None = None, prog: str = "python -m train.ppo") -> None:
+def main(argv: list[str] | None = None, prog: str = "python -m arm_nav_train.ppo") -> None:
     """Command-line entry point (``arm-nav train`` passes its own ``prog``)."""
     from arm_nav_env.extras import require
 

@@ -7,7 +7,7 @@ Observations are rescaled to ``[-1, 1]`` by the observation space's fixed bounds
 (Gymnasium's ``RescaleObservation``), so the checkpoint needs no statistics
 beside it. The checkpoint evaluates like any policy::
 
-    python -m train.rllib_ppo --out runs/rllib --iterations 50
+    python -m arm_nav_train.rllib_ppo --out runs/rllib --iterations 50
     arm-nav compare --policy lyapunov --policy runs/rllib/checkpoint
 
 On a cluster, start Ray there (``ray start --head`` on one node, ``ray start
@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from arm_nav_baselines.policy import BatchedPolicy
 from arm_nav_env.core import EnvParams, as_params
-from baselines.policy import BatchedPolicy
 
 ENV_NAME = "arm-nav-env/TwoLinkArmObstacles-v0"
 """The name the env is registered under with ``tune.register_env``."""
@@ -41,7 +41,7 @@ MODULE_PATH = ("learner_group", "learner", "rl_module", "default_policy")
 
 @dataclass
 class Args:
-    """Command-line options of ``python -m train.rllib_ppo``."""
+    """Command-line options of ``python -m arm_nav_train.rllib_ppo``."""
 
     out: Path = Path("runs/rllib")
     """Run folder: config, command, progress.csv and the checkpoint."""
@@ -70,7 +70,7 @@ class Args:
 
 
 def _problem(args: Args) -> str | None:
-    from train.options import env_kwargs_problem, first_problem, output_problem, seed_problem
+    from arm_nav_train.options import env_kwargs_problem, first_problem, output_problem, seed_problem
 
     for name in ("iterations", "num_envs_per_runner", "train_batch_size", "minibatch_size", "num_epochs"):
         if getattr(args, name) < 1:
@@ -111,9 +111,9 @@ def address_problem(address: str) -> str | None:
     return None
 
 
-def parse_args(argv: list[str] | None = None, prog: str = "python -m train.rllib_ppo") -> Args:
+def parse_args(argv: list[str] | None = None, prog: str = "python -m arm_nav_train.rllib_ppo") -> Args:
     """:class:`Args` from the command line, checked before Ray starts."""
-    from train.options import parse_options
+    from arm_nav_train.options import parse_options
 
     return parse_options(
         Args, argv, prog=prog, description=__doc__.split("\n\n")[0],
@@ -177,7 +177,7 @@ def train(args: Args) -> Path:
     """Train; returns the checkpoint folder."""
     from arm_nav_env.extras import require
 
-    require("rllib", "python -m train.rllib_ppo")
+    require("rllib", "python -m arm_nav_train.rllib_ppo")
     import ray
     from ray import tune
 
@@ -189,7 +189,7 @@ def train(args: Args) -> Path:
         json.dumps({"args": {**asdict(args), "out": str(args.out)}}, indent=2, default=str) + "\n",
         force=True,
     )
-    write_text(out / "command.txt", shlex.join([sys.executable, "-m", "train.rllib_ppo", *sys.argv[1:]]) + "\n",
+    write_text(out / "command.txt", shlex.join([sys.executable, "-m", "arm_nav_train.rllib_ppo", *sys.argv[1:]]) + "\n",
                force=True)  # fmt: skip
     address = args.address or os.environ.get("RAY_ADDRESS") or None
     ray.init(address=address, include_dashboard=False, log_to_driver=False, ignore_reinit_error=True)
@@ -276,7 +276,7 @@ def is_checkpoint(path: str | Path) -> bool:
     return (Path(path) / "rllib_checkpoint.json").is_file()
 
 
-def main(argv: list[str] | None = None, prog: str = "python -m train.rllib_ppo") -> None:
+def main(argv: list[str] | None = None, prog: str = "python -m arm_nav_train.rllib_ppo") -> None:
     """Command-line entry point (``arm-nav rllib`` passes its own ``prog``)."""
     train(parse_args(argv, prog))
 

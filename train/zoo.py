@@ -16,11 +16,15 @@ import sys
 SCRIPTS = ("record_video", "enjoy", "train")
 
 
-def main(argv: list[str] | None = None, prog: str = "python -m train.zoo") -> None:
+def main(argv: list[str] | None = None, prog: str = "python -m arm_nav_train.zoo") -> None:
     """Run ``rl_zoo3.<script>`` with ``argv[1:]`` as its arguments (``arm-nav zoo`` passes its own ``prog``)."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    usage = f"usage: {prog} {{{','.join(SCRIPTS)}}} [rl-zoo3's arguments]"
+    if argv in (["-h"], ["--help"]):
+        print(usage)
+        return
     if not argv or argv[0] not in SCRIPTS:
-        raise SystemExit(f"usage: {prog} {{{','.join(SCRIPTS)}}} [rl-zoo3's arguments]")
+        raise SystemExit(usage)
     import arm_nav_env  # noqa: F401  (registers TwoLinkArmObstacles-v0)
 
     sys.argv = [f"rl_zoo3.{argv[0]}", *argv[1:]]

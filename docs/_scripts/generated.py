@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ("arm_nav_env", "arm_nav_env/core", "arm_nav_harness", "baselines", "train", "app")
+PACKAGES = ("arm_nav_env", "arm_nav_env/core", "arm_nav_harness", "baselines", "train", "arm_nav_app")
 FAMILY_SETS = ("random", "clutter", "near-start", "tiny", "unassumed")
 
 
@@ -148,7 +148,7 @@ def _ratio(metric: dict[str, float] | None) -> str:
 
 def outcome_table(folder: str) -> str:
     """The whole ``table.md`` that ``arm-nav compare`` writes beside ``results.json``."""
-    from app.reports import markdown_table
+    from arm_nav_app.reports import markdown_table
 
     data = results(folder)
     return markdown_table(data["results"], data["ceiling"])
@@ -157,7 +157,7 @@ def outcome_table(folder: str) -> str:
 def ceiling_table(folder: str, sets: Sequence[str] = FAMILY_SETS) -> str:
     """Per family and policy: success among solvable scenarios and collisions (%, 95% intervals), stalls,
     time over the planner's optimal time (median, p90) and the filter's share of changed steps."""
-    from app.reports import interventions_cell
+    from arm_nav_app.reports import interventions_cell
 
     data = results(folder)
     lines = [

@@ -10,7 +10,7 @@ import gymnasium as gym
 import matplotlib.pyplot as plt
 
 import arm_nav_env  # registers the env ids
-from baselines import LyapunovPolicy
+from arm_nav_baselines import LyapunovPolicy
 
 env = gym.make("TwoLinkArmObstacles-v0", scenario="paper-ex1", render_mode="rgb_array")
 print(env.action_space, env.observation_space.shape)

@@ -12,9 +12,9 @@ import gymnasium as gym
 import numpy as np
 
 import arm_nav_env  # noqa: F401
+from arm_nav_baselines import LyapunovPolicy, Planner, PlannerPolicy, SafetyFilter
 from arm_nav_env.scenario import FAMILIES
 from arm_nav_harness.evaluation import run_episodes
-from baselines import LyapunovPolicy, Planner, PlannerPolicy, SafetyFilter
 
 env = gym.make("TwoLinkArmObstacles-v0")  # the policies take their parameters from it
 params = env.unwrapped.params

@@ -3,7 +3,7 @@ A short PPO run, compared with the shipped model
 ================================================
 
 Train Stable-Baselines3 PPO for a few thousand steps on the native vector env, then measure it beside the
-shipped model on the same held-out scenarios. A real run is ``python -m train.ppo`` (the training page);
+shipped model on the same held-out scenarios. A real run is ``python -m arm_nav_train.ppo`` (the training page);
 this one is only long enough to show the loop.
 """
 
@@ -11,12 +11,12 @@ import numpy as np
 import torch
 from stable_baselines3 import PPO
 
-from app.policies import shipped_model
+from arm_nav_app.policies import shipped_model
 from arm_nav_env import EnvParams
 from arm_nav_env.sb3 import make_sb3_vec_env
 from arm_nav_env.scenario import FAMILIES
 from arm_nav_harness.evaluation import run_episodes
-from train.policy import load_policy
+from arm_nav_train.policy import load_policy
 
 torch.set_num_threads(1)
 model = PPO("MlpPolicy", make_sb3_vec_env(8, seed=0), n_steps=256, batch_size=512, seed=0, verbose=0)

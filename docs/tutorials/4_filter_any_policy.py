@@ -10,11 +10,11 @@ takes is certified collision-free, and where it keeps pushing into an obstacle i
 import gymnasium as gym
 import numpy as np
 
+from arm_nav_baselines import SafetyFilter
+from arm_nav_baselines.policy import BatchedPolicy
 from arm_nav_env import EnvParams, unpack_observation
 from arm_nav_env.scenario import FAMILIES
 from arm_nav_harness.evaluation import run_episodes
-from baselines import SafetyFilter
-from baselines.policy import BatchedPolicy
 
 
 class StraightAtTheTarget(BatchedPolicy):

@@ -1,4 +1,4 @@
-# PPO hyperparameters for fine-tuning the imitation warm start (train.imitate), rl-baselines3-zoo format.
+# PPO hyperparameters for fine-tuning the imitation warm start (arm_nav_train.imitate), rl-baselines3-zoo format.
 # Smaller steps than training from scratch: the policy already follows the planner.
 TwoLinkArmObstacles-v0:
   n_envs: 16

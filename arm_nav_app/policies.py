@@ -15,26 +15,28 @@ trained on the random family only (the model shipped before it)."""
 def shipped_model(name: str = "ppo") -> Path:
     """The run folder of shipped model ``name`` (a key of :data:`SHIPPED_MODELS`), in rl-zoo3's layout
     (``train/models/ppo/TwoLinkArmObstacles-v0_<id>``, installed as package data)."""
-    return Path(str(files("train") / "models" / "ppo" / f"TwoLinkArmObstacles-v0_{SHIPPED_MODELS[name]}"))
+    return Path(
+        str(files("arm_nav_train") / "models" / "ppo" / f"TwoLinkArmObstacles-v0_{SHIPPED_MODELS[name]}")
+    )
 
 
 FILTER_SUFFIX = "+filter"
 
 
 def _lyapunov(env: Any) -> Any:
-    from baselines import LyapunovPolicy
+    from arm_nav_baselines import LyapunovPolicy
 
     return LyapunovPolicy.from_env(env)
 
 
 def _lyapunov_as_printed(env: Any) -> Any:
-    from baselines import LyapunovPolicy
+    from arm_nav_baselines import LyapunovPolicy
 
     return LyapunovPolicy.from_env(env, variant="as-printed")
 
 
 def _planner(env: Any) -> Any:
-    from baselines import PlannerPolicy
+    from arm_nav_baselines import PlannerPolicy
 
     return PlannerPolicy.from_env(env)
 
@@ -67,10 +69,10 @@ def policy_names_help() -> str:
 
 def make_policy(spec: str, env: Any) -> tuple[str, Any]:
     """``(name, policy)`` for a name of :data:`BUILT_IN` or :data:`SHIPPED_MODELS`, a saved SB3 model's
-    path, an RLlib checkpoint folder (``train.rllib_ppo``), or any of those followed by ``+filter``
-    (wrapped in :class:`baselines.SafetyFilter`)."""
+    path, an RLlib checkpoint folder (``arm_nav_train.rllib_ppo``), or any of those followed by ``+filter``
+    (wrapped in :class:`arm_nav_baselines.SafetyFilter`)."""
     if spec.endswith(FILTER_SUFFIX) and len(spec) > len(FILTER_SUFFIX):
-        from baselines import SafetyFilter
+        from arm_nav_baselines import SafetyFilter
 
         name, policy = make_policy(spec[: -len(FILTER_SUFFIX)], env)
         if isinstance(policy, SafetyFilter):
@@ -84,14 +86,14 @@ def make_policy(spec: str, env: Any) -> tuple[str, Any]:
         raise SystemExit(
             f"--policy {spec!r}: not {names} or an existing model path (any of them may end in {FILTER_SUFFIX!r})"
         )
-    from train.rllib_ppo import is_checkpoint
+    from arm_nav_train.rllib_ppo import is_checkpoint
 
     if is_checkpoint(path):
         return path.parent.name if path.name == "checkpoint" else path.name, _rllib_policy(path, env)
     from arm_nav_env.extras import require
 
     require("train", f"--policy {spec}")
-    from train.policy import load_policy
+    from arm_nav_train.policy import load_policy
 
     policy = load_policy(path)
     expected = env.observation_space.shape[-1:]
@@ -109,7 +111,7 @@ def policy_extra(spec: str) -> str | None:
     base = spec.removesuffix(FILTER_SUFFIX)
     if base in BUILT_IN:
         return None
-    from train.rllib_ppo import is_checkpoint
+    from arm_nav_train.rllib_ppo import is_checkpoint
 
     return "rllib" if is_checkpoint(Path(base)) else "train"
 
@@ -123,7 +125,7 @@ def _rllib_policy(path: Path, env: Any) -> Any:
             f"--policy {path}: an RLlib checkpoint needs Ray RLlib (pip install -e '.[rllib]', in its own "
             "venv: see the README)"
         ) from None
-    from train.rllib_ppo import RLlibPolicy
+    from arm_nav_train.rllib_ppo import RLlibPolicy
 
     params = env.unwrapped.params
     return RLlibPolicy(path, params)

@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from app.episodes import run_single_episode
-from app.policies import make_policy
+from arm_nav_app.episodes import run_single_episode
+from arm_nav_app.policies import make_policy
 
 
 def rollout(args: argparse.Namespace) -> dict[str, Any]:

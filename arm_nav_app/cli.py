@@ -12,8 +12,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from app.compare import RANDOM_SET_SEED
-from app.policies import policy_names_help
+from arm_nav_app.compare import RANDOM_SET_SEED
+from arm_nav_app.policies import policy_names_help
 from arm_nav_env.scenario import FAMILIES, PRESETS
 
 
@@ -63,16 +63,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 DELEGATED = {
-    "reproduce": ("baselines.reproduce", "reproduce the paper's simulations"),
-    "train": ("train.ppo", "train PPO"),
-    "imitate": ("train.imitate", "behaviour cloning from the planner with DAgger, PPO's first stage"),
-    "curve": ("train.curve", "plot a run's checkpoints against timesteps"),
-    "zoo": ("train.zoo", "run an rl-zoo3 script with the env registered"),
-    "rllib": ("train.rllib_ppo", "train Ray RLlib PPO"),
+    "reproduce": ("arm_nav_baselines.reproduce", "reproduce the paper's simulations"),
+    "train": ("arm_nav_train.ppo", "train PPO"),
+    "imitate": ("arm_nav_train.imitate", "behaviour cloning from the planner with DAgger, PPO's first stage"),
+    "curve": ("arm_nav_train.curve", "plot a run's checkpoints against timesteps"),
+    "zoo": ("arm_nav_train.zoo", "run an rl-zoo3 script with the env registered"),
+    "rllib": ("arm_nav_train.rllib_ppo", "train Ray RLlib PPO"),
 }
-"""Commands that are another module's command line, by name: the module and what it does. Through the
-console script they are immune to a user's own ``train.py`` or ``baselines.py`` in the working folder,
-which ``python -m`` would import instead."""
+"""Commands that are another module's command line, by name: the module and what it does."""
 
 
 def _delegate(name: str, argv: list[str]) -> None:
@@ -170,7 +168,7 @@ DEFAULT_POLICIES = ("lyapunov", "ppo", "planner", "lyapunov+filter", "ppo+filter
 
 def _installed_defaults() -> list[str]:
     """:data:`DEFAULT_POLICIES` less those whose extra is missing, which one line names."""
-    from app.policies import policy_extra
+    from arm_nav_app.policies import policy_extra
     from arm_nav_env.extras import install_command, missing
 
     left_out: dict[str, list[str]] = {}
@@ -196,17 +194,17 @@ def main(argv: list[str] | None = None) -> None:
 
     try:
         if args.command == "compare":
-            from app.compare import compare
+            from arm_nav_app.compare import compare
 
             args.policy = args.policy or _installed_defaults()
             args.family = args.family or ([] if args.scenarios is not None else list(FAMILIES))
             compare(args, argv)
         elif args.command == "rollout":
-            from app.rollout import rollout
+            from arm_nav_app.rollout import rollout
 
             rollout(args)
         elif args.command == "scenarios":
-            from app.scenarios import scenarios_command
+            from arm_nav_app.scenarios import scenarios_command
 
             scenarios_command(args)
     except (OutputExistsError, OutputBusyError, ValueError) as error:  # our errors name the field and rule

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from app.episodes import run_single_episode
+from arm_nav_app.episodes import run_single_episode
 
 
 def write_videos(

@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from app.policies import make_policy
-from app.reports import bar_chart, csv_text, json_default, markdown_table, summary_csv
-from app.videos import write_videos
+from arm_nav_app.policies import make_policy
+from arm_nav_app.reports import bar_chart, csv_text, json_default, markdown_table, summary_csv
+from arm_nav_app.videos import write_videos
 from arm_nav_harness.outputs import check_output_folder, output_folder
 
 RANDOM_SET_SEED = 2026
@@ -224,8 +224,8 @@ def _run_and_write(
     comparison: Comparison, env: Any, out: Path, written: list[str], videos: int
 ) -> dict[str, Any]:
     """Plan, run, print the table and write every file of ``written`` into ``out``."""
+    from arm_nav_baselines import Planner
     from arm_nav_harness.outputs import write_text
-    from baselines import Planner
 
     planner = Planner.from_env(env)
     ceiling, optimal = _plan_ceiling(comparison, planner)
@@ -269,7 +269,7 @@ def written_files(args: argparse.Namespace, say: bool = False) -> list[str]:
 
 def _described(spec: str, policy: Any) -> str:
     """What ``results.json`` records of a policy: a model's path, else its parameters (``repr``)."""
-    from app.policies import FILTER_SUFFIX, SHIPPED_MODELS, shipped_model
+    from arm_nav_app.policies import FILTER_SUFFIX, SHIPPED_MODELS, shipped_model
 
     base = spec.removesuffix(FILTER_SUFFIX)
     suffix = spec[len(base) :]
