@@ -26,6 +26,8 @@ OPTIONAL_MODULES = {
     "yaml": "train",
     "tqdm": "train",
     "rich": "train",
+    "minari": "dataset",
+    "h5py": "dataset",
 }
 
 

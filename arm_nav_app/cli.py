@@ -57,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_compare(commands)
     _add_rollout(commands)
     _add_scenarios(commands)
+    _add_dataset(commands)
     for name, (module, what) in DELEGATED.items():
         commands.add_parser(name, help=f"{what} (python -m {module})", add_help=False)
     return parser
@@ -162,6 +163,32 @@ def _add_scenarios(commands: Any) -> None:
     s.add_argument("--force", action="store_true", help="overwrite an existing file")
 
 
+def _add_dataset(commands: Any) -> None:
+    d = commands.add_parser(
+        "dataset", help="a policy's episodes on a family's seeded set as a Minari dataset"
+    )
+    d.add_argument(
+        "--policy", default="planner", help=f"the policy to record (default: planner): {policy_names_help()}"
+    )
+    d.add_argument(
+        "--family", default="random", choices=sorted(FAMILIES), help="scenario family (default: random)"
+    )
+    d.add_argument("--episodes", type=_episodes, default=1000, help="episodes to record (default: 1000)")
+    d.add_argument(
+        "--seed", type=_count(0), default=RANDOM_SET_SEED,
+        help=f"seed of the scenario set, as arm-nav compare's (default: {RANDOM_SET_SEED})",
+    )  # fmt: skip
+    d.add_argument(
+        "--out", type=Path, default=None,
+        help="the root of local Minari datasets to write into (default: $MINARI_DATASETS_PATH, else ~/.minari/datasets)",
+    )  # fmt: skip
+    d.add_argument("--dataset-id", default=None, help="Minari id (default: arm-nav/FAMILY/POLICY-v0)")
+    d.add_argument(
+        "--batch-size", type=_count(1), default=1024, help="episodes per vector env (default: 1024)"
+    )
+    d.add_argument("--force", action="store_true", help="replace a dataset of the same id")
+
+
 DEFAULT_POLICIES = ("lyapunov", "ppo", "planner", "lyapunov+filter", "ppo+filter")
 """What ``arm-nav compare`` evaluates without ``--policy``."""
 
@@ -207,6 +234,10 @@ def main(argv: list[str] | None = None) -> None:
             from arm_nav_app.scenarios import scenarios_command
 
             scenarios_command(args)
+        elif args.command == "dataset":
+            from arm_nav_app.dataset import dataset_command
+
+            dataset_command(args)
     except (OutputExistsError, OutputBusyError, ValueError) as error:  # our errors name the field and rule
         raise SystemExit(f"arm-nav {args.command}: {error}") from None
     return None

@@ -74,6 +74,11 @@ class Args:
     """The Gaussian's log standard deviation the saved policy explores with in PPO."""
     eval_episodes: int = 200
     """Scenarios per family of the fixed evaluation sets (seed arm_nav_train.ppo.EVAL_SEED)."""
+    demonstrations: list[str] = field(default_factory=list)
+    """Minari dataset ids (under MINARI_DATASETS_PATH) whose episodes are round 0's demonstrations, instead of
+    rolling the expert out (``arm-nav dataset``, or ``--save-demonstrations`` of an earlier run)."""
+    save_demonstrations: str = ""
+    """Also write round 0's demonstrations as this Minari dataset id (under MINARI_DATASETS_PATH)."""
     seed: int = 0
     """Seed of the scenarios, the network and the sampling."""
     torch_threads: int = 0
@@ -112,7 +117,10 @@ def _problem(args: Args) -> str | None:
         return "--env-kwarg scenario=...: the training scenarios are set by --family"
     if not np.isfinite(args.log_std):
         return f"--log-std must be finite, got {args.log_std}"
+    if args.demonstrations and args.save_demonstrations:
+        return "--save-demonstrations: round 0 already reads its demonstrations from --demonstrations"
     return first_problem(
+        lambda: demonstrations_problem(args),
         lambda: seed_problem(args.seed),
         lambda: hyperparams_problem(args.hyperparams, "TwoLinkArmObstacles-v0"),
         lambda: env_kwargs_problem(args.env_kwargs),
@@ -122,6 +130,25 @@ def _problem(args: Args) -> str | None:
         ),
         lambda: output_problem(args.out, args.force),
     )
+
+
+def demonstrations_problem(args: Args) -> str | None:
+    """What is wrong with ``--demonstrations`` or ``--save-demonstrations``: the extra, the id, the dataset."""
+    if not (args.demonstrations or args.save_demonstrations):
+        return None
+    from arm_nav_env.extras import needs_message
+
+    flag = "--demonstrations" if args.demonstrations else "--save-demonstrations"
+    message = needs_message("dataset", flag)
+    if message is not None:
+        return message
+    from arm_nav_harness.dataset import dataset_problem
+
+    for dataset_id in args.demonstrations or [args.save_demonstrations]:
+        problem = dataset_problem(dataset_id, exists=bool(args.demonstrations))
+        if problem is not None:
+            return f"{flag}: {problem}"
+    return None
 
 
 def parse_args(argv: list[str] | None = None, prog: str = "python -m arm_nav_train.imitate") -> Args:
@@ -194,53 +221,11 @@ class Expert:
         return actions
 
 
-@dataclass
-class Rollouts:
-    """What one round recorded: observations, the acting policy's actions, rewards, episode ends."""
-
-    observations: np.ndarray
-    actions: np.ndarray
-    rewards: np.ndarray
-    episode: np.ndarray
-    """Index of each row's episode (rows of one episode are consecutive in time)."""
-    steps: int
-
-
-def roll_out(policy: Any, scenarios: list[Any], env_kwargs: dict[str, Any], max_steps: int) -> Rollouts:
+def roll_out(policy: Any, scenarios: list[Any], env_kwargs: dict[str, Any], max_steps: int) -> Any:
     """Run ``policy`` once on each scenario (deterministic), recording every step of every episode."""
-    from gymnasium.vector import AutoresetMode
+    from arm_nav_harness.recording import record_episodes
 
-    from arm_nav_env import TwoLinkArmObstaclesVectorEnv
-
-    observations, actions, rewards, episodes = [], [], [], []
-    for first in range(0, len(scenarios), 512):
-        chunk = scenarios[first : first + 512]
-        env = TwoLinkArmObstaclesVectorEnv(
-            num_envs=len(chunk), autoreset_mode=AutoresetMode.SAME_STEP,
-            **{**env_kwargs, "scenario": "random", "max_episode_steps": max_steps},
-        )  # fmt: skip
-        obs, _ = env.reset(seed=0, options={"scenario": chunk})
-        active = np.ones(len(chunk), dtype=bool)
-        while active.any():
-            action, _ = policy.predict(obs, deterministic=True)
-            action = np.asarray(action, dtype=np.float32).reshape(len(chunk), 2)
-            rows = np.flatnonzero(active)
-            next_obs, reward, terminated, truncated, _ = env.step(action)
-            observations.append(obs[rows])
-            actions.append(action[rows])
-            rewards.append(reward[rows])
-            episodes.append(first + rows)
-            active &= ~(terminated | truncated)
-            obs = next_obs
-        env.close()
-    order = np.argsort(np.concatenate(episodes), kind="stable")  # episode-major, time order kept
-    return Rollouts(
-        np.concatenate(observations)[order],
-        np.concatenate(actions)[order],
-        np.concatenate(rewards)[order],
-        np.concatenate(episodes)[order],
-        sum(len(rows) for rows in episodes),
-    )
+    return record_episodes(policy, scenarios, env_kwargs=env_kwargs, max_episode_steps=max_steps)
 
 
 def discounted(rewards: np.ndarray, episode: np.ndarray, gamma: float, *, forward: bool) -> np.ndarray:
@@ -329,7 +314,10 @@ def imitate(args: Args) -> Path:
     if args.torch_threads:
         torch.set_num_threads(args.torch_threads)
     torch.manual_seed(args.seed)
-    rng = np.random.default_rng(args.seed)
+    # Round 0's scenarios have their own stream, so a run from a dataset of the same demonstrations
+    # (--demonstrations) continues exactly as the run that rolled them out.
+    demo_stream, training_stream = np.random.SeedSequence(args.seed).spawn(2)
+    rng = np.random.default_rng(training_stream)
     out = prepare_output_dir(args.out, args.force)
     env_kwargs = training_env_kwargs(args)
     params = EnvParams(**env_kwargs)
@@ -338,7 +326,7 @@ def imitate(args: Args) -> Path:
     _write_run_record(args, out, env_kwargs, normalize)
     expert = Expert(params, args.demo_margin)
     began = time.perf_counter()
-    samples = _demonstrations(args, params, expert, env_kwargs, rng)
+    samples = _demonstrations(args, params, expert, env_kwargs, np.random.default_rng(demo_stream))
     stats = None
     if venv.norm_obs:  # fixed at the demonstrations' statistics while imitating
         stats = RunningMeanStd(shape=samples.inputs.shape[1:])
@@ -415,14 +403,33 @@ def _write_run_record(args: Args, out: Path, env_kwargs: dict[str, Any], normali
 def _demonstrations(
     args: Args, params: Any, expert: Expert, env_kwargs: dict[str, Any], rng: np.random.Generator
 ) -> Samples:
-    """Round 0: the expert's own rollouts. Unsolvable scenarios stay in: the expert's answer there, standing
-    still, is the safe one to learn."""
+    """Round 0: the expert's own rollouts, or the episodes of ``--demonstrations``. Unsolvable scenarios
+    stay in: the expert's answer there, standing still, is the safe one to learn."""
     from arm_nav_baselines.planner import PlannerPolicy
 
+    if args.demonstrations:
+        from arm_nav_harness.dataset import read_dataset
+
+        read = [read_dataset(dataset_id) for dataset_id in args.demonstrations]
+        episodes = sum(len(demos.terminated) for demos in read)
+        print(f"round 0: {episodes:,d} episodes of Minari dataset {', '.join(args.demonstrations)}")
+        return Samples(
+            np.concatenate([demos.observations for demos in read]),
+            np.concatenate([demos.actions for demos in read]),
+            sum(demos.steps for demos in read),
+        )
     scenarios = params.draw([params.scenario] * args.demo_scenarios, rng)
     teacher = PlannerPolicy(expert.planners[0], params)
     teacher.share_plans(scenarios, expert.plans(scenarios))
     demos = roll_out(teacher, scenarios, env_kwargs, args.rollout_steps)
+    if args.save_demonstrations:
+        from arm_nav_harness.dataset import write_dataset
+
+        write_dataset(
+            demos, args.save_demonstrations, env_kwargs=env_kwargs, algorithm_name="arm_nav_train.imitate expert",
+            description=f"Round 0 of arm_nav_train.imitate (seed {args.seed}): the planner keeping "
+            f"{args.demo_margin} m on {args.demo_scenarios} scenarios of {', '.join(args.family)}.",
+        )  # fmt: skip
     return Samples(demos.observations, demos.actions, demos.steps)
 
 
