@@ -127,6 +127,11 @@ def _add_compare(commands: Any) -> None:
     )
     c.add_argument("--batch-size", type=_count(1), default=1024, help="envs stepped together (default: 1024)")
     c.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    c.add_argument(
+        "--address", default=None,
+        help="run the episodes as Ray tasks on this cluster (HOST:PORT, or auto for RAY_ADDRESS or a running "
+        "local one); needs the 'rllib' extra; the results are the local run's",
+    )  # fmt: skip
 
 
 def _add_rollout(commands: Any) -> None:

@@ -42,6 +42,8 @@ class Comparison:
     batch_size: int
     progress: bool
     command: str
+    address: str | None = None
+    """Ray cluster whose tasks run the episodes (:mod:`arm_nav_app.distributed`); None: this process."""
 
 
 def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
@@ -56,6 +58,12 @@ def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     import gymnasium as gym
 
     check_output_folder(args.out, args.force)  # before anything is loaded or run
+    if args.address is not None:
+        from arm_nav_app.distributed import address_problem
+
+        problem = address_problem(args.address)
+        if problem is not None:
+            raise SystemExit(f"arm-nav compare: {problem}")
     written = written_files(args, say=True)
     env = gym.make("TwoLinkArmObstacles-v0")
     sets, env_kwargs, file_set = _scenario_sets(args, env.unwrapped.params)
@@ -71,6 +79,7 @@ def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         batch_size=args.batch_size,
         progress=not args.no_progress,
         command=shlex.join(["arm-nav", *argv]),
+        address=args.address,
     )
     with output_folder(args.out, args.force) as out:
         results = _run_and_write(comparison, env, out, written, args.videos)
@@ -162,39 +171,45 @@ def _plan_ceiling(
 
 def _run_policies(
     comparison: Comparison, optimal: dict[str, list[float]]
-) -> tuple[dict[str, dict[str, Any]], list[dict[str, Any]]]:
-    """Every policy on every set: the summaries by policy and set, and one row per episode."""
+) -> tuple[dict[str, dict[str, Any]], list[dict[str, Any]], dict[str, Any] | None]:
+    """Every policy on every set: the summaries by policy and set, one row per episode, and where the
+    episodes ran when a Ray cluster ran them."""
     from arm_nav_harness.evaluation import results_as_dicts, run_episodes, summarize
 
     total = len(comparison.policies) * sum(len(s) for s in comparison.sets.values())
     progress = _progress_bar(total, enabled=comparison.progress)
+    placement = None
+    if comparison.address is None:
+        runs = {
+            (policy_name, set_name): run_episodes(
+                policy, scenarios, env_kwargs=comparison.env_kwargs.get(set_name),
+                batch_size=comparison.batch_size, progress=progress.update,
+            )
+            for policy_name, policy in comparison.policies.items()
+            for set_name, scenarios in comparison.sets.items()
+        }  # fmt: skip
+    else:
+        from arm_nav_app.distributed import run_on_cluster
+
+        runs, placement = run_on_cluster(comparison, progress.update)
     results: dict[str, dict[str, Any]] = {}
     episodes: list[dict[str, Any]] = []
-    for policy_name, policy in comparison.policies.items():
-        results[policy_name] = {}
-        for set_name, scenarios in comparison.sets.items():
-            runs = run_episodes(
-                policy,
-                scenarios,
-                env_kwargs=comparison.env_kwargs.get(set_name),
-                batch_size=comparison.batch_size,
-                progress=progress.update,
+    for (policy_name, set_name), policy_runs in runs.items():
+        results.setdefault(policy_name, {})[set_name] = summarize(policy_runs, optimal[set_name])
+        for index, row in enumerate(results_as_dicts(policy_runs)):
+            best = optimal[set_name][index]
+            episodes.append(
+                {
+                    "policy": policy_name,
+                    "set": set_name,
+                    "index": index,
+                    **row,
+                    "solvable": math.isfinite(best),
+                    "optimal_time": best,
+                }
             )
-            results[policy_name][set_name] = summarize(runs, optimal[set_name])
-            for index, row in enumerate(results_as_dicts(runs)):
-                best = optimal[set_name][index]
-                episodes.append(
-                    {
-                        "policy": policy_name,
-                        "set": set_name,
-                        "index": index,
-                        **row,
-                        "solvable": math.isfinite(best),
-                        "optimal_time": best,
-                    }
-                )
     progress.close()
-    return results, episodes
+    return results, episodes, placement
 
 
 def _metadata(comparison: Comparison, planner: Any) -> dict[str, Any]:
@@ -229,10 +244,13 @@ def _run_and_write(
 
     planner = Planner.from_env(env)
     ceiling, optimal = _plan_ceiling(comparison, planner)
-    results, episodes = _run_policies(comparison, optimal)
+    results, episodes, placement = _run_policies(comparison, optimal)
     table = markdown_table(results, ceiling)
     print(table)
-    body = {"meta": _metadata(comparison, planner), "ceiling": ceiling, "results": results}
+    meta = _metadata(comparison, planner)
+    if placement is not None:
+        meta["cluster"] = placement
+    body = {"meta": meta, "ceiling": ceiling, "results": results}
     write_text(out / "results.json", json.dumps(body, indent=1, default=json_default) + "\n", force=True)
     write_text(out / "results.csv", summary_csv(results), force=True)
     write_text(out / "episodes.csv", csv_text(episodes), force=True)

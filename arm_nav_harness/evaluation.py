@@ -55,6 +55,9 @@ class Policy(Protocol):
 class RandomPolicy:
     """Uniform random actions in ``[-1, 1]²``, seeded."""
 
+    sequential = True
+    """Its stream runs on from one call to the next, so a cluster runs all its episodes in one task."""
+
     def __init__(self, seed: int = 0) -> None:
         self.rng = np.random.default_rng(seed)
 

@@ -187,3 +187,14 @@ def test_policies_by_name_and_with_the_filter():
     with pytest.raises(SystemExit, match=r"not 'lyapunov', .*'ppo', 'ppo-plain' or an existing model path"):
         make_policy("nope+filter", env)
     assert make_policy("ppo-plain", env)[0] == "ppo-plain"
+
+
+def test_compare_on_a_cluster_without_ray_names_the_extra_and_creates_nothing(tmp_path):
+    from arm_nav_env.extras import missing
+
+    if missing("rllib", only="ray") is None:
+        pytest.skip("the 'rllib' extra is installed here: tests/test_distributed.py runs --address on two nodes")
+    out = tmp_path / "cluster"
+    with pytest.raises(SystemExit, match=r"--address needs the 'rllib' extra \(.*\): ray is not installed"):
+        main(["compare", "--address", "auto", "--policy", "lyapunov", "--episodes", "2", "--out", str(out)])
+    assert not out.exists()

@@ -196,6 +196,13 @@ def train(args: Args) -> Path:
     try:
         tune.register_env(ENV_NAME, make_env)
         algo = build_config(args).build_algo()
+        if args.num_env_runners:
+            nodes = algo.env_runner_group.foreach_env_runner(
+                lambda _runner: ray.get_runtime_context().get_node_id(), local_env_runner=False
+            )
+            print(
+                f"{len(nodes)} env runners on {len(set(nodes))} node(s): {', '.join(n[:12] for n in nodes)}"
+            )
         rows = []
         for iteration in range(1, args.iterations + 1):
             result = algo.train()
