@@ -193,7 +193,9 @@ def test_compare_on_a_cluster_without_ray_names_the_extra_and_creates_nothing(tm
     from arm_nav_env.extras import missing
 
     if missing("rllib", only="ray") is None:
-        pytest.skip("the 'rllib' extra is installed here: tests/test_distributed.py runs --address on two nodes")
+        pytest.skip(
+            "the 'rllib' extra is installed here: tests/test_distributed.py runs --address on two nodes"
+        )
     out = tmp_path / "cluster"
     with pytest.raises(SystemExit, match=r"--address needs the 'rllib' extra \(.*\): ray is not installed"):
         main(["compare", "--address", "auto", "--policy", "lyapunov", "--episodes", "2", "--out", str(out)])
