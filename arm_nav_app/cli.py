@@ -50,6 +50,15 @@ def _episodes(text: str) -> int:
     return value
 
 
+def _dataset_id(text: str) -> str:
+    """``--dataset-id``: Minari's ``(namespace/)(env/)name-vN``."""
+    from arm_nav_harness.dataset import DATASET_ID
+
+    if not DATASET_ID.match(text):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a Minari dataset id: (namespace/)(env/)name-vN")
+    return text
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``arm-nav`` argument parser."""
     parser = argparse.ArgumentParser(prog="arm-nav", description=__doc__.split("\n\n")[0])
@@ -187,7 +196,9 @@ def _add_dataset(commands: Any) -> None:
         "--out", type=Path, default=None,
         help="the root of local Minari datasets to write into (default: $MINARI_DATASETS_PATH, else ~/.minari/datasets)",
     )  # fmt: skip
-    d.add_argument("--dataset-id", default=None, help="Minari id (default: arm-nav/FAMILY/POLICY-v0)")
+    d.add_argument(
+        "--dataset-id", type=_dataset_id, default=None, help="Minari id (default: arm-nav/FAMILY/POLICY-v0)"
+    )
     d.add_argument(
         "--batch-size", type=_count(1), default=1024, help="episodes per vector env (default: 1024)"
     )

@@ -53,15 +53,24 @@ def _minari_root(root: Path) -> Iterator[None]:
 def dataset_problem(
     dataset_id: str, *, exists: bool, root: str | Path | None = None, force: bool = False
 ) -> str | None:
-    """What is wrong with ``dataset_id`` for reading (``exists``) or writing, as a message naming the id."""
+    """What is wrong with ``dataset_id`` for reading (``exists``) or writing under the root, as a message
+    naming the id or the folder (writing: one that exists without ``force``, or cannot be made)."""
+    from arm_nav_harness.outputs import OutputExistsError, OutputPathError, check_output_folder
+
     if not DATASET_ID.match(dataset_id):
         return f"{dataset_id!r} is not a Minari dataset id: (namespace/)(env/)name-vN, e.g. arm-nav/random/planner-v0"
-    folder = datasets_root(root) / dataset_id
-    present = (folder / "data" / "metadata.json").is_file()
-    if exists and not present:
-        return f"no Minari dataset {dataset_id!r} in {datasets_root(root)} (set MINARI_DATASETS_PATH to its root)"
-    if not exists and folder.exists() and not force:
-        return f"{folder} already exists; pass --force to replace it"
+    top = datasets_root(root)
+    folder = top / dataset_id
+    if exists:
+        if not (folder / "data" / "metadata.json").is_file():
+            return f"no Minari dataset {dataset_id!r} in {top} (set MINARI_DATASETS_PATH to its root)"
+        return None
+    try:
+        check_output_folder(folder, force)  # names too long for the file system come out here
+    except (OutputExistsError, OutputPathError) as error:
+        return str(error)
+    if top.is_symlink() and not top.exists():
+        return f"{top} is a symlink to {os.readlink(top)}, which does not exist"
     return None
 
 

@@ -145,6 +145,20 @@ def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.Se
             {"--count": BAD_POSITIVE, "--seed": BAD_SEED, "--family": BAD_FAMILY, "--out": paths},
         ),
         "arm-nav reproduce": (arm_nav, ["reproduce", "--out", out], {"--out": paths}),
+        "arm-nav dataset": (
+            arm_nav,
+            ["dataset", "--episodes", "2", "--policy", "lyapunov", "--out", str(tmp / "datasets")],
+            {
+                "--episodes": BAD_COUNT,
+                "--seed": BAD_SEED,
+                "--batch-size": BAD_POSITIVE,
+                "--family": BAD_FAMILY,
+                "--policy": BAD_POLICY,
+                "--dataset-id": st.sampled_from(["", "no-version", "a b-v0", "arm-nav/", "../up-v0x"]),
+                # A root is a folder written into, not replaced: "." and "/" are fine roots.
+                "--out": paths.filter(lambda path: path not in (".", "/")),
+            },
+        ),
         "arm_nav_train.ppo": (
             ppo,
             ["--out", out, "--total-timesteps", "64"],
@@ -177,6 +191,8 @@ def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.Se
                 "--family": BAD_FAMILY,
                 "--hyperparams": bad_hyperparams(tmp),
                 "--env-kwarg": st.one_of(BAD_ENV_KWARG, st.just("max_obstacles=4")),
+                "--demonstrations": st.sampled_from(["no-version", "arm-nav/absent-v0", "a b-v0"]),
+                "--save-demonstrations": st.sampled_from(["no-version", "x y-v0", "arm-nav/"]),
                 "--out": paths,
             },
         ),
@@ -211,13 +227,17 @@ def _snapshot(folder: Path) -> set[str]:
 
 @pytest.mark.parametrize(
     "command",
-    ["arm-nav compare", "arm-nav rollout", "arm-nav scenarios", "arm-nav reproduce", "arm_nav_train.ppo", "arm_nav_train.imitate",
+    ["arm-nav compare", "arm-nav rollout", "arm-nav scenarios", "arm-nav dataset", "arm-nav reproduce", "arm_nav_train.ppo", "arm_nav_train.imitate",
      "arm_nav_train.rllib_ppo", "arm_nav_train.curve"],
 )  # fmt: skip
 def test_every_command_refuses_generated_bad_values_in_one_line_and_creates_nothing(
     command, tmp_path_factory, capsys
 ):
-    needs(*{"arm-nav compare": ["plot"], "arm-nav reproduce": ["plot"]}.get(command, []))
+    needs(
+        *{"arm-nav compare": ["plot"], "arm-nav reproduce": ["plot"], "arm-nav dataset": ["dataset"]}.get(
+            command, []
+        )
+    )
     if command.startswith("arm_nav_train."):
         needs("train")
     tmp = tmp_path_factory.mktemp("fuzz")

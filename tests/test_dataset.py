@@ -87,7 +87,7 @@ def test_a_dataset_is_written_whole_or_not_at_all_and_replaced_only_when_asked(
         "description": "x",
     }
     write_dataset(recording, "arm-nav/one-v0", **args)
-    with pytest.raises(ValueError, match="already exists; pass --force"):
+    with pytest.raises(ValueError, match="already exists and is not empty; pass --force"):
         write_dataset(recording, "arm-nav/one-v0", **args)
 
     def interrupted(*_args, **_kwargs):
@@ -134,7 +134,7 @@ def test_arm_nav_dataset_records_the_compare_set_with_reference_scores(tmp_path,
     assert meta["ref_min_score"] == pytest.approx(math.fsum(law) / 6, rel=1e-12)
     assert meta["ref_max_score"] == pytest.approx(math.fsum(planner) / 6, rel=1e-12)
     assert meta["ref_max_score"] > meta["ref_min_score"]
-    with pytest.raises(SystemExit, match="already exists; pass --force"):
+    with pytest.raises(SystemExit, match="already exists and is not empty; pass --force"):
         main(["dataset", "--policy", "lyapunov+filter", "--family", "tiny", "--episodes", "6"])
 
 
