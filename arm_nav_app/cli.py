@@ -1,7 +1,8 @@
-"""``arm-nav``: compare policies, roll out one episode, reproduce the paper, train PPO.
+"""``arm-nav``: compare policies (here or on a Ray cluster), roll out one episode, record Minari datasets,
+reproduce the paper, train PPO.
 
 This module only parses the command line and dispatches to the commands in
-:mod:`app`; the env package (``arm_nav_env``) knows nothing of them.
+:mod:`arm_nav_app`; the env package (``arm_nav_env``) knows nothing of them.
 """
 
 from __future__ import annotations
