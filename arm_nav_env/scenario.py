@@ -15,10 +15,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from arm_nav_env.collision import CONTACT_TOLERANCE
-from arm_nav_env.geometry import link_clearances, norm, singularity_free_radii
-from arm_nav_env.kinematics import elbow_position, inverse_kinematics
+from arm_nav_env.geometry import link_gaps_scalar, norm_scalar, singularity_free_radii
+from arm_nav_env.kinematics import (
+    elbow_position,
+    elbow_position_scalar,
+    inverse_kinematics,
+    inverse_kinematics_scalar,
+)
 
 Point = tuple[float, float]
 Obstacle = tuple[float, float, float]
@@ -221,8 +227,8 @@ def arm_clearance_at(point: Point, obstacles: Sequence[Obstacle], l1: float, l2:
     """Smallest clearance of either link to any obstacle with the end-effector at ``point``."""
     if not obstacles:
         return math.inf
-    ox, oy, r = np.asarray(obstacles, dtype=np.float64).T
-    return float(_arm_clearance_batch(point[0], point[1], ox, oy, r, l1, l2).min())
+    ox, oy, r = np.asarray(obstacles, dtype=np.float64).reshape(1, -1, 3).transpose(2, 0, 1).copy()
+    return float(_arm_clearances(np.array([[point]], dtype=np.float64), ox, oy, r, l1, l2).min())
 
 
 def validate_scenario(
@@ -491,14 +497,136 @@ def family(name: str) -> ScenarioFamily:
     return FAMILIES[name]
 
 
-def _arm_clearance_batch(
-    px: np.ndarray, py: np.ndarray, ox: np.ndarray, oy: np.ndarray, r: np.ndarray, l1: float, l2: float
+@njit(cache=True)
+def _arm_clearances(
+    points: np.ndarray, ox: np.ndarray, oy: np.ndarray, r: np.ndarray, l1: float, l2: float
 ) -> np.ndarray:
-    """Smallest clearance of either link, end-effector at ``(px, py)``, to obstacles; broadcasts."""
-    theta1, _ = inverse_kinematics(px, py, l1, l2)
-    elbow_x, elbow_y = elbow_position(theta1, l1)
-    link1, link2 = link_clearances(elbow_x, elbow_y, px, py, ox, oy, r)
-    return np.minimum(link1, link2)
+    """Smallest clearance of either link to obstacle ``(ox, oy, r)[i, j]`` (each ``(k, m)``) with the
+    end-effector at ``points[i, j]`` (``(k, m, 2)``, or ``(k, 1, 2)``: one point per row).
+
+    The sampler's candidates are tested here in one compiled pass (the same scalar
+    functions as the broadcasting ``inverse_kinematics``, ``elbow_position`` and
+    ``link_clearances``, so the same numbers), not in a dozen array calls.
+    """
+    rows, columns = ox.shape
+    out = np.empty((rows, columns))
+    shared = points.shape[1] == 1
+    for i in range(rows):
+        for j in range(columns):
+            px, py = points[i, 0 if shared else j, 0], points[i, 0 if shared else j, 1]
+            theta1, _ = inverse_kinematics_scalar(px, py, l1, l2, math.nan)
+            elbow_x, elbow_y = elbow_position_scalar(theta1, l1)
+            link1, link2, _, _ = link_gaps_scalar(
+                elbow_x, elbow_y, px, py, ox[i, j], oy[i, j], r[i, j], math.nan, math.nan
+            )
+            out[i, j] = min(link1, link2)
+    return out
+
+
+def _uniform_between(rng: np.random.Generator, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """``rng.uniform(low, high)`` for arrays of bounds, drawn the way numpy draws it (``low + (high − low) · U``
+    with ``U = rng.random()``, the same numbers from the same stream) without its slow broadcasting path."""
+    return low + (high - low) * rng.random(np.shape(low))
+
+
+@njit(cache=True)
+def _obstacle_fits(
+    ox: float, oy: float, r: float, start_x: float, start_y: float, target_x: float, target_y: float,
+    assumption_1: bool, spare: float, arm_clearance: float, l1: float, l2: float,
+) -> bool:  # fmt: skip
+    """Whether one obstacle keeps Assumption 1 with ``spare`` (when ``assumption_1``) and leaves the arm
+    ``arm_clearance`` with the end-effector at the start and at the target."""
+    if assumption_1 and not norm_scalar(ox, oy) > l1 + r + spare:
+        return False
+    for px, py in ((start_x, start_y), (target_x, target_y)):
+        theta1, _ = inverse_kinematics_scalar(px, py, l1, l2, math.nan)
+        elbow_x, elbow_y = elbow_position_scalar(theta1, l1)
+        link1, link2, _, _ = link_gaps_scalar(elbow_x, elbow_y, px, py, ox, oy, r, math.nan, math.nan)
+        if not min(link1, link2) >= arm_clearance:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _obstacles_fit(
+    ox: np.ndarray, oy: np.ndarray, r: np.ndarray, start: np.ndarray, target: np.ndarray, assumption_1: bool,
+    spare: float, arm_clearance: float, l1: float, l2: float,
+) -> np.ndarray:  # fmt: skip
+    """:func:`_obstacle_fits` of each obstacle ``(ox, oy, r)[i, j]`` with the points ``start[i, j]`` and
+    ``target[i, j]`` (points ``(k, m, 2)``, or ``(k, 1, 2)``: one per row)."""
+    rows, columns = ox.shape
+    fits = np.empty((rows, columns), dtype=np.bool_)
+    s, t = int(start.shape[1] > 1), int(target.shape[1] > 1)  # 0 where a row has one point
+    for i in range(rows):
+        for j in range(columns):
+            fits[i, j] = _obstacle_fits(
+                ox[i, j], oy[i, j], r[i, j], start[i, s * j, 0], start[i, s * j, 1], target[i, t * j, 0],
+                target[i, t * j, 1], assumption_1, spare, arm_clearance, l1, l2,
+            )  # fmt: skip
+    return fits
+
+
+@njit(cache=True)
+def _path_blockers(
+    starts: np.ndarray, targets: np.ndarray, r: np.ndarray, along: np.ndarray, offset: np.ndarray,
+    counts: np.ndarray, min_distance: float, assumption_1: bool, spare: float, arm_clearance: float, l1: float,
+    l2: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """The path blocker of each row: from candidate ``j``'s start and target ``(k, c, 2)``, the obstacle of
+    radius ``r`` at ``along`` of the segment and ``offset · r`` beside it; the first candidate whose ends
+    are ``min_distance`` apart and whose obstacle fits (any obstacle where the row has ``counts`` 0).
+    ``(start, target, blocker (x, y, r), found)`` per row (candidate 0 where none fits)."""
+    rows, columns = r.shape
+    start, target = np.empty((rows, 2)), np.empty((rows, 2))
+    blocking, found = np.empty((rows, 3)), np.zeros(rows, dtype=np.bool_)
+    for i in range(rows):
+        for j in range(columns - 1, -1, -1):  # downwards, so the first fitting candidate is kept
+            gap_x, gap_y = targets[i, j, 0] - starts[i, j, 0], targets[i, j, 1] - starts[i, j, 1]
+            length = math.sqrt(gap_x * gap_x + gap_y * gap_y)
+            blocker_x = starts[i, j, 0] + along[i, j] * gap_x + offset[i, j] * r[i, j] * (-gap_y / length)
+            blocker_y = starts[i, j, 1] + along[i, j] * gap_y + offset[i, j] * r[i, j] * (gap_x / length)
+            fits = length >= min_distance and (
+                counts[i] == 0
+                or _obstacle_fits(
+                    blocker_x, blocker_y, r[i, j], starts[i, j, 0], starts[i, j, 1], targets[i, j, 0],
+                    targets[i, j, 1], assumption_1, spare, arm_clearance, l1, l2,
+                )
+            )  # fmt: skip
+            if fits or (j == 0 and not found[i]):
+                start[i, 0], start[i, 1] = starts[i, j, 0], starts[i, j, 1]
+                target[i, 0], target[i, 1] = targets[i, j, 0], targets[i, j, 1]
+                blocking[i, 0], blocking[i, 1], blocking[i, 2] = blocker_x, blocker_y, r[i, j]
+                found[i] |= fits
+    return start, target, blocking, found
+
+
+@njit(cache=True)
+def _first_fitting(
+    others: np.ndarray, start: np.ndarray, target: np.ndarray, needed: np.ndarray, assumption_1: bool,
+    spare: float, arm_clearance: float, l1: float, l2: float,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Per row of candidates ``others`` ``(k, m, 3)``, the indices of the first ``needed[i]`` that fit
+    (:func:`_obstacle_fits` with the row's ``start`` and ``target``, each ``(k, 2)``), in order and padded
+    with 0, and whether the row has that many. Candidates past the last one needed are not tested."""
+    rows, columns = others.shape[0], others.shape[1]
+    most = 0
+    for i in range(rows):  # a loop, not needed.max(): numba compiles that for seconds' worth of cold start
+        most = max(most, needed[i])
+    picks = np.zeros((rows, most), dtype=np.int64)
+    enough = np.zeros(rows, dtype=np.bool_)
+    for i in range(rows):
+        taken = 0
+        for j in range(columns):
+            if taken >= needed[i]:
+                break
+            if _obstacle_fits(
+                others[i, j, 0], others[i, j, 1], others[i, j, 2], start[i, 0], start[i, 1], target[i, 0],
+                target[i, 1], assumption_1, spare, arm_clearance, l1, l2,
+            ):  # fmt: skip
+                picks[i, taken] = j
+                taken += 1
+        enough[i] = taken >= needed[i]
+    return picks, enough
 
 
 def _extra_obstacles(
@@ -521,7 +649,7 @@ def _extra_obstacles(
     r_min, r_max = config.obstacle_radius
     r = rng.uniform(r_min, r_max, size=(rows, candidates))
     if inner:
-        centre_radius = rng.uniform(r + config.assumption_1_spare, l1 + r)
+        centre_radius = _uniform_between(rng, r + config.assumption_1_spare, l1 + r)
         angle = rng.uniform(-np.pi, np.pi, size=(rows, candidates))
         ox, oy = centre_radius * np.cos(angle), centre_radius * np.sin(angle)
         fitting = obstacles_fit(ox, oy, r, start[:, None, :], target[:, None, :])
@@ -538,7 +666,7 @@ def _extra_obstacles(
         offset = side * (r + gap) / length[:, None]
         ox = elbow_x[:, None] + along * link_x[:, None] - offset * link_y[:, None]
         oy = elbow_y[:, None] + along * link_y[:, None] + offset * link_x[:, None]
-        near = _arm_clearance_batch(start[:, None, 0], start[:, None, 1], ox, oy, r, l1, l2)
+        near = _arm_clearances(start[:, None, :], ox, oy, r, l1, l2)
         far_at_target = obstacles_fit(ox, oy, r, target[:, None, :], target[:, None, :])
         fitting = (near >= low) & (near <= high) & far_at_target
     return np.stack((ox, oy, r), axis=-1), fitting
@@ -599,20 +727,21 @@ class _RandomScenarioSampler:
         """Points uniform over the annulus' area."""
         radius = np.sqrt(self.rng.uniform(self.radius_low**2, self.radius_high**2, size=shape))
         angle = self.rng.uniform(-np.pi, np.pi, size=shape)
-        return np.stack((radius * np.cos(angle), radius * np.sin(angle)), axis=-1)
+        points = np.empty((*shape, 2))
+        np.multiply(radius, np.cos(angle), out=points[..., 0])
+        np.multiply(radius, np.sin(angle), out=points[..., 1])
+        return points
 
     def obstacles_fit(
         self, ox: np.ndarray, oy: np.ndarray, r: np.ndarray, start: np.ndarray, target: np.ndarray
     ) -> np.ndarray:
-        """Assumption 1 with ``assumption_1_spare`` and the arm clear at both ends; broadcasts."""
-        config, l1, l2 = self.config, self.l1, self.l2
-        if config.assumption_1:
-            assumption_1 = norm(ox, oy) > l1 + r + config.assumption_1_spare
-        else:
-            assumption_1 = np.ones(np.broadcast_shapes(np.shape(ox), np.shape(r)), dtype=bool)
-        clear_start = _arm_clearance_batch(start[..., 0], start[..., 1], ox, oy, r, l1, l2)
-        clear_target = _arm_clearance_batch(target[..., 0], target[..., 1], ox, oy, r, l1, l2)
-        return assumption_1 & (clear_start >= config.arm_clearance) & (clear_target >= config.arm_clearance)
+        """Assumption 1 with ``assumption_1_spare`` and the arm clear at both ends: obstacles ``(k, m)``, points
+        ``(k, m, 2)`` or ``(k, 1, 2)``."""
+        config = self.config
+        return _obstacles_fit(
+            ox, oy, r, start, target, config.assumption_1, config.assumption_1_spare, config.arm_clearance,
+            self.l1, self.l2,
+        )  # fmt: skip
 
     def path_blockers(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(start, target, blocking, counts, found)`` per row: start, target and the obstacle near the
@@ -621,42 +750,45 @@ class _RandomScenarioSampler:
         config, rng, candidates = self.config, self.rng, self.candidates
         r_min, r_max = config.obstacle_radius
         starts, targets = self.points((k, candidates)), self.points((k, candidates))
-        gap = targets - starts
-        length = np.linalg.norm(gap, axis=-1)
-        normal = np.stack((-gap[..., 1], gap[..., 0]), axis=-1) / length[..., None]
         r = rng.uniform(r_min, r_max, size=(k, candidates))
         along = rng.uniform(0.25, 0.75, size=(k, candidates))
-        offset = rng.uniform(-config.path_offset, config.path_offset, size=(k, candidates)) * r
-        bx = starts[..., 0] + along * gap[..., 0] + offset * normal[..., 0]
-        by = starts[..., 1] + along * gap[..., 1] + offset * normal[..., 1]
+        offset = rng.uniform(-config.path_offset, config.path_offset, size=(k, candidates))
         counts = rng.integers(config.min_obstacles, config.max_obstacles + 1, size=k)
-        fitting = length >= config.min_start_target_distance
-        fitting &= self.obstacles_fit(bx, by, r, starts, targets) | (counts == 0)[:, None]
-        rows, pick = np.arange(k), fitting.argmax(axis=1)
-        blocking = np.stack((bx[rows, pick], by[rows, pick], r[rows, pick]), axis=-1)
-        return starts[rows, pick], targets[rows, pick], blocking, counts, fitting.any(axis=1)
+        start, target, blocking, found = _path_blockers(
+            starts, targets, r, along, offset, counts, config.min_start_target_distance, config.assumption_1,
+            config.assumption_1_spare, config.arm_clearance, self.l1, self.l2,
+        )  # fmt: skip
+        return start, target, blocking, counts, found
 
-    def other_obstacles(self, start: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Candidates ``(k, others, 3)`` anywhere Assumption 1 allows near the reachable disk, and which fit."""
+    def other_obstacles(
+        self, start: np.ndarray, target: np.ndarray, needed: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Candidates ``(k, others, 3)`` anywhere Assumption 1 allows near the reachable disk, the first
+        ``needed`` of each row that fit (:func:`_first_fitting`), and whether it has that many."""
         config, rng, l1, l2 = self.config, self.rng, self.l1, self.l2
         r_min, r_max = config.obstacle_radius
         k, others = len(start), self.candidates * max(config.max_obstacles, 1)
         r = rng.uniform(r_min, r_max, size=(k, others))
         centre_low = l1 + r if config.assumption_1 else r
-        centre_radius = rng.uniform(centre_low + config.assumption_1_spare, l1 + l2 + r)
+        centre_radius = _uniform_between(rng, centre_low + config.assumption_1_spare, l1 + l2 + r)
         angle = rng.uniform(-np.pi, np.pi, size=(k, others))
-        ox, oy = centre_radius * np.cos(angle), centre_radius * np.sin(angle)
-        return np.stack((ox, oy, r), axis=-1), self.obstacles_fit(
-            ox, oy, r, start[:, None, :], target[:, None, :]
-        )
+        others = np.empty((k, others, 3))
+        np.multiply(centre_radius, np.cos(angle), out=others[..., 0])
+        np.multiply(centre_radius, np.sin(angle), out=others[..., 1])
+        others[..., 2] = r
+        picks, enough = _first_fitting(
+            others, start, target, needed, config.assumption_1, config.assumption_1_spare, config.arm_clearance,
+            l1, l2,
+        )  # fmt: skip
+        return others, picks, enough
 
     def round(self, k: int) -> tuple[list[Scenario], np.ndarray]:
         """One round for ``k`` pending rows: the scenarios found and the rows (of the ``k``) they are for."""
         config = self.config
         start, target, blocking, counts, complete = self.path_blockers(k)
-        others, other_fits = self.other_obstacles(start, target)
         needed = np.maximum(counts - 1, 0)
-        complete &= other_fits.sum(axis=1) >= needed
+        others, picks, enough = self.other_obstacles(start, target, needed)
+        complete &= enough
         extras = []
         for inner, wanted in ((True, config.inner_obstacles), (False, 1)):
             extra = _extra_obstacles(self.rng, k, self.candidates, config, self.l1, self.l2, start, target,
@@ -665,9 +797,7 @@ class _RandomScenarioSampler:
                 complete &= extra[1].sum(axis=1) >= wanted
                 extras.append((extra, wanted))
         found = np.flatnonzero(complete)
-        # The first fitting candidates of each row, in order (a stable sort puts them first).
-        first_fits = np.argsort(~other_fits[found], axis=1, kind="stable")[:, : max(needed.max(initial=0), 0)]
-        chosen = np.take_along_axis(others[found], first_fits[..., None], axis=1).tolist()
+        chosen = np.take_along_axis(others[found], picks[found][..., None], axis=1).tolist()
         # Python floats through tolist(): one conversion per array, not per number.
         starts, targets, blockers = start[found].tolist(), target[found].tolist(), blocking[found].tolist()
         scenarios = []

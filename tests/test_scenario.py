@@ -299,3 +299,34 @@ def test_slots_beyond_the_limit_are_refused_before_anything_is_built():
     with pytest.raises(ValueError, match=f"max_obstacles must be <= {MAX_OBSTACLE_SLOTS}, got 1000000"):
         EnvParams(max_obstacles=10**6)
     assert EnvParams(max_obstacles=MAX_OBSTACLE_SLOTS).observation_size > 0
+
+
+# Fingerprints of 300 scenarios per family at seed 11, recorded from the sampler before it was compiled
+# (commit 1fa241e, numpy throughout): the obstacle count and a weighted sum of every coordinate. A change in
+# which candidate the sampler keeps moves them far; an ulp of round-off does not.
+SAMPLER_FINGERPRINTS = {
+    "clutter": (1927, 2237207.047782),
+    "near-start": (1066, 605565.861781),
+    "random": (758, 1913805.375763),
+    "tiny": (1347, -29812.065412),
+    "unassumed": (1041, 1616616.071429),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SAMPLER_FINGERPRINTS))
+def test_the_compiled_sampler_draws_the_scenarios_it_drew_before(name):
+    from arm_nav_env.core import EnvParams
+    from arm_nav_env.scenario import family_rng
+
+    scenarios = EnvParams(enforce_assumption_1=False).draw([name] * 300, family_rng(11, name))
+    total = sum(
+        (k + 1)
+        * (
+            s.start[0] + 2 * s.start[1] + 3 * s.target[0] + 5 * s.target[1]
+            + sum(7 * ox + 11 * oy + 13 * r for ox, oy, r in s.obstacles)
+        )
+        for k, s in enumerate(scenarios)
+    )  # fmt: skip
+    count, expected = SAMPLER_FINGERPRINTS[name]
+    assert sum(len(s.obstacles) for s in scenarios) == count
+    assert total == pytest.approx(expected, abs=1e-4)
