@@ -20,27 +20,32 @@ import time
 start = time.perf_counter()
 import gymnasium as gym
 import numpy as np
-import arm_nav_env
+import {module}
 imported = time.perf_counter()
-env = gym.make("TwoLinkArmObstacles-v0")
+env = gym.make("{env_id}")
 env.reset(seed=0)
-env.step(np.zeros(2, dtype=np.float32))
+env.step(env.action_space.sample())
 single = time.perf_counter()
-vector = gym.make_vec("TwoLinkArmObstacles-v0", num_envs=512, vectorization_mode="vector_entry_point")
+vector = gym.make_vec("{env_id}", num_envs=512, vectorization_mode="vector_entry_point")
 vector.reset(seed=0)
-vector.step(np.zeros((512, 2), dtype=np.float32))
+vector.step(vector.action_space.sample())
 done = time.perf_counter()
 print(imported - start, single - imported, done - single)
 """
+PROBES = {
+    "cold (empty cache)": ("arm_nav_env", "TwoLinkArmObstacles-v0"),
+    "warm (cached)": ("arm_nav_env", "TwoLinkArmObstacles-v0"),
+    "peer: CartPole-v1": ("gymnasium", "CartPole-v1"),
+}
 
 
 def main() -> None:
     print("| run | import | first gym.make + reset + step | first vector env (512) step | total |")
     print("|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as cache:
-        for run in ("cold (empty cache)", "warm (cached)"):
+        for run, (module, env_id) in PROBES.items():
             result = subprocess.run(
-                [sys.executable, "-c", PROBE],
+                [sys.executable, "-c", PROBE.format(module=module, env_id=env_id)],
                 env={**os.environ, "NUMBA_CACHE_DIR": cache},
                 capture_output=True,
                 text=True,
