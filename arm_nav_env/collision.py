@@ -56,7 +56,7 @@ MAX_ADVANCES = 100_000_000
 """Guards against a bug, never reached: advancement steps are at least ``tolerance / V`` long."""
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def arm_clearance_scalar(
     cos_theta1: float, sin_theta1: float, x: float, y: float, obstacles: Array, row: int, first: int, count: int,
     l1: float, l2: float,
@@ -80,7 +80,7 @@ def arm_clearance_scalar(
     return smallest
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def link_speed_bound_scalar(
     x: float, y: float, u1: float, u2: float, t_from: float, t_to: float, l1: float, l2: float
 ) -> float:
@@ -91,7 +91,7 @@ def link_speed_bound_scalar(
     return norm_scalar(u1, u2) / max(sin_low, 1e-12)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def step_speed_bound_scalar(
     x: float, y: float, u1: float, u2: float, t_end: float, l1: float, l2: float, sin_floor: float
 ) -> float:
@@ -110,7 +110,7 @@ def step_speed_bound_scalar(
     return speed / max(sin_low, sin_floor)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def safe_advance_scalar(
     x: float, y: float, u1: float, u2: float, t: float, gap: float, t_end: float, l1: float, l2: float
 ) -> float:
@@ -125,7 +125,7 @@ def safe_advance_scalar(
     return t + gap / link_speed_bound_scalar(x, y, u1, u2, t, window_end, l1, l2)
 
 
-@njit(cache=True)  # not inlined: its guard would stop prange loops from running in parallel
+@njit(cache=True)  # shared by every kernel, compiled once
 def first_contact_time_scalar(
     theta1: float,
     x: float,

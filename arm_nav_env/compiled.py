@@ -1,5 +1,5 @@
-"""How the compiled kernels are cached and run: a cache folder that works on any installation, and the
-serial and parallel twins of a batched kernel.
+"""How the compiled kernels are cached and run: a cache folder that works on any installation, and
+batched kernels split over threads.
 
 numba writes its cache next to the source (``__pycache__``), else under
 ``NUMBA_CACHE_DIR``, else in the user's cache folder; where none is writable
@@ -10,10 +10,11 @@ module then points numba at a folder in the system's temporary directory.
 
 from __future__ import annotations
 
+import functools
 import os
 import tempfile
-import types
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -45,27 +46,73 @@ _fallback = cache_folder()
 if _fallback is not None:
     numba.config.CACHE_DIR = _fallback
 
+
+def lazy_vectorize(signatures: list[str], **options: Any) -> Callable[[Callable[..., Any]], Any]:
+    """``numba.vectorize(signatures, **options)`` compiled at the first call, not at import: a program that
+    never broadcasts a function pays nothing for it (with an empty cache, compiling every ufunc at import
+    took seconds)."""
+    return _lazy(lambda function: numba.vectorize(signatures, **options)(function))
+
+
+def lazy_guvectorize(
+    signatures: list[str], layout: str, **options: Any
+) -> Callable[[Callable[..., Any]], Any]:
+    """``numba.guvectorize(signatures, layout, **options)`` compiled at the first call (:func:`lazy_vectorize`)."""
+    return _lazy(lambda function: numba.guvectorize(signatures, layout, **options)(function))
+
+
+def _lazy(build: Callable[[Callable[..., Any]], Any]) -> Callable[[Callable[..., Any]], Any]:
+    def decorate(function: Callable[..., Any]) -> Any:
+        compiled: Any = None
+
+        @functools.wraps(function)
+        def call(*args: Any, **kwargs: Any) -> Any:
+            nonlocal compiled
+            if compiled is None:
+                compiled = build(function)
+            return compiled(*args, **kwargs)
+
+        return call
+
+    return decorate
+
+
 PARALLEL_MIN_ROWS = 256
-"""Batches smaller than this run on the calling thread."""
+"""Batches smaller than this run on the calling thread (below it a thread's hand-off costs more than it saves)."""
+
+_pool: ThreadPoolExecutor | None = None
 
 
 def use_threads(rows: int) -> bool:
-    """Whether a batch of ``rows`` runs on numba's threads (its parallel twin)."""
+    """Whether a batch of ``rows`` is split over threads (:func:`run_rows`)."""
     return rows >= PARALLEL_MIN_ROWS and numba.get_num_threads() > 1
 
 
-def serial_and_parallel(body: Callable[..., Any]) -> tuple[Any, Any]:
-    """``body``, a loop over rows written with ``prange``, compiled twice: serial (``prange`` runs as
-    ``range``, and a batch of one never starts threads) and with ``parallel=True``.
+def row_kernel(body: Callable[..., Any]) -> Any:
+    """``body``, a loop ``for i in range(start, stop)`` over a batch's rows whose last two arguments are
+    ``start, stop``, compiled once, releasing the GIL (``nogil``) so that :func:`run_rows` can run
+    disjoint row ranges of one call on several threads.
 
-    The parallel twin is a copy of the function under the name ``<name>_parallel``, so each twin has
-    its own cache entry.
+    One compiled function serves small batches and large ones: a ``parallel=True`` twin would cost a
+    second, slower compilation of every kernel on a program's first large batch.
     """
-    if numba.config.DISABLE_JIT:  # both twins are the Python function (mutation testing runs them so)
-        return body, body
-    twin = types.FunctionType(
-        body.__code__, body.__globals__, f"{body.__name__}_parallel", body.__defaults__, body.__closure__
-    )
-    twin.__qualname__ = f"{body.__qualname__}_parallel"
-    twin.__doc__ = body.__doc__
-    return numba.njit(cache=True)(body), numba.njit(cache=True, parallel=True)(twin)
+    if numba.config.DISABLE_JIT:  # the Python function (mutation testing runs it so)
+        return body
+    return numba.njit(cache=True, nogil=True)(body)
+
+
+def run_rows(kernel: Any, rows: int, *args: Any) -> list[Any]:
+    """``kernel(*args, start, stop)`` over ``rows`` rows: one call on this thread, or (:func:`use_threads`)
+    one contiguous range per thread of ``numba.get_num_threads()`` (which ``numba.set_num_threads`` and
+    ``NUMBA_NUM_THREADS`` set), this thread taking the first. Each row is computed the same either way,
+    so the results are bit-identical. Returns each range's result, in row order."""
+    if not use_threads(rows):
+        return [kernel(*args, 0, rows)]
+    global _pool
+    threads = numba.get_num_threads()
+    if _pool is None or _pool._max_workers < threads - 1:
+        _pool = ThreadPoolExecutor(max_workers=max(threads - 1, numba.config.NUMBA_NUM_THREADS - 1))
+    bounds = [rows * k // threads for k in range(threads + 1)]
+    others = [_pool.submit(kernel, *args, bounds[k], bounds[k + 1]) for k in range(1, threads)]
+    first = kernel(*args, bounds[0], bounds[1])
+    return [first, *(future.result() for future in others)]

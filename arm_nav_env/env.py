@@ -3,14 +3,22 @@
 from __future__ import annotations
 
 import inspect
-from typing import Any, SupportsFloat
+import math
+from typing import Any, NoReturn, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from arm_nav_env import core
-from arm_nav_env.core import EnvParams, ScenarioSpec, tables
+from arm_nav_env.core import (
+    INFO,
+    EnvParams,
+    ScenarioSpec,
+    State,
+    tables,
+)
+from arm_nav_env.core.validation import real_array, refuse_non_finite
 from arm_nav_env.scenario import RandomScenarioConfig, Scenario
 from arm_nav_env.shell import ArmNavShell
 
@@ -142,6 +150,12 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         low, high = self.params.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._ended = False
+        self._make_step_buffers()
+        self._constants = self.params.constants
+        self._step_limit = (
+            math.inf if self.params.max_episode_steps is None else self.params.max_episode_steps
+        )
+        self._spare: State | None = None  # the state a step writes into (the two alternate)
 
     # -- Gymnasium API -----------------------------------------------------
 
@@ -155,6 +169,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         spec = options.get("scenario", self.params.scenario)
         state = core.initial(self.params, [spec], self.np_random)
         self._set_state(state)
+        self._spare = State(state.scenarios, state.batch, np.empty_like(state.arm))
         self._ended = False
         obs, info = core.observation(self.params, state)[0], core.info_row(self.params, state)
         if self.render_mode == "human":
@@ -164,25 +179,63 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         """Hold ``action`` for ``dt``: ``(observation, reward, terminated, truncated, info)``. A non-finite
         action raises ``ValueError``; stepping an ended episode raises ``ResetNeeded``."""
-        state = self._require_reset()
-        if self._ended:
-            reason = state.termination_reason(0) or "truncated"
-            raise gym.error.ResetNeeded(f"the episode has ended ({reason}); call reset() before step()")
-        action = core.real_array(action, "action")
-        if action.shape != (2,):
-            raise ValueError(f"action must have shape (2,), got {action.shape}")
-        state, step, obs, measured = core.step(self.params, state, action.reshape(1, 2), name="action")
-        self._set_state(state, restarted=_NO_ROWS)
-        rewards = step.row(0)  # the reward, then each term
-        info = core.info_row(self.params, state, 0, measured)
-        info.update(zip(_REWARD_TERMS, rewards[1:], strict=True))
-        if self.render_mode == "human":
-            self.render()
-        terminated = info["termination_code"] != 0
-        limit = self.params.max_episode_steps
-        truncated = limit is not None and info["episode_steps"] >= limit
+        state, after = self._state, self._spare
+        if state is None or after is None or self._ended:
+            self._refuse_step()
+        if type(action) is np.ndarray and action.shape == (2,) and action.dtype.char in "fd":
+            a1, a2 = action.tolist()  # the common case, checked cheaply
+        else:
+            actions = real_array(action, "action")
+            if actions.shape != (2,):
+                raise ValueError(f"action must have shape (2,), got {actions.shape}")
+            a1, a2 = actions.tolist()
+        outcome, steps = core.step_one(
+            self._constants,
+            state.batch.table,
+            state.arm,
+            a1,
+            a2,
+            after.arm,
+            self._step_rewards,
+            self._step_measured,
+            self._observation,
+        )
+        if outcome < 0:
+            refuse_non_finite(np.array([[a1, a2]]), "action")
+        self._spare = state
+        if self.render_mode is None:
+            self._state = after
+        else:
+            self._set_state(after, restarted=_NO_ROWS)
+            if self.render_mode == "human":
+                self.render()
+        reward, info = core.step_info(self._step_values_flat.tolist(), outcome, steps)
+        terminated, truncated = outcome != 0, steps >= self._step_limit
         self._ended = terminated or truncated
-        return obs[0], rewards[0], terminated, truncated, info
+        return self._observation_flat.copy(), reward, terminated, truncated, info
+
+    def _make_step_buffers(self) -> None:
+        # What a step writes, kept between steps so that a step allocates almost nothing: the info
+        # measurements, then the reward and its terms (one array, one conversion to Python floats).
+        self._step_values = np.empty((core.STEP_VALUES, 1))
+        self._step_measured, self._step_rewards = (
+            self._step_values[: INFO.size],
+            self._step_values[INFO.size :],
+        )
+        self._observation = np.empty((1, self.params.observation_size), dtype=np.float32)
+        self._step_values_flat, self._observation_flat = (
+            self._step_values.reshape(-1),
+            self._observation.reshape(-1),
+        )
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._make_step_buffers()  # pickling copies the flat views apart from their arrays
+
+    def _refuse_step(self) -> NoReturn:
+        state = self._require_reset()  # raises before the first reset
+        reason = state.termination_reason(0) or "truncated"
+        raise gym.error.ResetNeeded(f"the episode has ended ({reason}); call reset() before step()")
 
     # -- read-only state ---------------------------------------------------
 
@@ -217,7 +270,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
 
 
 _NO_ROWS = np.empty(0, dtype=np.intp)
-_REWARD_TERMS = core.REWARD_TERMS
+_A = core.ARM.index
 
 
 def _signature() -> inspect.Signature:

@@ -12,16 +12,20 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import guvectorize, njit, vectorize
+from numba import njit
 from numpy.typing import NDArray
+
+from arm_nav_env.compiled import lazy_guvectorize, lazy_vectorize
 
 Array = NDArray[np.float64]
 
 _SCALAR = {"cache": True}
+_LEAF = {"cache": True, "inline": "always"}
+"""Tiny helpers are inlined where they are called: compiling each on its own costs more at a cold start."""
 _UFUNC = {"cache": True}
 
 
-@njit(**_SCALAR)
+@njit(**_LEAF)
 def norm_scalar(x: float, y: float) -> float:
     """``√(x² + y²)``."""
     return math.sqrt(x * x + y * y)
@@ -36,7 +40,7 @@ def singularity_distance_scalar(theta2: float, l2: float) -> float:
     return singularity_distance_of_sine_scalar(math.sin(theta2), l2)
 
 
-@njit(**_SCALAR)
+@njit(**_LEAF)
 def singularity_distance_of_sine_scalar(sin_theta2: float, l2: float) -> float:
     """``R0 = l2 |sin θ2|`` from ``sin θ2`` (where the caller has it already)."""
     return l2 * abs(sin_theta2)
@@ -68,7 +72,7 @@ def singularity_sine_floor(l2: float, margin: float) -> float:
     return margin / l2
 
 
-@njit(**_SCALAR)
+@njit(**_LEAF)
 def closest_point_on_segment_scalar(
     ax: float, ay: float, bx: float, by: float, px: float, py: float, length: float
 ) -> tuple[float, float, float]:
@@ -168,14 +172,14 @@ def annulus_exit_time_scalar(
     return max(first, 0.0) if first <= t_max else math.inf
 
 
-@njit(**_SCALAR)
+@njit(**_LEAF)
 def segment_radius_range_scalar(ax: float, ay: float, bx: float, by: float) -> tuple[float, float]:
     """Smallest and largest distance ``(r_min, r_max)`` from the origin to a point of segment AB."""
     closest_x, closest_y, _ = closest_point_on_segment_scalar(ax, ay, bx, by, 0.0, 0.0, math.nan)
     return norm_scalar(closest_x, closest_y), max(norm_scalar(ax, ay), norm_scalar(bx, by))
 
 
-@njit(**_SCALAR)
+@njit(**_LEAF)
 def sin_theta2_at_radius_scalar(radius: float, l1: float, l2: float) -> float:
     """``|sin θ2|`` of the arm with its end-effector at distance ``radius`` from the base.
 
@@ -201,19 +205,19 @@ def smallest_sin_theta2_on_segment_scalar(
 # -- the same functions, broadcasting over arrays ---------------------------------
 
 
-@vectorize(["f8(f8, f8)"], **_UFUNC)
+@lazy_vectorize(["f8(f8, f8)"], **_UFUNC)
 def norm(x, y):  # type: ignore[no-untyped-def]
     """``√(x² + y²)``; broadcasts."""
     return norm_scalar(x, y)
 
 
-@vectorize(["f8(f8, f8)"], **_UFUNC)
+@lazy_vectorize(["f8(f8, f8)"], **_UFUNC)
 def singularity_distance(theta2, l2):  # type: ignore[no-untyped-def]
     """``R0 = l2 |sin θ2|`` (:func:`singularity_distance_scalar`); broadcasts."""
     return singularity_distance_scalar(theta2, l2)
 
 
-@guvectorize(
+@lazy_guvectorize(
     ["void(f8, f8, f8, f8, f8, f8, f8, f8, f8[:], f8[:], f8[:])"],
     "(),(),(),(),(),(),(),()->(),(),()",
     **_UFUNC,
@@ -227,7 +231,7 @@ def segment_circle_gap(ax, ay, bx, by, cx, cy, radius, length=None):  # type: ig
     return _segment_circle_gap(ax, ay, bx, by, cx, cy, radius, math.nan if length is None else length)
 
 
-@guvectorize(
+@lazy_guvectorize(
     ["void(f8, f8, f8, f8, f8, f8, f8, f8, f8, f8[:], f8[:], f8[:], f8[:])"],
     "(),(),(),(),(),(),(),(),()->(),(),(),()",
     **_UFUNC,
@@ -250,13 +254,13 @@ def link_clearances(elbow_x, elbow_y, x, y, ox, oy, radius):  # type: ignore[no-
     return link_gaps(elbow_x, elbow_y, x, y, ox, oy, radius)[:2]
 
 
-@vectorize(["f8(f8, f8, f8, f8, f8, f8, f8, f8)"], **_UFUNC)
+@lazy_vectorize(["f8(f8, f8, f8, f8, f8, f8, f8, f8)"], **_UFUNC)
 def disk_entry_time(x, y, u1, u2, cx, cy, radius, t_max):  # type: ignore[no-untyped-def]
     """:func:`disk_entry_time_scalar`; broadcasts."""
     return disk_entry_time_scalar(x, y, u1, u2, cx, cy, radius, t_max)
 
 
-@vectorize(["f8(f8, f8, f8, f8, f8, f8, f8)"], **_UFUNC)
+@lazy_vectorize(["f8(f8, f8, f8, f8, f8, f8, f8)"], **_UFUNC)
 def annulus_exit_time(x, y, u1, u2, r_low, r_high, t_max):  # type: ignore[no-untyped-def]
     """:func:`annulus_exit_time_scalar`; broadcasts."""
     return annulus_exit_time_scalar(x, y, u1, u2, r_low, r_high, t_max)

@@ -16,14 +16,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import guvectorize, njit
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
+
+from arm_nav_env.compiled import lazy_guvectorize
 
 Array = NDArray[np.float64]
 
 TWO_PI = 2.0 * math.pi
 
 _SCALAR = {"cache": True}
+_LEAF = {"cache": True, "inline": "always"}
+"""Tiny helpers are inlined where they are called: compiling each on its own costs more at a cold start."""
 
 
 @njit(**_SCALAR)
@@ -33,19 +37,19 @@ def forward_kinematics_scalar(theta1: float, theta2: float, l1: float, l2: float
     return l1 * math.cos(theta1) - l2 * math.cos(phi), l1 * math.sin(theta1) - l2 * math.sin(phi)
 
 
-@njit(**_SCALAR)
+@njit(**_LEAF)
 def elbow_position_scalar(theta1: float, l1: float) -> tuple[float, float]:
     """The elbow ``(l1 cos θ1, l1 sin θ1)``, where link 1 meets link 2."""
     return elbow_of_cosine_sine_scalar(math.cos(theta1), math.sin(theta1), l1)
 
 
-@njit(**_SCALAR)
+@njit(**_LEAF)
 def elbow_of_cosine_sine_scalar(cos_theta1: float, sin_theta1: float, l1: float) -> tuple[float, float]:
     """The elbow from ``cos θ1, sin θ1`` (where the caller has them already)."""
     return l1 * cos_theta1, l1 * sin_theta1
 
 
-@njit(**_SCALAR)
+@njit(**_LEAF)
 def _clip_unit(value: float) -> float:
     # Round-off can push a cosine a few ulps outside [-1, 1] at the reach limits.
     return min(max(value, -1.0), 1.0)
@@ -93,7 +97,7 @@ def inverse_kinematics_scalar(
     return pose[0], pose[1]
 
 
-@njit(**_SCALAR)
+@njit(**_LEAF)
 def exact_flow_pose_scalar(
     theta1: float, x: float, y: float, u1: float, u2: float, t: float, l1: float, l2: float
 ) -> tuple[float, float, float, float, float, float, float, float]:
@@ -125,19 +129,19 @@ def exact_flow_scalar(
 _UFUNC = {"cache": True}
 
 
-@guvectorize(["void(f8, f8, f8, f8, f8[:], f8[:])"], "(),(),(),()->(),()", **_UFUNC)
+@lazy_guvectorize(["void(f8, f8, f8, f8, f8[:], f8[:])"], "(),(),(),()->(),()", **_UFUNC)
 def forward_kinematics(theta1, theta2, l1, l2, x, y):  # type: ignore[no-untyped-def]
     """End-effector ``(x, y)`` of the arm at joint angles ``(θ1, θ2)``; broadcasts."""
     x[0], y[0] = forward_kinematics_scalar(theta1, theta2, l1, l2)
 
 
-@guvectorize(["void(f8, f8, f8[:], f8[:])"], "(),()->(),()", **_UFUNC)
+@lazy_guvectorize(["void(f8, f8, f8[:], f8[:])"], "(),()->(),()", **_UFUNC)
 def elbow_position(theta1, l1, x, y):  # type: ignore[no-untyped-def]
     """The elbow joint ``(l1 cos θ1, l1 sin θ1)``; broadcasts."""
     x[0], y[0] = elbow_position_scalar(theta1, l1)
 
 
-@guvectorize(["void(f8, f8, f8, f8, f8, f8[:], f8[:])"], "(),(),(),(),()->(),()", **_UFUNC)
+@lazy_guvectorize(["void(f8, f8, f8, f8, f8, f8[:], f8[:])"], "(),(),(),(),()->(),()", **_UFUNC)
 def _inverse_kinematics(x, y, l1, l2, reference, theta1, theta2):  # type: ignore[no-untyped-def]
     theta1[0], theta2[0] = inverse_kinematics_scalar(x, y, l1, l2, reference)
 

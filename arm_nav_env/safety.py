@@ -34,11 +34,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 from numpy.typing import NDArray
 
 from arm_nav_env.collision import CONTACT_TOLERANCE, sweep_is_clear_scalar
-from arm_nav_env.compiled import serial_and_parallel, use_threads
+from arm_nav_env.compiled import row_kernel, run_rows
 from arm_nav_env.core import EnvParams, env_default, real_number
 from arm_nav_env.core.layout import FILTER_CONSTANT, OBSTACLE, TASK
 from arm_nav_env.geometry import link_gaps_scalar, singularity_free_radii
@@ -277,16 +277,15 @@ def filter_row(
     return 0.0, 0.0
 
 
-def _filter_rows(constants: Array, table: Array, positions: Array, actions: Array, errors: Array) -> Array:
-    out = np.empty((len(actions), 2))
-    for i in prange(len(actions)):
+@row_kernel
+def _filter_rows(
+    constants: Array, table: Array, positions: Array, actions: Array, errors: Array, out: Array, start: int,
+    stop: int,
+) -> None:  # fmt: skip
+    for i in range(start, stop):
         out[i, 0], out[i, 1] = filter_row(
             constants, table, i, positions[i, 0], positions[i, 1], actions[i, 0], actions[i, 1], errors[i]
         )
-    return out
-
-
-_filter_serial, _filter_parallel = serial_and_parallel(_filter_rows)
 
 
 def filter_actions(
@@ -312,9 +311,9 @@ def filter_actions(
         if position_errors is None
         else np.ascontiguousarray(position_errors, dtype=np.float64).reshape(len(wanted))
     )
-    kernel = _filter_parallel if use_threads(len(wanted)) else _filter_serial
+    filtered = np.empty((len(wanted), 2))
     with np.errstate(invalid="ignore", over="ignore"):
-        filtered = kernel(params.constants(), table, positions, wanted, errors)
+        run_rows(_filter_rows, len(wanted), params.constants(), table, positions, wanted, errors, filtered)
         huge = np.abs(wanted).max(axis=1) > HUGE_ACTION
         sent = np.where(huge[:, None], wanted / np.hypot(*wanted.T)[:, None], wanted)
         sent = sent.astype(np.float32).astype(np.float64)

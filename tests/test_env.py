@@ -307,3 +307,44 @@ def test_properties_require_reset():
         _ = env.joint_angles
     with pytest.raises(gym.error.ResetNeeded):
         env.step(np.zeros(2, dtype=np.float32))
+
+
+@pytest.mark.parametrize(
+    "action",
+    [
+        [0.3, -0.4],
+        (0.3, -0.4),
+        np.array([0.3, -0.4], dtype=np.float32),
+        np.array([0.3, -0.4], dtype=np.float16),
+        np.array([0.3, -0.4], dtype=np.longdouble),
+        np.array([1, -1], dtype=np.int8),
+    ],
+    ids=["list", "tuple", "float32", "float16", "longdouble", "int8"],
+)
+def test_every_real_action_kind_steps_as_its_float64_value(action):
+    # The step checks float32/float64 arrays cheaply and everything else through the full check.
+    env, reference = TwoLinkArmObstaclesEnv(), TwoLinkArmObstaclesEnv()
+    env.reset(seed=5)
+    reference.reset(seed=5)
+    as_float64 = np.asarray(action).astype(np.float64)
+    for _ in range(3):
+        got, expected = env.step(action), reference.step(as_float64)
+        np.testing.assert_array_equal(got[0], expected[0])
+        assert got[1:] == expected[1:]
+
+
+def test_a_refused_action_changes_nothing():
+    env, reference = TwoLinkArmObstaclesEnv(), TwoLinkArmObstaclesEnv()
+    for e in (env, reference):
+        e.reset(seed=2)
+        e.step(np.array([0.5, 0.1], dtype=np.float32))
+    for bad in (np.array([np.nan, 0.0], dtype=np.float32), np.array([0.0, np.inf])):
+        with pytest.raises(ValueError, match=r"action must be finite: action\[0\]"):
+            env.step(bad)
+    for _ in range(5):
+        got, expected = (
+            env.step(np.array([0.2, 0.6], dtype=np.float32)),
+            reference.step(np.array([0.2, 0.6], dtype=np.float32)),
+        )
+        np.testing.assert_array_equal(got[0], expected[0])
+        assert got[1:] == expected[1:]

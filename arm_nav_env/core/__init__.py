@@ -9,7 +9,7 @@ module                  job
 :mod:`.validation`      checks of user input, each naming the field and the rule
 :mod:`.params`          :class:`EnvParams` and :class:`RewardWeights`
 :mod:`.state`           :class:`State` and :class:`ScenarioBatch`, values of N rows
-:mod:`.kernels`         the compiled per-row kernels and their batched twins
+:mod:`.kernels`         the compiled per-row kernels and the batched loops over them
 :mod:`.functional`      ``initial``, ``step``, ``transition``, ``observation``, ``info``…
 :mod:`.tables`          Markdown tables of the declaration, for docstrings and docs
 ======================  =============================================================
@@ -24,6 +24,7 @@ m, times in s.
 
 from arm_nav_env.core import tables
 from arm_nav_env.core.functional import (
+    STEP_VALUES,
     Transition,
     info,
     info_measurements,
@@ -32,10 +33,12 @@ from arm_nav_env.core.functional import (
     initial_at,
     observation,
     step,
+    step_info,
     terminal,
     transition,
     truncated,
 )
+from arm_nav_env.core.kernels import step_one
 from arm_nav_env.core.layout import (
     ARM,
     ARM_SLOT,
@@ -91,6 +94,7 @@ __all__ = [
     "REWARD_ROWS",
     "REWARD_TERMS",
     "SINGULARITY",
+    "STEP_VALUES",
     "SUCCESS",
     "TASK",
     "TERMINATION_REASONS",
@@ -116,6 +120,8 @@ __all__ = [
     "reset_options",
     "select_rows",
     "step",
+    "step_info",
+    "step_one",
     "tables",
     "terminal",
     "transition",

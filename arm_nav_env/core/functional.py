@@ -17,13 +17,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from arm_nav_env.compiled import use_threads
+from arm_nav_env.compiled import run_rows
 from arm_nav_env.core import kernels
 from arm_nav_env.core.layout import ARM, INFO, REWARD, REWARD_ROWS, SUCCESS, TASK, TERMINATION_REASONS
-from arm_nav_env.core.params import EnvParams
+from arm_nav_env.core.params import REWARD_TERMS, EnvParams
 from arm_nav_env.core.state import ScenarioBatch, State
 from arm_nav_env.core.validation import checked_actions, refuse_non_finite
-from arm_nav_env.kinematics import inverse_kinematics
 from arm_nav_env.scenario import Scenario
 
 Array = NDArray[np.float64]
@@ -50,9 +49,6 @@ def initial_at(params: EnvParams, scenarios: Sequence[Scenario]) -> State:
     batch = ScenarioBatch.of(scenarios, params.max_obstacles)
     arm = np.zeros((len(scenarios), ARM.size + kernels.ARM_SLOT_SIZE * params.max_obstacles))
     arm[:, _A.x], arm[:, _A.y] = batch.table[:, _T.start_x], batch.table[:, _T.start_y]
-    arm[:, _A.theta1], arm[:, _A.theta2] = inverse_kinematics(
-        arm[:, _A.x], arm[:, _A.y], params.l1, params.l2
-    )
     arm[:, _A.distance] = batch.table[:, _T.start_distance]
     kernels.measure_rows(params.constants, batch.table, arm)
     arm[:, _A.min_clearance] = arm[:, _A.clearance]
@@ -96,13 +92,23 @@ def transition(
     contact of either link with an obstacle (exact continuous collision
     detection, :mod:`arm_nav_env.collision`). The reward and the episode
     metrics advance with it. Batches of
-    :data:`~arm_nav_env.compiled.PARALLEL_MIN_ROWS` or more use numba's threads
-    (``numba.set_num_threads`` or ``NUMBA_NUM_THREADS`` sets how many).
+    :data:`~arm_nav_env.compiled.PARALLEL_MIN_ROWS` or more are split over
+    threads, as many as ``numba.get_num_threads()`` (``numba.set_num_threads``
+    or ``NUMBA_NUM_THREADS`` sets how many).
     """
     actions = checked_actions(action, state.num_envs, name)
-    kernel = kernels.transition_parallel if use_threads(state.num_envs) else kernels.transition_serial
-    finite, arm, rewards = kernel(params.constants, state.batch.table, state.arm, actions)
-    if not finite:
+    arm, rewards = np.empty_like(state.arm), np.empty((REWARD_ROWS.size, state.num_envs))
+    refused = run_rows(
+        kernels.transition_rows,
+        state.num_envs,
+        params.constants,
+        state.batch.table,
+        state.arm,
+        actions,
+        arm,
+        rewards,
+    )
+    if any(refused):
         refuse_non_finite(actions, name)
     return State(state.scenarios, state.batch, arm), Transition(rewards)
 
@@ -115,20 +121,67 @@ def step(
     The step both shells take; its results equal those of the separate functions.
     """
     actions = checked_actions(action, state.num_envs, name)
-    kernel = kernels.step_parallel if use_threads(state.num_envs) else kernels.step_serial
-    finite, arm, rewards, obs, measured = kernel(
-        params.constants, state.batch.table, state.arm, actions, params.observation_size
+    n = state.num_envs
+    arm, rewards = np.empty_like(state.arm), np.empty((REWARD_ROWS.size, n))
+    obs, measured = np.empty((n, params.observation_size), dtype=np.float32), np.empty((INFO.size, n))
+    refused = run_rows(
+        kernels.step_rows,
+        n,
+        params.constants,
+        state.batch.table,
+        state.arm,
+        actions,
+        arm,
+        rewards,
+        obs,
+        measured,
     )
-    if not finite:
+    if any(refused):
         refuse_non_finite(actions, name)
     return State(state.scenarios, state.batch, arm), Transition(rewards), obs, measured
+
+
+STEP_VALUES = INFO.size + REWARD_ROWS.size
+"""Rows of the ``values`` that :func:`~.kernels.step_one` (one env's step) writes: the :data:`~.layout.INFO`
+entries, then :data:`~.layout.REWARD_ROWS`."""
+
+
+def _step_info_builder() -> Any:
+    """The function :func:`step_info`, generated from the declaration (:data:`~.layout.INFO`, the reward
+    terms) as dataclasses generate ``__init__``: a dict display of constant keys is built in one
+    interpreter instruction, several times faster than filling a dict from ``zip`` (the single env's
+    step is a few microseconds, and its info dict was the largest part)."""
+    floats = [f"v{i}" for i in range(STEP_VALUES)]
+    reward_at = INFO.size + REWARD_ROWS.index.reward
+    keyed = (*INFO.names, *REWARD_TERMS)
+    values = [value for i, value in enumerate(floats) if i != reward_at]
+    entries = ", ".join(f"{key!r}: {value}" for key, value in zip(keyed, values, strict=True))
+    head = "'is_success': outcome == SUCCESS, 'termination_code': outcome"
+    source = (
+        f"def step_info(values, outcome, steps):\n"
+        f"    {', '.join(floats)}, = values\n"
+        f"    if outcome:\n"
+        f"        return {floats[reward_at]}, {{{head}, 'termination_reason': TERMINATION_REASONS[outcome], "
+        f"'episode_steps': steps, {entries}}}\n"
+        f"    return {floats[reward_at]}, {{{head}, 'episode_steps': steps, {entries}}}\n"
+    )
+    namespace: dict[str, Any] = {"SUCCESS": SUCCESS, "TERMINATION_REASONS": TERMINATION_REASONS}
+    exec(source, namespace)
+    function = namespace["step_info"]
+    function.__doc__ = """``(reward, info)`` of one env from :func:`~.kernels.step_one`'s ``values`` as a list of floats, its
+    outcome and steps: the single env's info, keyed as :func:`info_row` then the reward terms."""
+    return function
+
+
+step_info = _step_info_builder()
 
 
 def observation(params: EnvParams, state: State) -> NDArray[np.float32]:
     """The observations ``(N, observation_size)`` float32 of ``state`` (:data:`~.layout.OBSERVATION_HEAD`,
     then :data:`~.layout.OBSERVATION_SLOT` per slot)."""
-    kernel = kernels.observation_parallel if use_threads(state.num_envs) else kernels.observation_serial
-    return kernel(params.constants, state.batch.table, state.arm, params.observation_size)
+    obs = np.empty((state.num_envs, params.observation_size), dtype=np.float32)
+    run_rows(kernels.observation_rows, state.num_envs, params.constants, state.batch.table, state.arm, obs)
+    return obs
 
 
 def terminal(params: EnvParams, state: State) -> NDArray[np.bool_]:
@@ -145,8 +198,9 @@ def truncated(params: EnvParams, state: State) -> NDArray[np.bool_]:
 
 def info_measurements(params: EnvParams, state: State) -> Array:
     """The float entries of :func:`info`, rows in the order of :data:`~.layout.INFO`: ``(INFO.size, N)``."""
-    kernel = kernels.info_parallel if use_threads(state.num_envs) else kernels.info_serial
-    return kernel(params.constants, state.arm)
+    measured = np.empty((INFO.size, state.num_envs))
+    run_rows(kernels.info_rows, state.num_envs, params.constants, state.arm, measured)
+    return measured
 
 
 def info(params: EnvParams, state: State, measured: Array | None = None) -> dict[str, np.ndarray]:
@@ -173,11 +227,12 @@ def info(params: EnvParams, state: State, measured: Array | None = None) -> dict
 def info_row(params: EnvParams, state: State, row: int = 0, measured: Array | None = None) -> dict[str, Any]:
     """Row ``row`` of :func:`info` as Python scalars (what a single env returns); ``measured``: the
     state's :func:`info_measurements` if at hand."""
-    row_measured = (
-        kernels.info_serial(params.constants, state.arm[row : row + 1])[:, 0]
-        if measured is None
-        else measured[:, row]
-    )
+    if measured is None:
+        alone = np.empty((INFO.size, 1))
+        kernels.info_rows(params.constants, state.arm[row : row + 1], alone, 0, 1)
+        row_measured = alone[:, 0]
+    else:
+        row_measured = measured[:, row]
     arm = state.arm[row, : ARM.size].tolist()  # one conversion, not one per entry
     outcome = int(arm[_A.outcome])
     values: dict[str, Any] = {"is_success": outcome == SUCCESS, "termination_code": outcome}

@@ -1,8 +1,9 @@
 """The compiled kernels of the functional core: one scalar function per row, and batched loops over rows.
 
-Each batched kernel is one ``prange`` body compiled twice
-(:func:`arm_nav_env.compiled.serial_and_parallel`): serial for small batches,
-threaded for :data:`~arm_nav_env.compiled.PARALLEL_MIN_ROWS` rows or more.
+Each batched kernel is one loop over a range of rows, compiled once without
+the GIL (:func:`arm_nav_env.compiled.row_kernel`); batches of
+:data:`~arm_nav_env.compiled.PARALLEL_MIN_ROWS` rows or more are split over
+threads (:func:`arm_nav_env.compiled.run_rows`).
 Every index is a name of the declaration (:mod:`arm_nav_env.core.layout`):
 ``arm[i, ARM.x]``, ``constants[CONSTANT.weight_time]``. Kernels index 2-D
 arrays by row and column: row slices cost more.
@@ -13,11 +14,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 from numpy.typing import NDArray
 
 from arm_nav_env.collision import CONTACT_TOLERANCE, first_contact_time_scalar
-from arm_nav_env.compiled import serial_and_parallel
+from arm_nav_env.compiled import row_kernel
 from arm_nav_env.core.layout import (
     ARM,
     ARM_SLOT,
@@ -53,7 +54,7 @@ HEAD_SIZE, SLOT_SIZE = OBSERVATION_HEAD.size, OBSERVATION_SLOT.size
 REWARD_ROWS_SIZE, INFO_SIZE = REWARD_ROWS.size, INFO.size
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def measure_pose_row(
     elbow_x: float, elbow_y: float, x: float, y: float, table: Array, i: int, l1: float, l2: float, out: Array,
     row: int,
@@ -78,7 +79,7 @@ def measure_pose_row(
     return smallest
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def reward_row(
     constants: Array, action_norm_squared: float, previous_distance: float, distance: float, clearance: float,
     reached: bool, collided: bool, singular: bool, rewards: Array, i: int,
@@ -104,16 +105,15 @@ def reward_row(
 
 @njit(cache=True)
 def transition_row(
-    constants: Array, table: Array, arm: Array, actions: Array, out: Array, rewards: Array, i: int
+    constants: Array, table: Array, arm: Array, a1: float, a2: float, out: Array, rewards: Array, i: int
 ) -> tuple[bool, float, float, float, float]:
-    """Row ``i`` of a transition: clip the action, step, measure, earn.
+    """Row ``i`` of a transition under the normalised action ``(a1, a2)``: clip it, step, measure, earn.
 
     ``out[i]`` receives the next state's row, ``rewards[:, i]`` the reward and its terms.
     Returns whether the action was finite (nothing is written if not) and
     ``cos θ1, sin θ1, cos θ2, sin θ2`` of the new pose, for the observation.
     """
     l1, l2, dt, v_max = constants[K.l1], constants[K.l2], constants[K.dt], constants[K.v_max]
-    a1, a2 = actions[i, 0], actions[i, 1]
     if not (math.isfinite(a1) and math.isfinite(a2)):
         return False, 0.0, 0.0, 0.0, 0.0
     size = math.hypot(a1, a2)  # hypot does not overflow for huge finite actions
@@ -165,7 +165,7 @@ def transition_row(
     return True, cos1, sin1, cos2, sin2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def observation_fill(
     constants: Array, table: Array, arm: Array, i: int, obs: Array, row: int, cos1: float, sin1: float,
     cos2: float, sin2: float,
@@ -205,7 +205,7 @@ def observation_fill(
         obs[row, base + OBS_SLOT.away_y] = arm[i, slot + A_SLOT.away_y] if present else 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def info_fill(constants: Array, arm: Array, i: int, sin2: float, out: Array, column: int) -> None:
     """Write the :data:`~arm_nav_env.core.layout.INFO` entries of ``arm[i]`` (whose ``sin θ2`` is ``sin2``)
     into ``out[:, column]``."""
@@ -223,7 +223,7 @@ def info_fill(constants: Array, arm: Array, i: int, sin2: float, out: Array, col
     out[INFO_AT.episode_return, column] = arm[i, A.episode_return]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def pose_trigonometry(constants: Array, arm: Array, i: int) -> tuple[float, float, float, float]:
     """``cos θ1, sin θ1, cos θ2, sin θ2`` of ``arm[i]``'s pose as every kernel computes them."""
     _, _, cos1, sin1, cos2, sin2 = pose_scalar(
@@ -232,57 +232,82 @@ def pose_trigonometry(constants: Array, arm: Array, i: int) -> tuple[float, floa
     return cos1, sin1, cos2, sin2
 
 
-# -- batched kernels: one prange body each, compiled serial and parallel ----------------------
+# -- batched kernels: a loop over a range of rows each, run by compiled.run_rows ----------------------
+# They write into output arrays the caller passes (returning new arrays from a compiled function costs more
+# than the single env's whole step); the functional core allocates them.
 
 
-def _transition_rows(constants, table, arm, actions):  # type: ignore[no-untyped-def]
-    out, rewards = np.empty_like(arm), np.empty((REWARD_ROWS_SIZE, len(arm)))
-    refused = 0  # rows with a non-finite action (a prange sum reduction)
-    for i in prange(len(arm)):
-        refused += 0 if transition_row(constants, table, arm, actions, out, rewards, i)[0] else 1
-    return refused == 0, out, rewards
+@row_kernel
+def transition_rows(constants, table, arm, actions, out, rewards, start, stop):  # type: ignore[no-untyped-def]
+    """Rows ``start:stop`` of a transition into ``out`` and ``rewards``; how many had a non-finite action."""
+    refused = 0
+    for i in range(start, stop):
+        refused += (
+            0
+            if transition_row(constants, table, arm, actions[i, 0], actions[i, 1], out, rewards, i)[0]
+            else 1
+        )
+    return refused
 
 
-def _step_rows(constants, table, arm, actions, size):  # type: ignore[no-untyped-def]
-    out, rewards = np.empty_like(arm), np.empty((REWARD_ROWS_SIZE, len(arm)))
-    obs = np.empty((len(arm), size), dtype=np.float32)
-    measured = np.empty((INFO_SIZE, len(arm)))
-    refused = 0  # rows with a non-finite action (a prange sum reduction)
-    for i in prange(len(arm)):
-        finite, cos1, sin1, cos2, sin2 = transition_row(constants, table, arm, actions, out, rewards, i)
+@row_kernel
+def step_rows(constants, table, arm, actions, out, rewards, obs, measured, start, stop):  # type: ignore[no-untyped-def]
+    """Rows ``start:stop`` of a transition, then the new rows' observations and info measurements;
+    how many had a non-finite action."""
+    refused = 0
+    for i in range(start, stop):
+        finite, cos1, sin1, cos2, sin2 = transition_row(
+            constants, table, arm, actions[i, 0], actions[i, 1], out, rewards, i
+        )
         refused += 0 if finite else 1
         observation_fill(constants, table, out, i, obs, i, cos1, sin1, cos2, sin2)
         info_fill(constants, out, i, sin2, measured, i)
-    return refused == 0, out, rewards, obs, measured
+    return refused
 
 
-def _observation_rows(constants, table, arm, size):  # type: ignore[no-untyped-def]
-    obs = np.empty((len(arm), size), dtype=np.float32)
-    for i in prange(len(arm)):
+@njit(cache=True)
+def step_one(
+    constants: Array, table: Array, arm: Array, a1: float, a2: float, out: Array, rewards: Array, measured: Array,
+    obs: Array,
+) -> tuple[int, int]:  # fmt: skip
+    """One env's step under the action ``(a1, a2)``, computed as :func:`step_rows` computes a row, into
+    arrays the caller keeps (the single env's step allocates nothing): ``out`` the new state,
+    ``rewards`` the reward rows, ``measured`` the info measurements, ``obs`` the observation, each of one
+    row or column. Returns the outcome code and the episode's steps, or ``(-1, 0)`` for a non-finite
+    action (then the outputs are undefined and ``arm`` is as it was)."""
+    row = len(arm) - 1  # 0, but not a literal: a literal would compile every callee a second time
+    finite, cos1, sin1, cos2, sin2 = transition_row(constants, table, arm, a1, a2, out, rewards, row)
+    if not finite:
+        return -1, 0
+    observation_fill(constants, table, out, row, obs, row, cos1, sin1, cos2, sin2)
+    info_fill(constants, out, row, sin2, measured, row)
+    return int(out[row, A.outcome]), int(out[row, A.steps])
+
+
+@row_kernel
+def observation_rows(constants, table, arm, obs, start, stop):  # type: ignore[no-untyped-def]
+    """The observations of rows ``start:stop`` into ``obs``."""
+    for i in range(start, stop):
         cos1, sin1, cos2, sin2 = pose_trigonometry(constants, arm, i)
         observation_fill(constants, table, arm, i, obs, i, cos1, sin1, cos2, sin2)
-    return obs
 
 
-def _info_rows(constants, arm):  # type: ignore[no-untyped-def]
-    out = np.empty((INFO_SIZE, len(arm)))
-    for i in prange(len(arm)):
+@row_kernel
+def info_rows(constants, arm, out, start, stop):  # type: ignore[no-untyped-def]
+    """The info measurements of rows ``start:stop`` into ``out[:, start:stop]``."""
+    for i in range(start, stop):
         info_fill(constants, arm, i, pose_trigonometry(constants, arm, i)[3], out, i)
-    return out
-
-
-transition_serial, transition_parallel = serial_and_parallel(_transition_rows)
-step_serial, step_parallel = serial_and_parallel(_step_rows)
-observation_serial, observation_parallel = serial_and_parallel(_observation_rows)
-info_serial, info_parallel = serial_and_parallel(_info_rows)
 
 
 @njit(cache=True)
 def measure_rows(constants: Array, table: Array, arm: Array) -> None:
-    """Measure ``ARM.clearance`` and the slots in each row of ``arm`` at its pose (a reset's few rows)."""
+    """Set each row of ``arm`` up at its end-effector: the paper's joint angles θ1(0), θ2(0), then
+    ``ARM.clearance`` and the slots measured there (a reset's rows)."""
+    l1, l2 = constants[K.l1], constants[K.l2]
     for i in range(len(arm)):
-        cos1, sin1, _, _ = pose_trigonometry(constants, arm, i)
-        elbow_x, elbow_y = elbow_of_cosine_sine_scalar(cos1, sin1, constants[K.l1])
+        theta1, theta2, cos1, sin1, _, _ = pose_scalar(arm[i, A.x], arm[i, A.y], l1, l2, math.nan)
+        arm[i, A.theta1], arm[i, A.theta2] = theta1, theta2
+        elbow_x, elbow_y = elbow_of_cosine_sine_scalar(cos1, sin1, l1)
         arm[i, A.clearance] = measure_pose_row(
-            elbow_x, elbow_y, arm[i, A.x], arm[i, A.y], table, i, constants[K.l1], constants[K.l2], arm, i
+            elbow_x, elbow_y, arm[i, A.x], arm[i, A.y], table, i, l1, l2, arm, i
         )

@@ -10,7 +10,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from arm_nav_env.core.layout import ARM, ARM_SLOT, OBSTACLE, TASK, TERMINATION_REASONS
-from arm_nav_env.geometry import norm
 from arm_nav_env.scenario import Scenario
 
 Array = NDArray[np.float64]
@@ -40,7 +39,13 @@ class ScenarioBatch:
             task[row, [_T.target_x, _T.target_y]] = scenario.target
             task[row, _T.target_radius] = scenario.target_radius
             task[row, _T.obstacle_count] = count
-        task[:, _T.start_distance] = norm(*(batch.target - batch.start).T)
+        gap_x, gap_y = (
+            (task[:, _T.target_x] - task[:, _T.start_x]),
+            (task[:, _T.target_y] - task[:, _T.start_y]),
+        )
+        task[:, _T.start_distance] = np.sqrt(
+            gap_x * gap_x + gap_y * gap_y
+        )  # as geometry.norm_scalar computes it
         return batch
 
     @property
