@@ -81,6 +81,7 @@ PARALLEL_MIN_ROWS = 256
 """Batches smaller than this run on the calling thread (below it a thread's hand-off costs more than it saves)."""
 
 _pool: ThreadPoolExecutor | None = None
+_pool_pid = 0
 
 
 def use_threads(rows: int) -> bool:
@@ -108,10 +109,14 @@ def run_rows(kernel: Any, rows: int, *args: Any) -> list[Any]:
     so the results are bit-identical. Returns each range's result, in row order."""
     if not use_threads(rows):
         return [kernel(*args, 0, rows)]
-    global _pool
-    threads = numba.get_num_threads()
-    if _pool is None or _pool._max_workers < threads - 1:
-        _pool = ThreadPoolExecutor(max_workers=max(threads - 1, numba.config.NUMBA_NUM_THREADS - 1))
+    global _pool, _pool_pid
+    threads = numba.get_num_threads()  # at most NUMBA_NUM_THREADS, the pool's size with this thread
+    # A forked child inherits the pool but not its threads (work given to it would never run): it makes its own.
+    if _pool is None or _pool_pid != os.getpid():
+        _pool = ThreadPoolExecutor(
+            max_workers=numba.config.NUMBA_NUM_THREADS - 1, thread_name_prefix="arm-nav-rows"
+        )
+        _pool_pid = os.getpid()
     bounds = [rows * k // threads for k in range(threads + 1)]
     others = [_pool.submit(kernel, *args, bounds[k], bounds[k + 1]) for k in range(1, threads)]
     first = kernel(*args, bounds[0], bounds[1])

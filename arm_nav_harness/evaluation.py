@@ -132,8 +132,12 @@ def _run_batch(
     ended: dict[str, np.ndarray] = {}
     interventions, correction = np.zeros(n, dtype=np.int64), np.zeros(n)
     steps = 0
+    # What the policy sees: each row's own observations until its first episode ends, then that episode's
+    # last one, frozen. The rows' autoreset episodes are never counted, and a policy that plans per
+    # scenario would otherwise plan every new one; each row's actions depend on its own observation only.
+    seen = obs
     while active.any():
-        actions, _ = policy.predict(obs, deterministic=True)
+        actions, _ = policy.predict(seen, deterministic=True)
         changed = getattr(policy, "last_correction", None)
         if changed is not None:
             changed = np.where(active, np.asarray(changed, dtype=np.float64).reshape(n), 0.0)
@@ -155,7 +159,11 @@ def _run_batch(
                 moved[first] = np.hypot(*(now[first] - positions[(steps - window) % (window + 1), first]).T)
             ended.setdefault("moved", np.full(n, np.inf))[first] = moved[first]
         positions[steps % (window + 1)] = now
+        if len(first):
+            frozen = seen.copy()  # the last step's input: the rows that ended before keep theirs
+            frozen[first] = np.stack([info["final_obs"][i] for i in first])
         active &= ~done
+        seen = obs if active.all() else np.where(active[:, None], obs, frozen)
     env.close()
     return [
         EpisodeResult(

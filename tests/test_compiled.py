@@ -151,3 +151,28 @@ def test_thread_count_is_validated():
             TwoLinkArmObstaclesVectorEnv(num_envs=2, num_threads=bad)
     with pytest.raises(ValueError, match="NUMBA_NUM_THREADS"):
         TwoLinkArmObstaclesVectorEnv(num_envs=2, num_threads=numba.config.NUMBA_NUM_THREADS + 1)
+
+
+def test_a_forked_child_steps_a_threaded_batch():
+    # The parent's row threads do not survive a fork; the child must start its own, not wait on theirs.
+    import multiprocessing
+
+    from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
+
+    n = 400  # above compiled.PARALLEL_MIN_ROWS
+    env = TwoLinkArmObstaclesVectorEnv(num_envs=n, max_random_obstacles=4, num_threads=2)
+    env.reset(seed=1)
+    action = np.full((n, 2), 0.3)
+    env.step(action)  # the pool exists in the parent now
+    expected = env.step(action)[0]
+    env.reset(seed=1)
+    env.step(action)
+    context = multiprocessing.get_context("fork")
+    with context.Pool(1) as pool:
+        result = pool.apply_async(_step_in_child, (env, action))
+        observation = result.get(timeout=120)
+    np.testing.assert_array_equal(observation, expected)
+
+
+def _step_in_child(env, action):
+    return env.step(action)[0]

@@ -128,3 +128,24 @@ def test_summaries_against_the_ceiling_count_only_solvable_scenarios():
     assert summary["intervention_rate"]["value"] == pytest.approx(0.2)
     with pytest.raises(ValueError, match="optimal_times has 2 entries for 3 episodes"):
         summarize(results, [1.0, 1.0])
+
+
+def test_rows_whose_episode_ended_show_the_policy_their_last_observation():
+    # After its first episode a row runs autoreset episodes that are never counted; the policy sees that
+    # row's final observation instead of new scenarios, so a planner plans each scenario of the set once.
+    from arm_nav_baselines import PlannerPolicy
+    from arm_nav_env import TwoLinkArmObstaclesEnv
+
+    scenarios = EnvParams(max_random_obstacles=4).draw(["random"] * 6, np.random.default_rng(4))
+    policy = PlannerPolicy.from_env(TwoLinkArmObstaclesEnv())
+    planned = []
+    plan = policy.planner.plan
+    policy.planner.plan = lambda scenario: planned.append(scenario) or plan(scenario)
+    results = run_episodes(policy, scenarios, batch_size=6)
+    assert len({r.steps for r in results}) > 1  # rows ended at different steps: some ran on after
+    assert len(planned) == len(scenarios)
+    alone = [
+        run_episodes(PlannerPolicy.from_env(TwoLinkArmObstaclesEnv()), [scenario], batch_size=1)[0]
+        for scenario in scenarios
+    ]
+    assert [(r.outcome, r.steps, r.time) for r in results] == [(r.outcome, r.steps, r.time) for r in alone]
