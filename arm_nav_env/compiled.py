@@ -61,23 +61,38 @@ def lazy_guvectorize(
     return _lazy(lambda function: numba.guvectorize(signatures, layout, **options)(function))
 
 
+_LAZY_UFUNCS: list[Callable[[], Any]] = []
+
+
+def compile_lazy_ufuncs() -> int:
+    """Compile (or load from the cache) every lazy ufunc of the imported modules now; how many.
+    ``tools/mutate_kernels.py`` fills a cache so with numba's JIT on, then runs with it off."""
+    for compile_now in _LAZY_UFUNCS:
+        compile_now()
+    return len(_LAZY_UFUNCS)
+
+
 def _lazy(build: Callable[[Callable[..., Any]], Any]) -> Callable[[Callable[..., Any]], Any]:
     def decorate(function: Callable[..., Any]) -> Any:
         compiled: Any = None
 
-        @functools.wraps(function)
-        def call(*args: Any, **kwargs: Any) -> Any:
+        def compile_now() -> Any:
             nonlocal compiled
             if compiled is None:
                 compiled = build(function)
-            return compiled(*args, **kwargs)
+            return compiled
 
+        @functools.wraps(function)
+        def call(*args: Any, **kwargs: Any) -> Any:
+            return (compiled or compile_now())(*args, **kwargs)
+
+        _LAZY_UFUNCS.append(compile_now)
         return call
 
     return decorate
 
 
-PARALLEL_MIN_ROWS = 256
+PARALLEL_MIN_ROWS = 1024
 """Batches smaller than this run on the calling thread (below it a thread's hand-off costs more than it saves)."""
 
 _pool: ThreadPoolExecutor | None = None

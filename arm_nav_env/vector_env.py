@@ -62,7 +62,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
       ``info["final_obs"]`` / ``info["final_info"]`` (masked by
       ``info["_final_obs"]``) for the episode that ended.
 
-    ``num_threads``: batches of 256 envs or more are split over threads,
+    ``num_threads``: batches of 1024 envs or more are split over threads,
     by default as many as ``NUMBA_NUM_THREADS`` (the machine's cores); pass
     a smaller number to leave cores to torch while training (1: no threads).
 

@@ -3,8 +3,8 @@
     python benchmarks/bench_vector_env.py [--max-n 65536] [--threads 1 2]
 
 All in one run: N = 1, 16, 256, 4096, 65536 envs, random scenarios with 4
-obstacles, actions pre-sampled, the native env once per thread count (numba
-threads; batches under 256 envs never use them). The sync mode is timed up to
+obstacles, actions pre-sampled, the native env once per thread count
+(batches under 1024 envs never use threads). The sync mode is timed up to
 N = 4096. Then the Lyapunov policy on 4096 scenarios to the end of their
 episodes, batched, against a loop of single envs (timed on a subset and
 scaled, printed as such).

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 import arm_nav_env
+from arm_nav_env.compiled import PARALLEL_MIN_ROWS
 from arm_nav_env.env import TwoLinkArmObstaclesEnv
 
 PACKAGE = Path(arm_nav_env.__file__).parent
@@ -104,7 +105,7 @@ def test_an_env_pickled_mid_episode_continues_identically_in_a_fresh_process():
 def test_parallel_and_serial_kernels_agree_bit_for_bit():
     from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
 
-    n = 300  # above compiled.PARALLEL_MIN_ROWS: the default env steps on threads, num_threads=1 never does
+    n = PARALLEL_MIN_ROWS + 44  # the default env steps on threads, num_threads=1 never does
     threaded = TwoLinkArmObstaclesVectorEnv(num_envs=n, max_random_obstacles=4)
     serial = TwoLinkArmObstaclesVectorEnv(num_envs=n, max_random_obstacles=4, num_threads=1)
     rng = np.random.default_rng(0)
@@ -159,7 +160,7 @@ def test_a_forked_child_steps_a_threaded_batch():
 
     from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
 
-    n = 400  # above compiled.PARALLEL_MIN_ROWS
+    n = PARALLEL_MIN_ROWS + 44
     env = TwoLinkArmObstaclesVectorEnv(num_envs=n, max_random_obstacles=4, num_threads=2)
     env.reset(seed=1)
     action = np.full((n, 2), 0.3)

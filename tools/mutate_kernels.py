@@ -53,10 +53,13 @@ def main() -> None:
     folder.mkdir(parents=True, exist_ok=True)
     files = stripped_copy(folder)
     print(f"mutating {', '.join(files)} in {folder} (numba's JIT off)", flush=True)
-    # The broadcasting ufuncs (geometry, kinematics) compile when imported, which numba cannot do with the
-    # JIT off: compile them into the copy's cache first, with it on.
+    # numba cannot build the broadcasting ufuncs (geometry, kinematics) with the JIT off: compile them into
+    # the copy's cache first, with it on.
     warm = {**os.environ, "NUMBA_DISABLE_JIT": "0", "PYTHONPATH": str(folder)}
-    subprocess.run([sys.executable, "-c", "import arm_nav_env"], cwd=folder, env=warm, check=True)
+    prepare = (
+        "import arm_nav_env; from arm_nav_env.compiled import compile_lazy_ufuncs; compile_lazy_ufuncs()"
+    )
+    subprocess.run([sys.executable, "-c", prepare], cwd=folder, env=warm, check=True)
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1", "PYTHONPATH": str(folder)}
     mutmut = [sys.executable, "-m", "mutmut"]
 
