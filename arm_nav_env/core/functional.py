@@ -98,16 +98,8 @@ def transition(
     """
     actions = checked_actions(action, state.num_envs, name)
     arm, rewards = np.empty_like(state.arm), np.empty((REWARD_ROWS.size, state.num_envs))
-    refused = run_rows(
-        kernels.transition_rows,
-        state.num_envs,
-        params.constants,
-        state.batch.table,
-        state.arm,
-        actions,
-        arm,
-        rewards,
-    )
+    inputs = (params.constants, state.batch.table, state.arm, actions)
+    refused = run_rows(kernels.transition_rows, state.num_envs, *inputs, arm, rewards)
     if any(refused):
         refuse_non_finite(actions, name)
     return State(state.scenarios, state.batch, arm), Transition(rewards)
@@ -124,18 +116,8 @@ def step(
     n = state.num_envs
     arm, rewards = np.empty_like(state.arm), np.empty((REWARD_ROWS.size, n))
     obs, measured = np.empty((n, params.observation_size), dtype=np.float32), np.empty((INFO.size, n))
-    refused = run_rows(
-        kernels.step_rows,
-        n,
-        params.constants,
-        state.batch.table,
-        state.arm,
-        actions,
-        arm,
-        rewards,
-        obs,
-        measured,
-    )
+    inputs = (params.constants, state.batch.table, state.arm, actions)
+    refused = run_rows(kernels.step_rows, n, *inputs, arm, rewards, obs, measured)
     if any(refused):
         refuse_non_finite(actions, name)
     return State(state.scenarios, state.batch, arm), Transition(rewards), obs, measured
