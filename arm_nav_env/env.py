@@ -12,7 +12,6 @@ from gymnasium import spaces
 
 from arm_nav_env import core
 from arm_nav_env.core import (
-    INFO,
     EnvParams,
     ScenarioSpec,
     State,
@@ -215,13 +214,8 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         return self._observation_flat.copy(), reward, terminated, truncated, info
 
     def _make_step_buffers(self) -> None:
-        # What a step writes, kept between steps so that a step allocates almost nothing: the info
-        # measurements, then the reward and its terms (one array, one conversion to Python floats).
-        self._step_values = np.empty((core.STEP_VALUES, 1))
-        self._step_measured, self._step_rewards = (
-            self._step_values[: INFO.size],
-            self._step_values[INFO.size :],
-        )
+        # What a step writes, kept between steps so that a step allocates almost nothing.
+        self._step_values, self._step_measured, self._step_rewards = core.step_buffers()
         self._observation = np.empty((1, self.params.observation_size), dtype=np.float32)
         self._step_values_flat, self._observation_flat = (
             self._step_values.reshape(-1),
@@ -270,7 +264,6 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
 
 
 _NO_ROWS = np.empty(0, dtype=np.intp)
-_A = core.ARM.index
 
 
 def _signature() -> inspect.Signature:

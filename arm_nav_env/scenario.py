@@ -513,14 +513,20 @@ def _arm_clearances(
     shared = points.shape[1] == 1
     for i in range(rows):
         for j in range(columns):
-            px, py = points[i, 0 if shared else j, 0], points[i, 0 if shared else j, 1]
-            theta1, _ = inverse_kinematics_scalar(px, py, l1, l2, math.nan)
-            elbow_x, elbow_y = elbow_position_scalar(theta1, l1)
-            link1, link2, _, _ = link_gaps_scalar(
-                elbow_x, elbow_y, px, py, ox[i, j], oy[i, j], r[i, j], math.nan, math.nan
+            point = 0 if shared else j
+            out[i, j] = _arm_clearance(
+                points[i, point, 0], points[i, point, 1], ox[i, j], oy[i, j], r[i, j], l1, l2
             )
-            out[i, j] = min(link1, link2)
     return out
+
+
+@njit(cache=True)
+def _arm_clearance(x: float, y: float, ox: float, oy: float, r: float, l1: float, l2: float) -> float:
+    """Smallest clearance of either link to the obstacle ``(ox, oy, r)`` with the end-effector at ``(x, y)``."""
+    theta1, _ = inverse_kinematics_scalar(x, y, l1, l2, math.nan)
+    elbow_x, elbow_y = elbow_position_scalar(theta1, l1)
+    link1, link2, _, _ = link_gaps_scalar(elbow_x, elbow_y, x, y, ox, oy, r, math.nan, math.nan)
+    return min(link1, link2)
 
 
 def _uniform_between(rng: np.random.Generator, low: np.ndarray, high: np.ndarray) -> np.ndarray:
@@ -538,13 +544,10 @@ def _obstacle_fits(
     ``arm_clearance`` with the end-effector at the start and at the target."""
     if assumption_1 and not norm_scalar(ox, oy) > l1 + r + spare:
         return False
-    for px, py in ((start_x, start_y), (target_x, target_y)):
-        theta1, _ = inverse_kinematics_scalar(px, py, l1, l2, math.nan)
-        elbow_x, elbow_y = elbow_position_scalar(theta1, l1)
-        link1, link2, _, _ = link_gaps_scalar(elbow_x, elbow_y, px, py, ox, oy, r, math.nan, math.nan)
-        if not min(link1, link2) >= arm_clearance:
-            return False
-    return True
+    return (
+        _arm_clearance(start_x, start_y, ox, oy, r, l1, l2) >= arm_clearance
+        and _arm_clearance(target_x, target_y, ox, oy, r, l1, l2) >= arm_clearance
+    )
 
 
 @njit(cache=True)

@@ -158,7 +158,13 @@ def test_a_forked_child_steps_a_threaded_batch():
     # The parent's row threads do not survive a fork; the child must start its own, not wait on theirs.
     import multiprocessing
 
+    import numba
+    import pytest
+
     from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
+
+    if "fork" not in multiprocessing.get_all_start_methods() or numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs fork and NUMBA_NUM_THREADS >= 2 (the batch must step on two threads)")
 
     n = PARALLEL_MIN_ROWS + 44
     env = TwoLinkArmObstaclesVectorEnv(num_envs=n, max_random_obstacles=4, num_threads=2)

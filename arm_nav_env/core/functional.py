@@ -128,34 +128,44 @@ STEP_VALUES = INFO.size + REWARD_ROWS.size
 entries, then :data:`~.layout.REWARD_ROWS`."""
 
 
-def _step_info_builder() -> Any:
-    """The function :func:`step_info`, generated from the declaration (:data:`~.layout.INFO`, the reward
-    terms) as dataclasses generate ``__init__``: a dict display of constant keys is built in one
-    interpreter instruction, several times faster than filling a dict from ``zip`` (the single env's
-    step is a few microseconds, and its info dict was the largest part)."""
-    floats = [f"v{i}" for i in range(STEP_VALUES)]
-    reward_at = INFO.size + REWARD_ROWS.index.reward
-    keyed = (*INFO.names, *REWARD_TERMS)
-    values = [value for i, value in enumerate(floats) if i != reward_at]
-    entries = ", ".join(f"{key!r}: {value}" for key, value in zip(keyed, values, strict=True))
+def _info_builder(keys: tuple[str, ...], reward_at: int | None) -> Any:
+    """A function ``(values, outcome, steps)`` → ``info`` (or ``(reward, info)`` where ``values[reward_at]``
+    is the reward), ``values`` being Python floats for ``keys``, generated from the declaration's names as
+    dataclasses generate ``__init__``: a dict display of constant keys is built in one interpreter
+    instruction, several times faster than filling a dict from ``zip`` (the single env's step is a few
+    microseconds, and its info dict was the largest part). The keys come first as :func:`info` has them;
+    ``termination_reason`` only once the episode has ended (a vectorised info never holds an all-None array)."""
+    names = [f"v{i}" for i in range(len(keys) + (reward_at is not None))]
+    keyed = [name for i, name in enumerate(names) if i != reward_at]
+    entries = ", ".join(f"{key!r}: {name}" for key, name in zip(keys, keyed, strict=True))
     head = "'is_success': outcome == SUCCESS, 'termination_code': outcome"
+    reward = "" if reward_at is None else f"{names[reward_at]}, "
     source = (
-        f"def step_info(values, outcome, steps):\n"
-        f"    {', '.join(floats)}, = values\n"
+        f"def build(values, outcome, steps):\n"
+        f"    {', '.join(names)}, = values\n"
         f"    if outcome:\n"
-        f"        return {floats[reward_at]}, {{{head}, 'termination_reason': TERMINATION_REASONS[outcome], "
+        f"        return {reward}{{{head}, 'termination_reason': TERMINATION_REASONS[outcome], "
         f"'episode_steps': steps, {entries}}}\n"
-        f"    return {floats[reward_at]}, {{{head}, 'episode_steps': steps, {entries}}}\n"
+        f"    return {reward}{{{head}, 'episode_steps': steps, {entries}}}\n"
     )
     namespace: dict[str, Any] = {"SUCCESS": SUCCESS, "TERMINATION_REASONS": TERMINATION_REASONS}
     exec(source, namespace)
-    function = namespace["step_info"]
-    function.__doc__ = """``(reward, info)`` of one env from :func:`~.kernels.step_one`'s ``values`` as a list of floats, its
-    outcome and steps: the single env's info, keyed as :func:`info_row` then the reward terms."""
-    return function
+    return namespace["build"]
 
 
-step_info = _step_info_builder()
+_row_info = _info_builder(INFO.names, None)
+step_info = _info_builder((*INFO.names, *REWARD_TERMS), INFO.size + REWARD_ROWS.index.reward)
+step_info.__doc__ = """``(reward, info)`` of one env from the ``values`` of :func:`~.kernels.step_one` as a list
+of Python floats (:func:`step_buffers`' layout), its outcome and steps: :func:`info_row`'s entries, then the
+reward terms."""
+
+
+def step_buffers() -> tuple[Array, Array, Array]:
+    """What :func:`~.kernels.step_one` writes the info measurements and reward rows into, one array so that
+    one ``tolist()`` reads them: ``(values, measured, rewards)``, ``values`` ``(STEP_VALUES, 1)`` and the
+    other two its views."""
+    values = np.empty((STEP_VALUES, 1))
+    return values, values[: INFO.size], values[INFO.size :]
 
 
 def observation(params: EnvParams, state: State) -> NDArray[np.float32]:
@@ -216,10 +226,4 @@ def info_row(params: EnvParams, state: State, row: int = 0, measured: Array | No
     else:
         row_measured = measured[:, row]
     arm = state.arm[row, : ARM.size].tolist()  # one conversion, not one per entry
-    outcome = int(arm[_A.outcome])
-    values: dict[str, Any] = {"is_success": outcome == SUCCESS, "termination_code": outcome}
-    if outcome:  # the name only where there is one: a vectorised info never holds an all-None array
-        values["termination_reason"] = TERMINATION_REASONS[outcome]
-    values["episode_steps"] = int(arm[_A.steps])
-    values.update(zip(INFO.names, row_measured.tolist(), strict=True))
-    return values
+    return _row_info(row_measured.tolist(), int(arm[_A.outcome]), int(arm[_A.steps]))

@@ -39,13 +39,11 @@ class ScenarioBatch:
             task[row, [_T.target_x, _T.target_y]] = scenario.target
             task[row, _T.target_radius] = scenario.target_radius
             task[row, _T.obstacle_count] = count
-        gap_x, gap_y = (
-            (task[:, _T.target_x] - task[:, _T.start_x]),
-            (task[:, _T.target_y] - task[:, _T.start_y]),
-        )
+        gap_x = task[:, _T.target_x] - task[:, _T.start_x]
+        gap_y = task[:, _T.target_y] - task[:, _T.start_y]
         task[:, _T.start_distance] = np.sqrt(
             gap_x * gap_x + gap_y * gap_y
-        )  # as geometry.norm_scalar computes it
+        )  # geometry.norm_scalar's arithmetic
         return batch
 
     @property
