@@ -82,8 +82,14 @@ def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         address=args.address,
     )
     with output_folder(args.out, args.force) as out:
-        results = _run_and_write(comparison, env, out, written, args.videos)
+        results, contradictions = _run_and_write(comparison, env, out, written, args.videos)
     print(f"\nwrote {args.out}/: {', '.join(written)}")
+    if contradictions:  # after the files are written: they are the evidence
+        raise SystemExit(
+            f"arm-nav compare: {len(contradictions)} episode(s) succeeded on scenarios the planner proved "
+            f"unsolvable, a bug in the proof or in the env: {', '.join(contradictions[:10])} "
+            f"(rows of {args.out}/episodes.csv with verdict 'unsolvable' and outcome 'success')"
+        )
     return results
 
 
@@ -144,33 +150,39 @@ def _scenario_file(path: str, params: Any) -> tuple[list[Any], bool]:
 
 def _plan_ceiling(
     comparison: Comparison, planner: Any
-) -> tuple[dict[str, dict[str, Any]], dict[str, list[float]]]:
-    """Plan every scenario once: per set the ceiling's summary and each scenario's optimal time (inf where
-    unsolvable); the plans are shared with the policies that follow them."""
+) -> tuple[dict[str, dict[str, Any]], dict[str, list[Any]]]:
+    """Plan every scenario once: per set the ceiling's summary and each scenario's plan; the plans are
+    shared with the policies that follow them."""
+    from arm_nav_baselines.certificate import VERDICTS
+
     ceiling: dict[str, dict[str, Any]] = {}
-    optimal: dict[str, list[float]] = {}
+    planned: dict[str, list[Any]] = {}
     for set_name, scenarios in comparison.sets.items():
         began = time.perf_counter()
         plans = planner.plan_all(scenarios)
         seconds = time.perf_counter() - began
-        optimal[set_name] = [plan.optimal_time for plan in plans]
+        planned[set_name] = plans
         for policy in comparison.policies.values():
             share = getattr(policy, "share_plans", None)
             if share is not None:
                 share(scenarios, plans)
-        solvable = [plan.optimal_time for plan in plans if plan.solvable]
+        solvable = [plan for plan in plans if plan.solvable]
+        times = [plan.optimal_time for plan in solvable]
+        gaps = [plan.optimal_time / plan.lower_bound - 1.0 for plan in solvable if plan.lower_bound > 0]
         ceiling[set_name] = {
             "scenarios": len(plans),
-            "solvable": len(solvable),
+            **{verdict: sum(plan.verdict == verdict for plan in plans) for verdict in VERDICTS},
             "planning_seconds_per_scenario": seconds / len(plans),
-            "optimal_time_median": float(np.median(solvable)) if solvable else math.nan,
-            "optimal_time_p90": float(np.quantile(solvable, 0.9)) if solvable else math.nan,
+            "optimal_time_median": float(np.median(times)) if times else math.nan,
+            "optimal_time_p90": float(np.quantile(times, 0.9)) if times else math.nan,
+            "bracket_gap_median": float(np.median(gaps)) if gaps else math.nan,
+            "bracket_gap_p90": float(np.quantile(gaps, 0.9)) if gaps else math.nan,
         }
-    return ceiling, optimal
+    return ceiling, planned
 
 
 def _run_policies(
-    comparison: Comparison, optimal: dict[str, list[float]]
+    comparison: Comparison, planned: dict[str, list[Any]]
 ) -> tuple[dict[str, dict[str, Any]], list[dict[str, Any]], dict[str, Any] | None]:
     """Every policy on every set: the summaries by policy and set, one row per episode, and where the
     episodes ran when a Ray cluster ran them."""
@@ -195,17 +207,21 @@ def _run_policies(
     results: dict[str, dict[str, Any]] = {}
     episodes: list[dict[str, Any]] = []
     for (policy_name, set_name), policy_runs in runs.items():
-        results.setdefault(policy_name, {})[set_name] = summarize(policy_runs, optimal[set_name])
+        plans = planned[set_name]
+        results.setdefault(policy_name, {})[set_name] = summarize(
+            policy_runs, [plan.optimal_time for plan in plans], [plan.lower_bound for plan in plans]
+        )
         for index, row in enumerate(results_as_dicts(policy_runs)):
-            best = optimal[set_name][index]
+            plan = plans[index]
             episodes.append(
                 {
                     "policy": policy_name,
                     "set": set_name,
                     "index": index,
                     **row,
-                    "solvable": math.isfinite(best),
-                    "optimal_time": best,
+                    "verdict": plan.verdict,
+                    "optimal_time_lower": plan.lower_bound,
+                    "optimal_time_upper": plan.optimal_time,
                 }
             )
     progress.close()
@@ -237,14 +253,16 @@ def _metadata(comparison: Comparison, planner: Any) -> dict[str, Any]:
 
 def _run_and_write(
     comparison: Comparison, env: Any, out: Path, written: list[str], videos: int
-) -> dict[str, Any]:
-    """Plan, run, print the table and write every file of ``written`` into ``out``."""
+) -> tuple[dict[str, Any], list[str]]:
+    """Plan, run, print the table and write every file of ``written`` into ``out``; the results, and the
+    episodes (``policy/set/index``) that succeeded where the planner proved no motion can."""
     from arm_nav_baselines import Planner
+    from arm_nav_baselines.certificate import UNSOLVABLE
     from arm_nav_harness.outputs import write_text
 
     planner = Planner.from_env(env)
-    ceiling, optimal = _plan_ceiling(comparison, planner)
-    results, episodes, placement = _run_policies(comparison, optimal)
+    ceiling, planned = _plan_ceiling(comparison, planner)
+    results, episodes, placement = _run_policies(comparison, planned)
     table = markdown_table(results, ceiling)
     print(table)
     meta = _metadata(comparison, planner)
@@ -262,7 +280,12 @@ def _run_and_write(
     if "videos" in written:
         video_set = comparison.families[0] if comparison.families else comparison.file_set
         write_videos(comparison.policies, sets.get(video_set, []), videos, out, sets, video_set or "")
-    return results
+    contradictions = [
+        f"{e['policy']}/{e['set']}/{e['index']}"
+        for e in episodes
+        if e["verdict"] == UNSOLVABLE and e["outcome"] == "success"
+    ]
+    return results, contradictions
 
 
 def written_files(args: argparse.Namespace, say: bool = False) -> list[str]:

@@ -73,26 +73,29 @@ def markdown_table(
         return "\n".join(rows)
     rows += [
         "",
-        "Against the ceiling: the planner's share of solvable scenarios and median optimal time per set; per "
-        "policy the success among solvable scenarios, successes on scenarios the planner calls unsolvable, "
-        "the time to target over the optimal time (median and 90th percentile over successes, with 95% "
-        "order-statistic intervals), and the share of steps a safety filter changed the action.",
+        "Against the ceiling: the planner's verdicts per set (solvable / proved unsolvable / undecided) and "
+        "median optimal time; per policy the success among solvable scenarios, successes on scenarios "
+        "without a planned path, the time to target over the optimal time's upper bound (the planner's path; "
+        "median and 90th percentile over successes, with 95% order-statistic intervals) and over its lower "
+        "bound (median), and the share of steps a safety filter changed the action.",
         "",
-        "| scenarios | solvable | optimal time median (s) | policy | success among solvable % | "
-        "successes on unsolvable | time / optimal, median | time / optimal, p90 | filter interventions % |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| scenarios | solvable / unsolvable / undecided | optimal time median (s) | policy | "
+        "success among solvable % | successes on unsolvable | time / optimal, median | time / optimal, p90 | "
+        "time / lower bound, median | filter interventions % |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for set_name in set_names:
         c = ceiling[set_name]
         for policy_name, per_set in results.items():
             s = per_set[set_name]
             interventions = interventions_cell(s)
+            verdicts = f"{c['solvable']} / {c.get('unsolvable', '—')} / {c.get('undecided', '—')}"
             rows.append(
-                f"| {set_name} | {c['solvable']}/{c['scenarios']} | {c['optimal_time_median']:.1f} | {policy_name} | "
+                f"| {set_name} | {verdicts} | {c['optimal_time_median']:.1f} | {policy_name} | "
                 f"{_fmt_rate(s['success_among_solvable_rate']) if c['solvable'] else '—'} | "
                 f"{s['success_on_unsolvable_count']} | {_fmt_quantile(s.get('time_ratio_median'))} | "
                 f"{_fmt_quantile(s.get('time_ratio_p90'))} | "
-                f"{interventions} |"
+                f"{_fmt_quantile(s.get('time_over_lower_bound_median'))} | {interventions} |"
             )
     return "\n".join(rows)
 

@@ -221,14 +221,18 @@ def quantile_interval(values: Sequence[float], q: float, z: float = 1.9599639845
 
 
 def summarize(
-    results: Sequence[EpisodeResult], optimal_times: Sequence[float] | None = None
+    results: Sequence[EpisodeResult],
+    optimal_times: Sequence[float] | None = None,
+    lower_bounds: Sequence[float] | None = None,
 ) -> dict[str, Any]:
     """Rates with Wilson intervals, and means with intervals; times and paths over successes.
 
     With ``optimal_times`` (the planner's, one per episode; ``inf`` where no
     path exists) also: the number of solvable scenarios, the success rate among
     them, and the median and 90th percentile of the time to target over the
-    optimal time, over successes on solvable scenarios.
+    optimal time, over successes on solvable scenarios. With ``lower_bounds``
+    (the planner's lower bounds on the optimal time) also the same quantiles of
+    the time over the lower bound, so a policy's ratio is bracketed.
     """
     n = len(results)
     summary: dict[str, Any] = {"episodes": n}
@@ -275,6 +279,16 @@ def summarize(
         )
         summary["time_ratio_median"] = quantile_interval(won, 0.5)
         summary["time_ratio_p90"] = quantile_interval(won, 0.9)
+    if optimal_times is not None and lower_bounds is not None:
+        if len(lower_bounds) != n:
+            raise ValueError(f"lower_bounds has {len(lower_bounds)} entries for {n} episodes")
+        over_lower = [
+            r.time / low
+            for r, t, low in zip(results, optimal_times, lower_bounds, strict=True)
+            if r.outcome == "success" and math.isfinite(t) and low > 0
+        ]
+        summary["time_over_lower_bound_median"] = quantile_interval(over_lower, 0.5)
+        summary["time_over_lower_bound_p90"] = quantile_interval(over_lower, 0.9)
     return summary
 
 

@@ -22,16 +22,24 @@ itself. :func:`plan` searches it:
    advancement over the whole sweep of both links, against the obstacles grown by
    ``margin``, and the singularity annulus.
 
-A scenario is **solvable** when a path exists at resolution ``h`` (refined to
-``h/2`` when none does); the optimal time is the path's length to the target
-disk over ``v_max``. Grid paths are straight-line segments between cell centres,
-so the length is optimal up to the grid's angular resolution (16 neighbours:
-within about 1% of the continuous shortest path before string pulling, which
-shortens it further).
+Where the grid finds no path (refined to ``h/2``), the **joint stage**
+(:func:`arm_nav_baselines.certificate.decide`) searches joint space coarse to
+fine: it either proves that no motion reaches the target (verdict
+``unsolvable``), or finds a path through a passage too narrow for the grid,
+verified by the same exact check (``solvable``), or stops at its floor
+(``undecided``). Every plan also carries a **lower bound** on the optimal time,
+the end-effector point's shortest way among the disks
+(:mod:`arm_nav_baselines.lower_bound`), so the optimal time is bracketed:
+``lower_bound ≤ optimal ≤ optimal_time``, where ``optimal_time`` is the path's
+length to the target disk over ``v_max``. Grid paths are straight-line segments
+between cell centres, so the length is optimal up to the grid's angular
+resolution (16 neighbours: within about 1% of the continuous shortest path before
+string pulling, which shortens it further).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import itertools
 import math
@@ -45,6 +53,8 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
+from arm_nav_baselines.certificate import SOLVABLE, UNDECIDED, decide
+from arm_nav_baselines.lower_bound import path_length_lower_bound
 from arm_nav_baselines.policy import BatchedPolicy
 from arm_nav_env.collision import CONTACT_TOLERANCE, arm_clearance_scalar, sweep_is_clear_scalar
 from arm_nav_env.core import EnvParams, as_params, env_default, params_of, real_number
@@ -257,20 +267,30 @@ def _plan_kernel(
 
 @dataclass(frozen=True)
 class Plan:
-    """The planner's answer for one scenario."""
+    """The planner's answer for one scenario: a verdict and the optimal time bracketed."""
 
-    solvable: bool
-    """A path exists at the planner's resolution (refined once) and margins."""
+    verdict: str
+    """``"solvable"`` (a verified path), ``"unsolvable"`` (proved: no motion reaches the target) or
+    ``"undecided"`` (neither at the search's floor); see :mod:`arm_nav_baselines.certificate`."""
     path: Array = field(repr=False)
-    """Vertices ``(K, 2)`` in m from the start to the target's centre; ``(0, 2)`` if not solvable."""
+    """Vertices ``(K, 2)`` in m from the start into the target disk; ``(0, 2)`` if not solvable."""
     length: float
     """Length of the path until it enters the target disk, m (``inf`` if not solvable)."""
     optimal_time: float
-    """``length / v_max``, s."""
+    """``length / v_max``, s: an upper bound on the optimal time (``inf`` if not solvable)."""
+    lower_bound: float
+    """A time no successful motion can beat, s (:mod:`arm_nav_baselines.lower_bound`); ``inf`` where even
+    the end-effector point has no way through."""
     resolution: float
-    """The grid's cell width that found the path (or the finest tried), m."""
+    """The plane grid's cell width that found the path (or the finest tried), m; for a path of the joint
+    stage, that stage's end-effector bound per cell."""
     seconds: float
-    """Planning time, s."""
+    """Planning time, s, the proof and the bound included."""
+
+    @property
+    def solvable(self) -> bool:
+        """Whether a verified path exists."""
+        return self.verdict == SOLVABLE
 
 
 def path_length_to_disk(path: Array, target: Sequence[float], radius: float) -> float:
@@ -396,19 +416,52 @@ class Planner:
             tasks, tables, counts, self.resolution, self.refinements, self.margin, *self.radii, end_low, end_high,
             self.l1, self.l2,
         )  # fmt: skip
-        share = (time.perf_counter() - began) / max(count, 1)
         plans = []
         for row, scenario in enumerate(scenarios):
-            spent = share if threads and count > 1 else float(seconds[row])
-            if sizes[row] == 0:
-                plans.append(Plan(False, np.empty((0, 2)), math.inf, math.inf, float(used[row]), spent))
-                continue
-            path = paths[row, : sizes[row]].copy()
-            length = path_length_to_disk(path, scenario.target, scenario.target_radius)
-            plans.append(Plan(True, path, length, length / self.v_max, float(used[row]), spent))
-        return plans
+            row_began = time.perf_counter()
+            path, resolution = paths[row, : sizes[row]].copy(), float(used[row])
+            verdict = SOLVABLE if sizes[row] else UNDECIDED
+            if not sizes[
+                row
+            ]:  # the joint stage: a proof that none exists, or the narrow path the grid missed
+                decision = decide(
+                    scenario, self.l1, self.l2, self.singularity_margin,
+                    self.follow_error(scenario) + JOINT_STAGE_SPARE, (end_low, end_high),
+                )  # fmt: skip
+                verdict, path = decision.verdict, decision.path
+                if verdict == SOLVABLE:
+                    resolution = decision.bound
+            bound = path_length_lower_bound(scenario, self.l1, self.l2, self.singularity_margin) / self.v_max
+            length = (
+                path_length_to_disk(path, scenario.target, scenario.target_radius) if len(path) else math.inf
+            )
+            plans.append(
+                Plan(
+                    verdict,
+                    path,
+                    length,
+                    length / self.v_max,
+                    bound,
+                    resolution,
+                    time.perf_counter() - row_began,
+                )
+            )
+            if not bound <= plans[-1].optimal_time + 1e-9:
+                raise RuntimeError(
+                    f"planner bug: scenario {row}'s lower bound {bound} s exceeds its path's time"
+                )
+        share = (time.perf_counter() - began) / max(count, 1)
+        if threads and count > 1:
+            return [dataclasses.replace(plan, seconds=share) for plan in plans]
+        return [
+            dataclasses.replace(plan, seconds=plan.seconds + float(spent))
+            for plan, spent in zip(plans, seconds, strict=True)
+        ]
 
 
+JOINT_STAGE_SPARE = 1.0e-4
+"""Clearance (m) the joint stage's paths keep beyond the follower's error: the grid's margin is for
+comfort, this stage is for passages too narrow for it."""
 PATH_CAPACITY = 1024
 """Most vertices of a returned path (string pulling leaves far fewer; a longer one is cut and flagged)."""
 

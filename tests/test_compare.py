@@ -138,6 +138,9 @@ def test_compare_measures_every_policy_against_the_planners_ceiling(tmp_path, ca
         assert planner["stalled_count"] == best["scenarios"] - best["solvable"]
         if best["solvable"]:
             assert 1.0 <= planner["time_ratio_median"]["value"] < 1.1
+            assert planner["time_over_lower_bound_median"]["value"] >= planner["time_ratio_median"]["value"]
+            assert 0.0 <= best["bracket_gap_median"] <= best["bracket_gap_p90"]
+        assert best["solvable"] + best["unsolvable"] + best["undecided"] == best["scenarios"]
         for name in ("lyapunov+filter", "random+filter"):
             assert results[name][set_name]["collision_count"] == 0
             assert results[name][set_name]["singularity_count"] == 0
@@ -146,7 +149,12 @@ def test_compare_measures_every_policy_against_the_planners_ceiling(tmp_path, ca
     with (out / "episodes.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert len(rows) == 4 * (3 + 2 * 12)
-    assert {"solvable", "optimal_time", "interventions", "correction"} <= set(rows[0])
+    assert {"verdict", "optimal_time_lower", "optimal_time_upper", "interventions", "correction"} <= set(rows[0])
+    for row in rows:  # the bracket holds every success; no success where no motion can succeed
+        if row["outcome"] == "success":
+            assert row["verdict"] != "unsolvable"
+            assert float(row["optimal_time_lower"]) <= float(row["time"]) + 1e-9
+    assert ceiling["unassumed"]["unsolvable"] > 0  # 12 unassumed scenarios hold proved-unsolvable ones
     table = (out / "table.md").read_text()
     assert "Against the ceiling" in table and "| unassumed | " in table
     printed = capsys.readouterr().out
