@@ -149,7 +149,9 @@ def test_compare_measures_every_policy_against_the_planners_ceiling(tmp_path, ca
     with (out / "episodes.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert len(rows) == 4 * (3 + 2 * 12)
-    assert {"verdict", "optimal_time_lower", "optimal_time_upper", "interventions", "correction"} <= set(rows[0])
+    assert {"verdict", "optimal_time_lower", "optimal_time_upper", "interventions", "correction"} <= set(
+        rows[0]
+    )
     for row in rows:  # the bracket holds every success; no success where no motion can succeed
         if row["outcome"] == "success":
             assert row["verdict"] != "unsolvable"
