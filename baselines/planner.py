@@ -416,52 +416,63 @@ class Planner:
             tasks, tables, counts, self.resolution, self.refinements, self.margin, *self.radii, end_low, end_high,
             self.l1, self.l2,
         )  # fmt: skip
+        paths_of = [paths[row, : sizes[row]].copy() for row in range(count)]
+        resolutions = [float(r) for r in used]
+        verdicts = [SOLVABLE if size else UNDECIDED for size in sizes]
+        extra = np.zeros(count)
+        for row in np.flatnonzero(sizes == 0):  # the joint stage: a proof that none exists, or a narrow path
+            row_began = time.perf_counter()
+            decision = decide(
+                scenarios[row], self.l1, self.l2, self.singularity_margin,
+                self.follow_error(scenarios[row]) + JOINT_STAGE_SPARE, (end_low, end_high),
+            )  # fmt: skip
+            verdicts[row], paths_of[row] = decision.verdict, decision.path
+            if decision.verdict == SOLVABLE:
+                resolutions[row] = decision.bound
+            extra[row] = time.perf_counter() - row_began
+        undecided = np.array([row for row in range(count) if verdicts[row] == UNDECIDED], dtype=np.int64)
+        if len(undecided):  # last, a finer grid with thinner margins, everywhere the search reaches
+            fine = self.resolution / FINE_GRID_DIVISOR
+            found, found_sizes, _, found_seconds = _plan_batch(
+                tasks[undecided], tables[undecided], counts[undecided], fine, 0, FINE_GRID_MARGIN,
+                end_low, end_high, end_low, end_high, self.l1, self.l2,
+            )  # fmt: skip
+            for k, row in enumerate(undecided):
+                extra[row] += found_seconds[k]
+                if found_sizes[k]:
+                    verdicts[row], paths_of[row] = SOLVABLE, found[k, : found_sizes[k]].copy()
+                    resolutions[row] = fine
         plans = []
         for row, scenario in enumerate(scenarios):
             row_began = time.perf_counter()
-            path, resolution = paths[row, : sizes[row]].copy(), float(used[row])
-            verdict = SOLVABLE if sizes[row] else UNDECIDED
-            if not sizes[
-                row
-            ]:  # the joint stage: a proof that none exists, or the narrow path the grid missed
-                decision = decide(
-                    scenario, self.l1, self.l2, self.singularity_margin,
-                    self.follow_error(scenario) + JOINT_STAGE_SPARE, (end_low, end_high),
-                )  # fmt: skip
-                verdict, path = decision.verdict, decision.path
-                if verdict == SOLVABLE:
-                    resolution = decision.bound
+            path = paths_of[row]
             bound = path_length_lower_bound(scenario, self.l1, self.l2, self.singularity_margin) / self.v_max
             length = (
                 path_length_to_disk(path, scenario.target, scenario.target_radius) if len(path) else math.inf
             )
-            plans.append(
-                Plan(
-                    verdict,
-                    path,
-                    length,
-                    length / self.v_max,
-                    bound,
-                    resolution,
-                    time.perf_counter() - row_began,
-                )
-            )
-            if not bound <= plans[-1].optimal_time + 1e-9:
+            plan = Plan(verdicts[row], path, length, length / self.v_max, bound, resolutions[row], 0.0)
+            if not bound <= plan.optimal_time + 1e-9:
                 raise RuntimeError(
                     f"planner bug: scenario {row}'s lower bound {bound} s exceeds its path's time"
                 )
+            plans.append(
+                dataclasses.replace(
+                    plan, seconds=float(seconds[row]) + extra[row] + time.perf_counter() - row_began
+                )
+            )
         share = (time.perf_counter() - began) / max(count, 1)
-        if threads and count > 1:
-            return [dataclasses.replace(plan, seconds=share) for plan in plans]
-        return [
-            dataclasses.replace(plan, seconds=plan.seconds + float(spent))
-            for plan, spent in zip(plans, seconds, strict=True)
-        ]
+        return (
+            [dataclasses.replace(plan, seconds=share) for plan in plans] if threads and count > 1 else plans
+        )
 
 
 JOINT_STAGE_SPARE = 1.0e-4
 """Clearance (m) the joint stage's paths keep beyond the follower's error: the grid's margin is for
 comfort, this stage is for passages too narrow for it."""
+FINE_GRID_DIVISOR = 4
+"""Where the joint stage leaves a scenario undecided, the plane grid tries once more at ``h`` over this."""
+FINE_GRID_MARGIN = 0.005
+"""That finer grid's margin, m."""
 PATH_CAPACITY = 1024
 """Most vertices of a returned path (string pulling leaves far fewer; a longer one is cut and flagged)."""
 

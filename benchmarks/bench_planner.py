@@ -1,9 +1,11 @@
-"""Planning time per scenario and the share of solvable scenarios, per family; and the filter's cost.
+"""Planning time per scenario (the proof and the lower bound included), the verdicts and the bracket of the
+optimal time, per family; and the filter's cost.
 
 python benchmarks/bench_planner.py [--count 1000] [--finer 200]
 
 Planning runs one scenario at a time (the time of each) and then the whole
-set on numba's threads (time per scenario). The filter's cost is
+set on numba's threads (time per scenario). The bracket's gap is the planner's
+time over the lower bound, minus one, over solvable scenarios. The filter's cost is
 ``SafetyFilter.predict`` over ``LyapunovPolicy.predict`` on the first 1,000
 scenarios' start observations of each family. ``--finer N`` also plans N
 scenarios per family (seed 2) with a finer planner (h = 0.025 m, margins
@@ -20,6 +22,7 @@ import numpy as np
 
 import arm_nav_env  # noqa: F401
 from arm_nav_baselines import LyapunovPolicy, Planner, SafetyFilter
+from arm_nav_baselines.certificate import VERDICTS
 from arm_nav_env.scenario import FAMILIES
 
 
@@ -33,8 +36,9 @@ def main() -> None:
         FAMILIES["random"].draw(np.random.default_rng(0), 4, l1=6.0, l2=6.0, singularity_margin=0.25)
     )
     print(
-        "| family | scenarios | solvable % | refined h | median ms | p90 ms | max ms | threaded ms/scenario | "
-        "filter µs/row over the law's |\n|---|---|---|---|---|---|---|---|---|"
+        "| family | scenarios | solvable / unsolvable / undecided | refined h | median ms | p90 ms | p99 ms | "
+        "max ms | threaded ms/scenario | bracket gap median % | p90 % | filter µs/row over the law's |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|"
     )
     for name, family in FAMILIES.items():
         scenarios = family.draw(np.random.default_rng(1), args.count, l1=6.0, l2=6.0, singularity_margin=0.25)
@@ -43,8 +47,9 @@ def main() -> None:
         planner.plan_all(scenarios)
         threaded = (time.perf_counter() - began) / len(scenarios)
         seconds = np.array([plan.seconds for plan in serial]) * 1e3
-        solvable = np.mean([plan.solvable for plan in serial]) * 100
+        verdicts = " / ".join(str(sum(plan.verdict == v for plan in serial)) for v in VERDICTS)
         refined = sum(plan.solvable and plan.resolution < planner.resolution for plan in serial)
+        gaps = [100 * (p.optimal_time / p.lower_bound - 1) for p in serial if p.solvable and p.lower_bound > 0]
         env = gym.make_vec(
             "TwoLinkArmObstacles-v0",
             num_envs=min(1024, len(scenarios)),
@@ -62,8 +67,9 @@ def main() -> None:
                 policy.predict(observations)
             timings.append((time.perf_counter() - began) / 20 / len(observations) * 1e6)
         print(
-            f"| {name} | {len(scenarios)} | {solvable:.1f} | {refined} | {np.median(seconds):.2f} | "
-            f"{np.quantile(seconds, 0.9):.2f} | {seconds.max():.1f} | {threaded * 1e3:.2f} | "
+            f"| {name} | {len(scenarios)} | {verdicts} | {refined} | {np.median(seconds):.2f} | "
+            f"{np.quantile(seconds, 0.9):.2f} | {np.quantile(seconds, 0.99):.2f} | {seconds.max():.1f} | "
+            f"{threaded * 1e3:.2f} | {np.median(gaps):.2f} | {np.quantile(gaps, 0.9):.2f} | "
             f"{timings[1] - timings[0]:.2f} |"
         )
 

@@ -84,7 +84,7 @@ def test_walls_that_link_1_cannot_pass_make_a_scenario_unsolvable(planner):
     start, target = end_effector(0.3, 1.5), end_effector(math.pi - 0.3, 1.5)
     assert arm_gap(np.array([start[0], target[0]]), np.array([start[1], target[1]]), walls).min() > 0.3
     plan = planner.plan(Scenario(start=start, target=target, obstacles=walls))
-    assert not plan.solvable
+    assert not plan.solvable and plan.verdict == "unsolvable"  # proved by the joint stage
     assert plan.length == math.inf and plan.optimal_time == math.inf and plan.path.shape == (0, 2)
     assert plan.resolution == planner.resolution / 2  # it refined before giving up
     # Take one wall away and the other way round is open.
