@@ -22,12 +22,13 @@ itself. :func:`plan` searches it:
    advancement over the whole sweep of both links, against the obstacles grown by
    ``margin``, and the singularity annulus.
 
-Where the grid finds no path (refined to ``h/2``), the **joint stage**
+Where the grid finds no path, the **joint stage**
 (:func:`arm_nav_baselines.certificate.decide`) searches joint space coarse to
 fine: it either proves that no motion reaches the target (verdict
 ``unsolvable``), or finds a path through a passage too narrow for the grid,
-verified by the same exact check (``solvable``), or stops at its floor
-(``undecided``). Every plan also carries a **lower bound** on the optimal time,
+verified by the same exact check (``solvable``), or stops at its floor;
+then the grid is refined (to ``h/2``, and once more at ``h/4`` with thinner margins), and a scenario
+that none of them solves is ``undecided``. Every plan also carries a **lower bound** on the optimal time,
 the end-effector point's shortest way among the disks
 (:mod:`arm_nav_baselines.lower_bound`), so the optimal time is bracketed:
 ``lower_bound ≤ optimal ≤ optimal_time``, where ``optimal_time`` is the path's
@@ -312,7 +313,7 @@ class Planner:
         l1, l2: link lengths, m.
         singularity_margin: the env's; paths keep ``R0`` above it plus ``singularity_spare``.
         v_max: the env's speed, m/s (for the optimal time).
-        resolution: cell width ``h``, m; refined to ``h / 2`` once where no path is found.
+        resolution: cell width ``h``, m; refined to ``h / 2`` where neither a path nor a proof is found.
         margin: clearance every pose of a path keeps to every obstacle, m.
         singularity_spare: extra ``R0`` kept beyond ``singularity_margin``, m.
     """
@@ -413,13 +414,12 @@ class Planner:
         end_high = self.end_radii[1] - self.follow_position_error
         kernel = _plan_batch_parallel if threads and count > 1 else _plan_batch
         paths, sizes, used, seconds = kernel(
-            tasks, tables, counts, self.resolution, self.refinements, self.margin, *self.radii, end_low, end_high,
-            self.l1, self.l2,
+            tasks, tables, counts, self.resolution, 0, self.margin, *self.radii, end_low, end_high, self.l1, self.l2
         )  # fmt: skip
         paths_of = [paths[row, : sizes[row]].copy() for row in range(count)]
         resolutions = [float(r) for r in used]
         verdicts = [SOLVABLE if size else UNDECIDED for size in sizes]
-        extra = np.zeros(count)
+        spent = np.nan_to_num(seconds)
         for row in np.flatnonzero(sizes == 0):  # the joint stage: a proof that none exists, or a narrow path
             row_began = time.perf_counter()
             decision = decide(
@@ -429,19 +429,25 @@ class Planner:
             verdicts[row], paths_of[row] = decision.verdict, decision.path
             if decision.verdict == SOLVABLE:
                 resolutions[row] = decision.bound
-            extra[row] = time.perf_counter() - row_began
-        undecided = np.array([row for row in range(count) if verdicts[row] == UNDECIDED], dtype=np.int64)
-        if len(undecided):  # last, a finer grid with thinner margins, everywhere the search reaches
-            fine = self.resolution / FINE_GRID_DIVISOR
-            found, found_sizes, _, found_seconds = _plan_batch(
-                tasks[undecided], tables[undecided], counts[undecided], fine, 0, FINE_GRID_MARGIN,
-                end_low, end_high, end_low, end_high, self.l1, self.l2,
+            spent[row] += time.perf_counter() - row_began
+        # Still undecided: the grid refined (h/2, ...), then a finer one with thinner margins.
+        finer = (
+            [(self.resolution / 2, self.refinements - 1, self.margin, self.radii)] if self.refinements else []
+        )
+        finer.append((self.resolution / FINE_GRID_DIVISOR, 0, FINE_GRID_MARGIN, (end_low, end_high)))
+        for h, refinements, margin, radii in finer:
+            rows = np.array([row for row in range(count) if verdicts[row] == UNDECIDED], dtype=np.int64)
+            if not len(rows):
+                break
+            found, found_sizes, found_used, found_seconds = _plan_batch(
+                tasks[rows], tables[rows], counts[rows], h, refinements, margin, *radii, end_low, end_high,
+                self.l1, self.l2,
             )  # fmt: skip
-            for k, row in enumerate(undecided):
-                extra[row] += found_seconds[k]
+            for k, row in enumerate(rows):
+                spent[row] += found_seconds[k]
+                resolutions[row] = float(found_used[k])
                 if found_sizes[k]:
                     verdicts[row], paths_of[row] = SOLVABLE, found[k, : found_sizes[k]].copy()
-                    resolutions[row] = fine
         plans = []
         for row, scenario in enumerate(scenarios):
             row_began = time.perf_counter()
@@ -456,9 +462,7 @@ class Planner:
                     f"planner bug: scenario {row}'s lower bound {bound} s exceeds its path's time"
                 )
             plans.append(
-                dataclasses.replace(
-                    plan, seconds=float(seconds[row]) + extra[row] + time.perf_counter() - row_began
-                )
+                dataclasses.replace(plan, seconds=float(spent[row]) + time.perf_counter() - row_began)
             )
         share = (time.perf_counter() - began) / max(count, 1)
         return (

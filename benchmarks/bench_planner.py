@@ -49,7 +49,9 @@ def main() -> None:
         seconds = np.array([plan.seconds for plan in serial]) * 1e3
         verdicts = " / ".join(str(sum(plan.verdict == v for plan in serial)) for v in VERDICTS)
         refined = sum(plan.solvable and plan.resolution < planner.resolution for plan in serial)
-        gaps = [100 * (p.optimal_time / p.lower_bound - 1) for p in serial if p.solvable and p.lower_bound > 0]
+        gaps = [
+            100 * (p.optimal_time / p.lower_bound - 1) for p in serial if p.solvable and p.lower_bound > 0
+        ]
         env = gym.make_vec(
             "TwoLinkArmObstacles-v0",
             num_envs=min(1024, len(scenarios)),

@@ -86,7 +86,7 @@ def test_walls_that_link_1_cannot_pass_make_a_scenario_unsolvable(planner):
     plan = planner.plan(Scenario(start=start, target=target, obstacles=walls))
     assert not plan.solvable and plan.verdict == "unsolvable"  # proved by the joint stage
     assert plan.length == math.inf and plan.optimal_time == math.inf and plan.path.shape == (0, 2)
-    assert plan.resolution == planner.resolution / 2  # it refined before giving up
+    assert plan.resolution == planner.resolution  # proved before any refinement
     # Take one wall away and the other way round is open.
     assert planner.plan(Scenario(start=start, target=target, obstacles=walls[:1])).solvable
 
