@@ -1,41 +1,20 @@
-"""The planner's second stage: a coarse-to-fine search of joint space that proves a scenario unsolvable or
-finds the narrow path the plane grid missed.
+"""The planner's joint stage: prove a scenario unsolvable, or find the narrow path the plane grid missed.
 
-The arm's configuration is ``(θ1, θ2)`` with θ1 periodic and, on the paper's
-branch, θ2 inside ``[asin(m / l2), π − asin(m / l2)]`` (``R0 = l2 sin θ2`` stays
-above the singularity margin ``m`` until the episode ends). Every motion of an
-episode is a continuous curve there. The proof grids that rectangle and marks a
-cell **blocked** only when every pose in it collides:
+:func:`decide` first tries the proof of :mod:`arm_nav_baselines.proof` (a quadtree
+outer approximation of the free joint space). Where that fails, it searches for a
+path on the same joint grid, coarse to fine: each level halves the cells and
+looks only inside the children of the coarser level's component of unblocked
+cells (which holds every motion from the start, so this search can prove too).
 
-- when θ1 moves by at most ``a`` and θ2 by at most ``b``, no point of link 1 moves
-  more than ``l1 a`` and no point of link 2 more than ``(l1 + l2) a + l2 b`` (a link-2
-  point is ``l1 e(θ1) − s e(θ1 + θ2)``, ``s ≤ l2``, and a unit vector turned by an
-  angle moves at most that angle). A link's clearance to a disk moves no more than
-  its points do;
-- so a cell whose centre has a link's clearance below minus that bound (by
-  :data:`PROOF_SLACK`) is in collision at every pose.
-
-The start's 8-connected component of unblocked cells holds every curve from the
-start (a curve leaves a cell through an edge or a corner). If no cell of the
-component can hold an end-effector inside the target disk (the same bound for
-the end-effector), no episode can succeed. The search goes coarse to fine: each
-level halves the cells and looks only inside the children of the coarser
-level's component, which hold every curve too, until the proof holds or the
-floor level is reached.
-
-The same levels give the inner side. A cell is **clear** when every pose in it
-keeps ``margin`` (the centre's clearance exceeds ``margin`` plus the bound) inside
-the end annulus. At each level an A* search over the component's clear cells,
-from cells that a checked segment joins to the start, to a cell whose
-end-effector lies in the target disk, gives a chain of end-effector points.
-Each segment between them must then pass the exact sweep check
-(:func:`arm_nav_env.collision.sweep_is_clear_scalar`), as every plane path
-does, and is string-pulled with the same check. So a path found here is
-verified exactly like the plane planner's; the cells only guide the search.
-
-The bound is uniform in the joint angles, with no ``1 / sin θ2`` blow-up near the
-singularity, which is why this stage lives in joint space while the first one
-searches the end-effector plane.
+A cell is **clear for the path** when every pose in it keeps ``margin`` (the
+centre's clearance exceeds ``margin`` plus the cell's bound, :mod:`~arm_nav_baselines.proof`) inside the
+end annulus. At each level an A* search over the component's clear cells, from
+cells that a checked segment joins to the start, to a cell whose end-effector
+lies in the target disk, gives a chain of end-effector points. Each segment
+between them must then pass the exact sweep check
+(:func:`arm_nav_env.collision.sweep_is_clear_scalar`), as every plane path does,
+and is string-pulled with the same check. So a path found here is verified
+exactly like the plane planner's; the cells only guide the search.
 """
 
 from __future__ import annotations
@@ -48,29 +27,32 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from arm_nav_baselines.proof import (
+    BASE_CELLS,
+    BLOCKED,
+    NEIGHBOURS,
+    PROOF_SLACK,
+    cell_clearances,
+    cell_state,
+    joint_range,
+    prove_unsolvable,
+)
 from arm_nav_env.collision import sweep_is_clear_scalar
-from arm_nav_env.geometry import link_gaps_scalar, norm_scalar
+from arm_nav_env.geometry import norm_scalar
 from arm_nav_env.kinematics import pose_scalar
 from arm_nav_env.scenario import Scenario
 
 Array = NDArray[np.float64]
 Keys = NDArray[np.int64]
 
-PROOF_SLACK = 1.0e-9
-"""How far (m) beyond the bound a clearance must be before a cell counts as blocked or clear of the target:
-more than the round-off of measuring it at the cell's centre."""
-BASE_CELLS = (64, 32)
-"""Cells along θ1 and θ2 at the coarsest level."""
 LEVELS = 8
-"""Levels of halving, the coarsest included: the floor is 8192 × 4096 cells."""
+"""Levels of halving of the path search, the coarsest included: the floor is 8192 × 4096 cells."""
 MAX_COMPONENT = 4_000_000
 """Cells of a component past which the search stops refining (undecided): memory and time stay bounded."""
 PULL_WINDOW = 256
 """String pulling looks this many vertices ahead of each kept one."""
 START_REACH = 2
 """The start joins clear cells within this many cells of its own (by checked segments)."""
-
-_NEIGHBOURS = np.array([(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)], dtype=np.int64)
 
 
 SOLVABLE, UNSOLVABLE, UNDECIDED = "solvable", "unsolvable", "undecided"
@@ -89,30 +71,10 @@ class Decision:
     cells: tuple[int, int]
     """Cells along θ1 and θ2 at the last level searched."""
     component: int
-    """Cells of the start's component at that level."""
+    """Cells of the start's component at that level of the path search (0 where the quadtree proved)."""
     bound: float
     """The link-2 displacement bound of a cell at that level, m: how close to contact a wall may be and
     still count."""
-
-
-@njit(cache=True)
-def _cell_state(
-    theta1: float, theta2: float, half1: float, half2: float, obstacles: Array, l1: float, l2: float,
-    target_x: float, target_y: float, target_radius: float,
-) -> tuple[bool, bool]:  # fmt: skip
-    """``(blocked, may reach the target)`` of the cell centred at ``(θ1, θ2)`` with half-widths ``half1, half2``."""
-    elbow_x, elbow_y = l1 * math.cos(theta1), l1 * math.sin(theta1)
-    x, y = elbow_x - l2 * math.cos(theta1 + theta2), elbow_y - l2 * math.sin(theta1 + theta2)
-    move1 = l1 * half1
-    move2 = (l1 + l2) * half1 + l2 * half2
-    for k in range(len(obstacles)):
-        link1, link2, _, _ = link_gaps_scalar(
-            elbow_x, elbow_y, x, y, obstacles[k, 0], obstacles[k, 1], obstacles[k, 2], l1, l2
-        )
-        if link1 + move1 < -PROOF_SLACK or link2 + move2 < -PROOF_SLACK:
-            return True, False
-    reaches = norm_scalar(x - target_x, y - target_y) <= target_radius + move2 + PROOF_SLACK
-    return False, reaches
 
 
 @njit(cache=True)
@@ -128,11 +90,11 @@ def _flood(
     at = np.searchsorted(candidates, start_key)
     if at == len(candidates) or candidates[at] != start_key:
         return np.empty(0, dtype=np.int64), True
-    blocked, reached = _cell_state(
+    kind, reached = cell_state(
         (start_key // n2 + 0.5) * width1, low2 + (start_key % n2 + 0.5) * width2, half1, half2, obstacles,
         l1, l2, target_x, target_y, target_radius,
     )  # fmt: skip
-    if blocked:
+    if kind == BLOCKED:
         return np.empty(0, dtype=np.int64), True
     state[at] = 1
     stack = [at]
@@ -140,18 +102,18 @@ def _flood(
         key = candidates[stack.pop()]
         i, j = key // n2, key % n2
         for n in range(8):
-            a, b = (i + _NEIGHBOURS[n, 0]) % n1, j + _NEIGHBOURS[n, 1]
+            a, b = (i + NEIGHBOURS[n, 0]) % n1, j + NEIGHBOURS[n, 1]
             if b < 0 or b >= n2:
                 continue
             other = a * n2 + b
             at = np.searchsorted(candidates, other)
             if at == len(candidates) or candidates[at] != other or state[at] != 0:
                 continue
-            blocked, reaches = _cell_state(
+            kind, reaches = cell_state(
                 (a + 0.5) * width1, low2 + (b + 0.5) * width2, half1, half2, obstacles, l1, l2,
                 target_x, target_y, target_radius,
             )  # fmt: skip
-            if blocked:
+            if kind == BLOCKED:
                 state[at] = 2
                 continue
             state[at] = 1
@@ -169,24 +131,6 @@ def _children(component: Keys, n2: int) -> Keys:
         for c in range(4):
             children[4 * k + c] = (2 * i + c // 2) * (2 * n2) + 2 * j + c % 2
     return np.sort(children)
-
-
-@njit(cache=True)
-def _cell_clearance(
-    theta1: float, theta2: float, half1: float, half2: float, obstacles: Array, l1: float, l2: float
-) -> tuple[float, float, float]:
-    """``(x, y, least clearance of any pose in the cell)`` for the cell centred at ``(θ1, θ2)``."""
-    elbow_x, elbow_y = l1 * math.cos(theta1), l1 * math.sin(theta1)
-    x, y = elbow_x - l2 * math.cos(theta1 + theta2), elbow_y - l2 * math.sin(theta1 + theta2)
-    move1 = l1 * half1
-    move2 = (l1 + l2) * half1 + l2 * half2
-    least = math.inf
-    for k in range(len(obstacles)):
-        link1, link2, _, _ = link_gaps_scalar(
-            elbow_x, elbow_y, x, y, obstacles[k, 0], obstacles[k, 1], obstacles[k, 2], l1, l2
-        )
-        least = min(least, link1 - move1, link2 - move2)
-    return x, y, least
 
 
 @njit(cache=True)
@@ -244,7 +188,7 @@ def _clear_chain(
         key = component[at]
         i, j = key // n2, key % n2
         for n in range(8):
-            a, b = (i + _NEIGHBOURS[n, 0]) % n1, j + _NEIGHBOURS[n, 1]
+            a, b = (i + NEIGHBOURS[n, 0]) % n1, j + NEIGHBOURS[n, 1]
             if b < 0 or b >= n2:
                 continue
             other = _index(component, a * n2 + b)
@@ -290,7 +234,7 @@ def _is_clear(
     ``points[at]``."""
     if state[at] == 0:
         theta2 = low2 + (b + 0.5) * width2
-        x, y, least = _cell_clearance((a + 0.5) * width1, theta2, half1, half2, obstacles, l1, l2)
+        x, y, _, least, _ = cell_clearances((a + 0.5) * width1, theta2, half1, half2, obstacles, l1, l2)
         points[at, 0], points[at, 1] = x, y
         inside = theta2 - half2 > clear_low2 and theta2 + half2 < clear_high2
         state[at] = 1 if inside and least > margin + PROOF_SLACK else 2
@@ -330,12 +274,6 @@ def _pulled(
     return path
 
 
-def joint_range(l2: float, singularity_margin: float) -> tuple[float, float]:
-    """θ2's range ``[asin(m / l2), π − asin(m / l2)]`` on the paper's branch, where ``R0 ≥ m``."""
-    low = math.asin(singularity_margin / l2)
-    return low, math.pi - low
-
-
 def theta2_at_radius(radius: float, l1: float, l2: float) -> float:
     """θ2 on the paper's branch where ``|P| = radius`` (``|P|² = l1² + l2² − 2 l1 l2 cos θ2``)."""
     return math.acos(min(max((l1 * l1 + l2 * l2 - radius * radius) / (2.0 * l1 * l2), -1.0), 1.0))
@@ -346,8 +284,14 @@ def decide(
     end_radii: tuple[float, float], *, levels: int = LEVELS,
 ) -> Decision:  # fmt: skip
     """Prove ``scenario`` unsolvable, or find a verified path keeping ``margin`` inside ``end_radii``, coarse to
-    fine (see the module); undecided at the floor (``levels`` halvings of :data:`BASE_CELLS`) or past
-    :data:`MAX_COMPONENT` cells."""
+    fine (see the module); undecided at the floor (``levels`` halvings of
+    :data:`~arm_nav_baselines.proof.BASE_CELLS`) or past :data:`MAX_COMPONENT` cells."""
+    proved, proof_levels = prove_unsolvable(scenario, l1, l2, singularity_margin)
+    if proved:
+        n1, n2 = BASE_CELLS[0] << (proof_levels - 1), BASE_CELLS[1] << (proof_levels - 1)
+        return Decision(
+            UNSOLVABLE, np.empty((0, 2)), (n1, n2), 0, _cell_bound(n1, n2, l1, l2, singularity_margin)
+        )
     obstacles = np.array(scenario.obstacles, dtype=np.float64).reshape(-1, 3)
     table = obstacles.reshape(1, -1).copy()
     low2, _ = joint_range(l2, singularity_margin)
@@ -382,8 +326,10 @@ def decide(
             if len(path):
                 verdict = SOLVABLE
                 break
-    half1, half2 = math.pi / n1, 0.5 * (math.pi - 2.0 * low2) / n2
-    return Decision(
-        verdict=verdict, path=path, cells=(n1, n2), component=len(component),
-        bound=(l1 + l2) * half1 + l2 * half2,
-    )  # fmt: skip
+    return Decision(verdict, path, (n1, n2), len(component), _cell_bound(n1, n2, l1, l2, singularity_margin))
+
+
+def _cell_bound(n1: int, n2: int, l1: float, l2: float, singularity_margin: float) -> float:
+    """How far (m) a link-2 point may move within a cell of a level of ``n1 × n2`` cells."""
+    low2, _ = joint_range(l2, singularity_margin)
+    return (l1 + l2) * math.pi / n1 + l2 * 0.5 * (math.pi - 2.0 * low2) / n2

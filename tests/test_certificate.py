@@ -12,7 +12,7 @@ import pytest
 from test_collision import L1, L2, segment_gap
 from test_planner import SINGULARITY_MARGIN, densely_clear
 
-from arm_nav_baselines import Planner
+from arm_nav_baselines import Planner, proof
 from arm_nav_baselines import certificate as joint
 from arm_nav_env.scenario import FAMILIES, Scenario
 
@@ -65,10 +65,10 @@ def planner():
     return Planner(l1=L1, l2=L2, singularity_margin=SINGULARITY_MARGIN)
 
 
-def test_blocked_cells_hold_no_collision_free_pose():
+def test_blocked_cells_hold_no_free_pose_and_clear_cells_no_colliding_one():
     rng = np.random.default_rng(4)
     scenarios = FAMILIES["unassumed"].draw(rng, 40, l1=L1, l2=L2, singularity_margin=SINGULARITY_MARGIN)
-    checked = 0
+    checked = {proof.BLOCKED: 0, proof.CLEAR: 0}
     for scenario in [*scenarios, *CONSTRUCTED.values()]:
         obstacles = np.array(scenario.obstacles, dtype=np.float64).reshape(-1, 3)
         for _ in range(400):
@@ -76,19 +76,22 @@ def test_blocked_cells_hold_no_collision_free_pose():
             n2 = n1 // 2
             width1, width2 = 2 * math.pi / n1, (math.pi - 2 * LOW2) / n2
             i, j = int(rng.integers(n1)), int(rng.integers(n2))
-            blocked, _ = joint._cell_state(
+            state, _ = proof.cell_state(
                 (i + 0.5) * width1, LOW2 + (j + 0.5) * width2, width1 / 2, width2 / 2, obstacles, L1, L2,
                 *scenario.target, scenario.target_radius,
             )  # fmt: skip
-            if not blocked:
+            if state == proof.MIXED:
                 continue
-            # Every pose of the closed cell, corners and edges included, is in collision.
+            # Every pose of the closed cell, corners and edges included: all collide, or none does.
             grid1 = np.linspace(i * width1, (i + 1) * width1, 9)
             grid2 = np.linspace(LOW2 + j * width2, LOW2 + (j + 1) * width2, 9)
-            theta1, theta2 = np.meshgrid(grid1, grid2)
-            assert joint_clearance(theta1, theta2, scenario.obstacles).max() < 0.0
-            checked += 1
-    assert checked >= 300
+            clearance = joint_clearance(*np.meshgrid(grid1, grid2), scenario.obstacles)
+            if state == proof.BLOCKED:
+                assert clearance.max() < 0.0
+            else:
+                assert clearance.min() > 0.0
+            checked[state] += 1
+    assert checked[proof.BLOCKED] >= 300 and checked[proof.CLEAR] >= 300
 
 
 def test_cells_said_not_to_reach_the_target_hold_no_pose_in_it():
@@ -98,7 +101,7 @@ def test_cells_said_not_to_reach_the_target_hold_no_pose_in_it():
         n1 = 64 * 2 ** int(rng.integers(0, 6))
         width1, width2 = 2 * math.pi / n1, (math.pi - 2 * LOW2) / (n1 // 2)
         i, j = int(rng.integers(n1)), int(rng.integers(n1 // 2))
-        _, reaches = joint._cell_state(
+        _, reaches = proof.cell_state(
             (i + 0.5) * width1, LOW2 + (j + 0.5) * width2, width1 / 2, width2 / 2, np.zeros((0, 3)), L1, L2,
             *target, radius,
         )  # fmt: skip
