@@ -125,9 +125,10 @@ def _segment_clear(
 def _plan_kernel(
     start_x: float, start_y: float, target_x: float, target_y: float, table: Array, count: int, h: float,
     margin: float, r_low: float, r_high: float, end_low: float, end_high: float, l1: float, l2: float,
-    floor: float,
+    floor: float, polish: bool,
 ) -> Array:  # fmt: skip
-    """The path's vertices ``(K, 2)`` from the start to the target's centre; ``(0, 2)`` if none is found.
+    """The path's vertices ``(K, 2)`` from the start to the target's centre (:func:`_polished` if ``polish``);
+    ``(0, 2)`` if none is found.
 
     ``r_low``/``r_high`` bound the grid's end-effector radius; segments that
     touch the start or the target may use the wider ``end_low``/``end_high``
@@ -263,7 +264,103 @@ def _plan_kernel(
     path = np.empty((size, 2))
     for k in range(size):
         path[k, 0], path[k, 1] = points[kept[k], 0], points[kept[k], 1]
-    return path
+    if not polish:
+        return path
+    return _polished(
+        path, table, count, margin, start_margin, target_margin, r_low, r_high, end_low, end_high, l1, l2
+    )
+
+
+POLISH_SWEEPS = 6
+"""Most sweeps of :func:`_polished` over a path's vertices."""
+POLISH_TOLERANCE = 1.0e-4
+"""A sweep that moves no vertex further than this (m) is the last."""
+POLISH_HALVINGS = 8
+"""Checks per vertex and sweep: the whole way, then halvings of the rest (about 1/512 of the way)."""
+
+
+@njit(cache=True)
+def _polished(
+    path: Array, table: Array, count: int, margin: float, start_margin: float, target_margin: float,
+    r_low: float, r_high: float, end_low: float, end_high: float, l1: float, l2: float,
+) -> Array:  # fmt: skip
+    """``path`` pulled tight: each inner vertex moves towards the line through its neighbours, as far as both
+    its segments still pass the exact check (found by halving), for a few sweeps.
+
+    A grid path's vertices sit at cell centres, up to a cell off the margin's boundary; this takes them
+    close to it. A segment changes only when one of its ends moves, and every move checks both its
+    segments with the neighbours where they are, so every final segment has passed the check.
+    """
+    if len(path) < 3:
+        return path
+    size = len(path)
+    points = path.copy()
+    # An end segment that keeps the full margin goes on keeping it: the polish must not spend the spare
+    # that an arm replanning from each pose (imitation's expert) relies on.
+    if _segment_clear(
+        path[0, 0], path[0, 1], path[1, 0], path[1, 1], table, count, margin, end_low, end_high, l1, l2
+    ):
+        start_margin = margin
+    if _segment_clear(
+        path[-2, 0], path[-2, 1], path[-1, 0], path[-1, 1], table, count, margin, end_low, end_high, l1, l2
+    ):
+        target_margin = margin
+    for _ in range(POLISH_SWEEPS):
+        moved = 0.0
+        for k in range(1, size - 1):
+            ax, ay, bx, by = points[k - 1, 0], points[k - 1, 1], points[k + 1, 0], points[k + 1, 1]
+            px, py = points[k, 0], points[k, 1]
+            dx, dy = bx - ax, by - ay
+            lam = min(max(((px - ax) * dx + (py - ay) * dy) / max(dx * dx + dy * dy, 1e-300), 0.0), 1.0)
+            first = (start_margin, end_low, end_high) if k == 1 else (margin, r_low, r_high)
+            second = (target_margin, end_low, end_high) if k + 2 == size else (margin, r_low, r_high)
+            # Towards the line through the neighbours; then along each segment, once the other one is tight.
+            for direction in range(3):
+                if direction == 0:
+                    toward_x, toward_y = ax + lam * dx - px, ay + lam * dy - py
+                elif direction == 1:
+                    toward_x, toward_y = 0.5 * (points[k - 1, 0] - px), 0.5 * (points[k - 1, 1] - py)
+                else:
+                    toward_x, toward_y = 0.5 * (points[k + 1, 0] - px), 0.5 * (points[k + 1, 1] - py)
+                low, high = (
+                    0.0,
+                    1.0,
+                )  # the share of the way known clear, and one that is not (or not yet tried)
+                for attempt in range(POLISH_HALVINGS):
+                    share = 1.0 if attempt == 0 else 0.5 * (low + high)
+                    cx, cy = px + share * toward_x, py + share * toward_y
+                    if _segment_clear(ax, ay, cx, cy, table, count, *first, l1, l2) and _segment_clear(
+                        cx, cy, bx, by, table, count, *second, l1, l2
+                    ):
+                        low = share
+                        if attempt == 0:
+                            break
+                    else:
+                        high = share
+                if low > 0.0:
+                    px, py = px + low * toward_x, py + low * toward_y
+                    points[k, 0], points[k, 1] = px, py
+                    moved = max(moved, low * norm_scalar(toward_x, toward_y))
+                    dx, dy = bx - ax, by - ay
+                    lam = min(
+                        max(((px - ax) * dx + (py - ay) * dy) / max(dx * dx + dy * dy, 1e-300), 0.0), 1.0
+                    )
+        if moved < POLISH_TOLERANCE:
+            break
+    # Drop the vertices whose neighbours see each other: the follower loses up to a step at each vertex.
+    kept = np.zeros(size, dtype=np.bool_)
+    kept[0] = kept[size - 1] = True
+    anchor = 0
+    for k in range(1, size - 1):
+        first = (start_margin, end_low, end_high) if anchor == 0 else (margin, r_low, r_high)
+        margin_b = target_margin if k + 2 == size else margin
+        low_b, high_b = (end_low, end_high) if anchor == 0 or k + 2 == size else (r_low, r_high)
+        if not _segment_clear(
+            points[anchor, 0], points[anchor, 1], points[k + 1, 0], points[k + 1, 1], table, count,
+            min(first[0], margin_b), min(first[1], low_b), max(first[2], high_b), l1, l2,
+        ):  # fmt: skip
+            kept[k], anchor = True, k
+    return points[kept]
 
 
 @dataclass(frozen=True)
@@ -316,6 +413,11 @@ class Planner:
         resolution: cell width ``h``, m; refined to ``h / 2`` where neither a path nor a proof is found.
         margin: clearance every pose of a path keeps to every obstacle, m.
         singularity_spare: extra ``R0`` kept beyond ``singularity_margin``, m.
+        refinements: halvings of ``h`` where neither a path nor a proof is found.
+        certify: run the joint stage (proof or narrow path) and the finer grid where the grid finds no
+            path; without it a scenario the grid cannot solve is ``undecided`` (the planner of earlier
+            releases, as imitation's expert uses it).
+        polish: pull each path tight along the margin's boundary (:func:`_polished`).
     """
 
     def __init__(
@@ -329,6 +431,8 @@ class Planner:
         margin: float = 0.02,
         singularity_spare: float = 0.02,
         refinements: int = 1,
+        certify: bool = True,
+        polish: bool = True,
     ) -> None:
         positive = {
             "l1": l1, "l2": l2, "v_max": v_max, "resolution": resolution, "singularity_margin": singularity_margin,
@@ -345,6 +449,10 @@ class Planner:
         self.singularity_margin = float(singularity_margin)
         self.resolution, self.margin = float(resolution), float(margin)
         self.singularity_spare, self.refinements = float(singularity_spare), refinements
+        for name, flag in (("certify", certify), ("polish", polish)):
+            if not isinstance(flag, bool):
+                raise ValueError(f"{name} must be True or False, got {flag!r}")
+        self.certify, self.polish = certify, polish
         self.end_radii = singularity_free_radii(self.l1, self.l2, self.singularity_margin)
         # How far an arm following a path from float32 positions may stray from it (see follow_error).
         self.follow_position_error = FOLLOW_STRAY * float(rounding_bound(self.l1 + self.l2))
@@ -355,7 +463,7 @@ class Planner:
     def __repr__(self) -> str:
         return (
             f"Planner(resolution={self.resolution}, refinements={self.refinements}, margin={self.margin}, "
-            f"singularity_spare={self.singularity_spare})"
+            f"singularity_spare={self.singularity_spare}, certify={self.certify}, polish={self.polish})"
         )
 
     @classmethod
@@ -413,14 +521,16 @@ class Planner:
         end_low = self.end_radii[0] + self.follow_position_error
         end_high = self.end_radii[1] - self.follow_position_error
         kernel = _plan_batch_parallel if threads and count > 1 else _plan_batch
+        first_refinements = 0 if self.certify else self.refinements
         paths, sizes, used, seconds = kernel(
-            tasks, tables, counts, self.resolution, 0, self.margin, *self.radii, end_low, end_high, self.l1, self.l2
+            tasks, tables, counts, self.resolution, first_refinements, self.margin, *self.radii, end_low, end_high,
+            self.l1, self.l2, self.polish,
         )  # fmt: skip
         paths_of = [paths[row, : sizes[row]].copy() for row in range(count)]
         resolutions = [float(r) for r in used]
         verdicts = [SOLVABLE if size else UNDECIDED for size in sizes]
         spent = np.nan_to_num(seconds)
-        for row in np.flatnonzero(sizes == 0):  # the joint stage: a proof that none exists, or a narrow path
+        for row in np.flatnonzero(sizes == 0) if self.certify else ():  # the joint stage: a proof, or a path
             row_began = time.perf_counter()
             decision = decide(
                 scenarios[row], self.l1, self.l2, self.singularity_margin,
@@ -435,13 +545,13 @@ class Planner:
             [(self.resolution / 2, self.refinements - 1, self.margin, self.radii)] if self.refinements else []
         )
         finer.append((self.resolution / FINE_GRID_DIVISOR, 0, FINE_GRID_MARGIN, (end_low, end_high)))
-        for h, refinements, margin, radii in finer:
+        for h, refinements, margin, radii in finer if self.certify else ():
             rows = np.array([row for row in range(count) if verdicts[row] == UNDECIDED], dtype=np.int64)
             if not len(rows):
                 break
             found, found_sizes, found_used, found_seconds = _plan_batch(
                 tasks[rows], tables[rows], counts[rows], h, refinements, margin, *radii, end_low, end_high,
-                self.l1, self.l2,
+                self.l1, self.l2, self.polish,
             )  # fmt: skip
             for k, row in enumerate(rows):
                 spent[row] += found_seconds[k]
@@ -484,15 +594,15 @@ PATH_CAPACITY = 1024
 @njit(cache=True)
 def _plan_row(
     tasks: Array, tables: Array, counts: NDArray[np.int64], i: int, h: float, refinements: int, margin: float,
-    r_low: float, r_high: float, end_low: float, end_high: float, l1: float, l2: float, paths: Array,
-    sizes: NDArray[np.int64], used: Array,
+    r_low: float, r_high: float, end_low: float, end_high: float, l1: float, l2: float, polish: bool,
+    paths: Array, sizes: NDArray[np.int64], used: Array,
 ) -> None:  # fmt: skip
     step = h
     path = np.empty((0, 2))
     for refinement in range(refinements + 1):
         path = _plan_kernel(
             tasks[i, 0], tasks[i, 1], tasks[i, 2], tasks[i, 3], tables[i : i + 1], counts[i], step, margin,
-            r_low, r_high, end_low, end_high, l1, l2, tasks[i, 4],
+            r_low, r_high, end_low, end_high, l1, l2, tasks[i, 4], polish,
         )  # fmt: skip
         if len(path) or refinement == refinements:
             break
@@ -504,14 +614,16 @@ def _plan_row(
 
 
 @njit(cache=True)
-def _plan_batch(tasks, tables, counts, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2):  # type: ignore[no-untyped-def]
+def _plan_batch(
+    tasks, tables, counts, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2, polish
+):  # type: ignore[no-untyped-def]
     n = len(tasks)
     paths, sizes, used = np.empty((n, PATH_CAPACITY, 2)), np.zeros(n, dtype=np.int64), np.empty(n)
     seconds = np.empty(n)
     for i in range(n):
         with numba.objmode(began="f8"):
             began = time.perf_counter()
-        _plan_row(tasks, tables, counts, i, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2, paths, sizes, used)  # fmt: skip
+        _plan_row(tasks, tables, counts, i, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2, polish, paths, sizes, used)  # fmt: skip
         with numba.objmode(spent="f8"):
             spent = time.perf_counter() - began
         seconds[i] = spent
@@ -520,12 +632,12 @@ def _plan_batch(tasks, tables, counts, h, refinements, margin, r_low, r_high, en
 
 @njit(cache=True, parallel=True)
 def _plan_batch_parallel(
-    tasks, tables, counts, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2
+    tasks, tables, counts, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2, polish
 ):  # type: ignore[no-untyped-def]
     n = len(tasks)
     paths, sizes, used = np.empty((n, PATH_CAPACITY, 2)), np.zeros(n, dtype=np.int64), np.empty(n)
     for i in prange(n):
-        _plan_row(tasks, tables, counts, i, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2, paths, sizes, used)  # fmt: skip
+        _plan_row(tasks, tables, counts, i, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2, polish, paths, sizes, used)  # fmt: skip
     return paths, sizes, used, np.full(n, np.nan)
 
 

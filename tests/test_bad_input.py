@@ -351,6 +351,8 @@ def test_huge_mixture_weights_are_scaled_not_overflowed():
         (lambda b: b.LyapunovPolicy(d_max=math.nan), "d_max must be finite"),
         (lambda b: b.Planner(resolution="0.05"), "resolution must be a real number, got '0.05'"),
         (lambda b: b.Planner(refinements=True), "refinements must be a whole number >= 0, got True"),
+        (lambda b: b.Planner(certify="yes"), "certify must be True or False, got 'yes'"),
+        (lambda b: b.Planner(polish=1), "polish must be True or False, got 1"),
         (lambda b: b.Planner(l1=True), "l1 must be a real number, got True"),
         (lambda b: b.Planner(singularity_margin=0.0), "singularity_margin must be finite and > 0"),
         (lambda b: b.PlannerPolicy(b.Planner(), {"dt": 0}), "PlannerPolicy takes the env's EnvParams"),

@@ -70,6 +70,16 @@ def test_one_obstacle_on_the_path_costs_the_detour_around_it(planner, start, tar
     assert len(plan.path) >= 3  # it had to turn
 
 
+def test_one_obstacle_midway_is_bracketed_within_half_a_percent(planner):
+    # The tangents-and-arc optimum around the disk itself (the tip may come as close as it likes) lies
+    # inside the bracket: it is the lower bound, and the planner's verified path is within 0.5% above it.
+    d, r = 2.0, 0.5
+    by_hand = (2 * math.sqrt(d * d - r * r) + r * (math.pi - 2 * math.acos(r / d)) - 0.2) / planner.v_max
+    plan = planner.plan(Scenario(start=(8.0, -d), target=(8.0, d), obstacles=((8.0, 0.0, r),)))
+    assert plan.lower_bound == pytest.approx(by_hand, abs=1e-9)
+    assert by_hand < plan.optimal_time <= 1.005 * plan.lower_bound
+
+
 def test_walls_that_link_1_cannot_pass_make_a_scenario_unsolvable(planner):
     # With Assumption 1 lifted, obstacles at (0, ±3) stop link 1 (origin to elbow, 6 m) from pointing
     # up or down, so θ1 can never cross from the right half-plane to the left: start (elbow right)

@@ -190,9 +190,17 @@ class Expert:
         default = Planner()
         margins = sorted({margin, default.margin, 0.0}, reverse=True)
         # Only the default margin refines its grid where no path is found: a wider or a zero margin
-        # that fails gives way at once (a failed search at h/2 costs up to half a second).
+        # that fails gives way at once (a failed search at h/2 costs up to half a second). The expert
+        # replans at every pose: no proof per step, and unpolished paths, which keep the spare its
+        # demonstrations were recorded with.
         self.planners = [
-            Planner(**arm, margin=m, refinements=default.refinements if m == default.margin else 0)
+            Planner(
+                **arm,
+                margin=m,
+                refinements=default.refinements if m == default.margin else 0,
+                certify=False,
+                polish=False,
+            )
             for m in margins
         ]
         self.step = params.v_max * params.dt
