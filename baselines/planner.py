@@ -122,6 +122,18 @@ def _segment_clear(
 
 
 @njit(cache=True)
+def _end_spares(
+    start_x: float, start_y: float, target_x: float, target_y: float, table: Array, count: int, l1: float,
+    l2: float, floor: float,
+) -> tuple[float, float]:  # fmt: skip
+    """The arm's clearance at the start and at the target beyond ``floor``, m."""
+    _, _, c1, s1, _, _ = pose_scalar(start_x, start_y, l1, l2, math.nan)
+    start_spare = arm_clearance_scalar(c1, s1, start_x, start_y, table, 0, 0, count, l1, l2) - floor
+    _, _, c1, s1, _, _ = pose_scalar(target_x, target_y, l1, l2, math.nan)
+    return start_spare, arm_clearance_scalar(c1, s1, target_x, target_y, table, 0, 0, count, l1, l2) - floor
+
+
+@njit(cache=True)
 def _plan_kernel(
     start_x: float, start_y: float, target_x: float, target_y: float, table: Array, count: int, h: float,
     margin: float, r_low: float, r_high: float, end_low: float, end_high: float, l1: float, l2: float,
@@ -136,10 +148,7 @@ def _plan_kernel(
     (m) is the clearance no segment may go below: how far the arm that follows the path may stray from it
     (:meth:`Planner.follow_error`).
     """
-    _, _, c1, s1, _, _ = pose_scalar(start_x, start_y, l1, l2, math.nan)
-    start_spare = arm_clearance_scalar(c1, s1, start_x, start_y, table, 0, 0, count, l1, l2) - floor
-    _, _, c1, s1, _, _ = pose_scalar(target_x, target_y, l1, l2, math.nan)
-    target_spare = arm_clearance_scalar(c1, s1, target_x, target_y, table, 0, 0, count, l1, l2) - floor
+    start_spare, target_spare = _end_spares(start_x, start_y, target_x, target_y, table, count, l1, l2, floor)
     if not (start_spare > CONTACT_TOLERANCE and target_spare > CONTACT_TOLERANCE):
         return np.empty((0, 2))  # within the follower's error of contact: no step from there is certain
     margin = max(margin, floor)
@@ -530,7 +539,19 @@ class Planner:
         resolutions = [float(r) for r in used]
         verdicts = [SOLVABLE if size else UNDECIDED for size in sizes]
         spent = np.nan_to_num(seconds)
+        # A start or target within the follower's error of contact has no certain step: no stage plans it.
+        certain = [
+            min(
+                _end_spares(
+                    *tasks[row, :4], tables[row : row + 1], counts[row], self.l1, self.l2, tasks[row, 4]
+                )
+            )
+            > CONTACT_TOLERANCE
+            for row in range(count)
+        ]
         for row in np.flatnonzero(sizes == 0) if self.certify else ():  # the joint stage: a proof, or a path
+            if not certain[row]:
+                continue
             row_began = time.perf_counter()
             decision = decide(
                 scenarios[row], self.l1, self.l2, self.singularity_margin,
@@ -546,7 +567,9 @@ class Planner:
         )
         finer.append((self.resolution / FINE_GRID_DIVISOR, 0, FINE_GRID_MARGIN, (end_low, end_high)))
         for h, refinements, margin, radii in finer if self.certify else ():
-            rows = np.array([row for row in range(count) if verdicts[row] == UNDECIDED], dtype=np.int64)
+            rows = np.array(
+                [row for row in range(count) if verdicts[row] == UNDECIDED and certain[row]], dtype=np.int64
+            )
             if not len(rows):
                 break
             found, found_sizes, found_used, found_seconds = _plan_batch(
