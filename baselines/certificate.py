@@ -34,6 +34,7 @@ from arm_nav_baselines.proof import (
     PROOF_SLACK,
     cell_clearances,
     cell_state,
+    children_of,
     joint_range,
     prove_unsolvable,
 )
@@ -120,17 +121,6 @@ def _flood(
             reached = reached or reaches
             stack.append(at)
     return candidates[state == 1], reached
-
-
-@njit(cache=True)
-def _children(component: Keys, n2: int) -> Keys:
-    """The four children of each cell at the next level (``2 n2`` cells along θ2), sorted."""
-    children = np.empty(4 * len(component), dtype=np.int64)
-    for k in range(len(component)):
-        i, j = component[k] // n2, component[k] % n2
-        for c in range(4):
-            children[4 * k + c] = (2 * i + c // 2) * (2 * n2) + 2 * j + c % 2
-    return np.sort(children)
 
 
 @njit(cache=True)
@@ -308,7 +298,7 @@ def decide(
         if level:
             if 4 * len(component) > MAX_COMPONENT:
                 break
-            candidates, n1, n2 = _children(component, n2), 2 * n1, 2 * n2
+            candidates, n1, n2 = children_of(component, n2), 2 * n1, 2 * n2
         i = min(int(theta1 / (2.0 * math.pi / n1)), n1 - 1)
         j = min(max(int((theta2 - low2) / ((math.pi - 2.0 * low2) / n2)), 0), n2 - 1)
         component, reached = _flood(candidates, n1, n2, low2, i * n2 + j, obstacles, l1, l2, *target)

@@ -539,13 +539,12 @@ class Planner:
         resolutions = [float(r) for r in used]
         verdicts = [SOLVABLE if size else UNDECIDED for size in sizes]
         spent = np.nan_to_num(seconds)
-        # A start or target within the follower's error of contact has no certain step: no stage plans it.
+        # A start within the follower's error of contact has no certain step: no further stage plans it.
+        # (A target pose in contact is no reason: the joint stage may enter the disk elsewhere.)
         certain = [
-            min(
-                _end_spares(
-                    *tasks[row, :4], tables[row : row + 1], counts[row], self.l1, self.l2, tasks[row, 4]
-                )
-            )
+            _end_spares(*tasks[row, :4], tables[row : row + 1], counts[row], self.l1, self.l2, tasks[row, 4])[
+                0
+            ]
             > CONTACT_TOLERANCE
             for row in range(count)
         ]

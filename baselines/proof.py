@@ -198,7 +198,7 @@ def _inside_target(
 
 
 @njit(cache=True)
-def _children(keys: Keys, n2: int) -> Keys:
+def children_of(keys: Keys, n2: int) -> Keys:
     """The four children of each cell at the next level (``2 n2`` cells along θ2), sorted."""
     children = np.empty(4 * len(keys), dtype=np.int64)
     for k in range(len(keys)):
@@ -277,5 +277,5 @@ def prove_unsolvable(
         mixed = leaves[members & is_mixed]
         if 4 * len(mixed) > MAX_MIXED or level == levels - 1:
             return False, level + 1
-        mixed = _children(mixed, n2)
+        mixed = children_of(mixed, n2)
     return False, levels
