@@ -516,6 +516,26 @@ class Planner:
         batch's time per scenario with them.
         """
         began = time.perf_counter()
+        batch = self._batch(scenarios)
+        kernel = _plan_batch_parallel if threads and len(scenarios) > 1 else _plan_batch
+        paths, sizes, used, seconds = kernel(
+            *batch.rows(), self.resolution, 0 if self.certify else self.refinements, self.margin, *self.radii,
+            *batch.end_radii, self.l1, self.l2, self.polish,
+        )  # fmt: skip
+        batch.verdicts = [SOLVABLE if size else UNDECIDED for size in sizes]
+        batch.paths = [paths[row, : sizes[row]].copy() for row in range(len(scenarios))]
+        batch.resolutions, batch.spent = [float(r) for r in used], np.nan_to_num(seconds)
+        if self.certify:
+            self._joint_stage(scenarios, batch)
+            self._finer_grids(batch)
+        plans = [self._plan(scenario, batch, row) for row, scenario in enumerate(scenarios)]
+        if threads and len(scenarios) > 1:
+            share = (time.perf_counter() - began) / len(scenarios)
+            return [dataclasses.replace(plan, seconds=share) for plan in plans]
+        return plans
+
+    def _batch(self, scenarios: Sequence[Scenario]) -> _Batch:
+        """The scenarios packed for the kernels."""
         count = len(scenarios)
         slots = max((len(s.obstacles) for s in scenarios), default=0)
         tasks = np.array(
@@ -527,19 +547,11 @@ class Planner:
             counts[row] = len(scenario.obstacles)
             tables[row, : 3 * counts[row]] = [value for obstacle in scenario.obstacles for value in obstacle]
         # The follower may stray from the path by its position's error: the end annulus shrinks by that.
-        end_low = self.end_radii[0] + self.follow_position_error
-        end_high = self.end_radii[1] - self.follow_position_error
-        kernel = _plan_batch_parallel if threads and count > 1 else _plan_batch
-        first_refinements = 0 if self.certify else self.refinements
-        paths, sizes, used, seconds = kernel(
-            tasks, tables, counts, self.resolution, first_refinements, self.margin, *self.radii, end_low, end_high,
-            self.l1, self.l2, self.polish,
-        )  # fmt: skip
-        paths_of = [paths[row, : sizes[row]].copy() for row in range(count)]
-        resolutions = [float(r) for r in used]
-        verdicts = [SOLVABLE if size else UNDECIDED for size in sizes]
-        spent = np.nan_to_num(seconds)
-        # A start within the follower's error of contact has no certain step: no further stage plans it.
+        end_radii = (
+            self.end_radii[0] + self.follow_position_error,
+            self.end_radii[1] - self.follow_position_error,
+        )
+        # A start within the follower's error of contact has no certain step: no later stage plans it.
         # (A target pose in contact is no reason: the joint stage may enter the disk elsewhere.)
         certain = [
             _end_spares(*tasks[row, :4], tables[row : row + 1], counts[row], self.l1, self.l2, tasks[row, 4])[
@@ -548,58 +560,77 @@ class Planner:
             > CONTACT_TOLERANCE
             for row in range(count)
         ]
-        for row in np.flatnonzero(sizes == 0) if self.certify else ():  # the joint stage: a proof, or a path
-            if not certain[row]:
-                continue
-            row_began = time.perf_counter()
+        return _Batch(tasks, tables, counts, end_radii, certain)
+
+    def _joint_stage(self, scenarios: Sequence[Scenario], batch: _Batch) -> None:
+        """Where the grid found no path: a proof that none exists, or a narrow path."""
+        for row in np.flatnonzero(
+            [v == UNDECIDED and c for v, c in zip(batch.verdicts, batch.certain, strict=True)]
+        ):
+            began = time.perf_counter()
             decision = decide(
                 scenarios[row], self.l1, self.l2, self.singularity_margin,
-                self.follow_error(scenarios[row]) + JOINT_STAGE_SPARE, (end_low, end_high),
+                self.follow_error(scenarios[row]) + JOINT_STAGE_SPARE, batch.end_radii,
             )  # fmt: skip
-            verdicts[row], paths_of[row] = decision.verdict, decision.path
+            batch.verdicts[row], batch.paths[row] = decision.verdict, decision.path
             if decision.verdict == SOLVABLE:
-                resolutions[row] = decision.bound
-            spent[row] += time.perf_counter() - row_began
-        # Still undecided: the grid refined (h/2, ...), then a finer one with thinner margins.
+                batch.resolutions[row] = decision.bound
+            batch.spent[row] += time.perf_counter() - began
+
+    def _finer_grids(self, batch: _Batch) -> None:
+        """Still undecided: the grid refined (h/2, ...), then a finer one with thinner margins."""
         finer = (
             [(self.resolution / 2, self.refinements - 1, self.margin, self.radii)] if self.refinements else []
         )
-        finer.append((self.resolution / FINE_GRID_DIVISOR, 0, FINE_GRID_MARGIN, (end_low, end_high)))
-        for h, refinements, margin, radii in finer if self.certify else ():
-            rows = np.array(
-                [row for row in range(count) if verdicts[row] == UNDECIDED and certain[row]], dtype=np.int64
-            )
+        finer.append((self.resolution / FINE_GRID_DIVISOR, 0, FINE_GRID_MARGIN, batch.end_radii))
+        for h, refinements, margin, radii in finer:
+            rows = np.flatnonzero(
+                [v == UNDECIDED and c for v, c in zip(batch.verdicts, batch.certain, strict=True)]
+            ).astype(np.int64)
             if not len(rows):
-                break
-            found, found_sizes, found_used, found_seconds = _plan_batch(
-                tasks[rows], tables[rows], counts[rows], h, refinements, margin, *radii, end_low, end_high,
-                self.l1, self.l2, self.polish,
+                return
+            found, sizes, used, seconds = _plan_batch(
+                *batch.rows(rows), h, refinements, margin, *radii, *batch.end_radii, self.l1, self.l2, self.polish
             )  # fmt: skip
             for k, row in enumerate(rows):
-                spent[row] += found_seconds[k]
-                resolutions[row] = float(found_used[k])
-                if found_sizes[k]:
-                    verdicts[row], paths_of[row] = SOLVABLE, found[k, : found_sizes[k]].copy()
-        plans = []
-        for row, scenario in enumerate(scenarios):
-            row_began = time.perf_counter()
-            path = paths_of[row]
-            bound = path_length_lower_bound(scenario, self.l1, self.l2, self.singularity_margin) / self.v_max
-            length = (
-                path_length_to_disk(path, scenario.target, scenario.target_radius) if len(path) else math.inf
-            )
-            plan = Plan(verdicts[row], path, length, length / self.v_max, bound, resolutions[row], 0.0)
-            if not bound <= plan.optimal_time + 1e-9:
-                raise RuntimeError(
-                    f"planner bug: scenario {row}'s lower bound {bound} s exceeds its path's time"
-                )
-            plans.append(
-                dataclasses.replace(plan, seconds=float(spent[row]) + time.perf_counter() - row_began)
-            )
-        share = (time.perf_counter() - began) / max(count, 1)
-        return (
-            [dataclasses.replace(plan, seconds=share) for plan in plans] if threads and count > 1 else plans
+                batch.spent[row] += seconds[k]
+                batch.resolutions[row] = float(used[k])
+                if sizes[k]:
+                    batch.verdicts[row], batch.paths[row] = SOLVABLE, found[k, : sizes[k]].copy()
+
+    def _plan(self, scenario: Scenario, batch: _Batch, row: int) -> Plan:
+        """Row ``row``'s plan, with its lower bound; a bound above the path's time is a bug and raises."""
+        began = time.perf_counter()
+        path = batch.paths[row]
+        bound = path_length_lower_bound(scenario, self.l1, self.l2, self.singularity_margin) / self.v_max
+        length = path_length_to_disk(path, scenario.target, scenario.target_radius) if len(path) else math.inf
+        if not bound <= length / self.v_max + 1e-9:
+            raise RuntimeError(f"planner bug: scenario {row}'s lower bound {bound} s exceeds its path's time")
+        seconds = float(batch.spent[row]) + time.perf_counter() - began
+        return Plan(
+            batch.verdicts[row], path, length, length / self.v_max, bound, batch.resolutions[row], seconds
         )
+
+
+@dataclass
+class _Batch:
+    """Scenarios packed for the kernels, and each one's answer so far as the stages go."""
+
+    tasks: Array
+    tables: Array
+    counts: NDArray[np.int64]
+    end_radii: tuple[float, float]
+    certain: list[bool]
+    verdicts: list[str] = field(default_factory=list)
+    paths: list[Array] = field(default_factory=list)
+    resolutions: list[float] = field(default_factory=list)
+    spent: Array = field(default_factory=lambda: np.zeros(0))
+
+    def rows(self, rows: NDArray[np.int64] | None = None) -> tuple[Array, Array, NDArray[np.int64]]:
+        """``(tasks, tables, counts)`` of every row, or of ``rows``."""
+        if rows is None:
+            return self.tasks, self.tables, self.counts
+        return self.tasks[rows], self.tables[rows], self.counts[rows]
 
 
 JOINT_STAGE_SPARE = 1.0e-4
