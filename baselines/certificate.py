@@ -1,10 +1,12 @@
 """The planner's joint stage: prove a scenario unsolvable, or find the narrow path the plane grid missed.
 
 :func:`decide` first tries the proof of :mod:`arm_nav_baselines.proof` (a quadtree
-outer approximation of the free joint space). Where that fails, it searches for a
-path on the same joint grid, coarse to fine: each level halves the cells and
-looks only inside the children of the coarser level's component of unblocked
-cells (which holds every motion from the start, so this search can prove too).
+outer approximation of the free joint space). Where that fails, the channel
+search of :mod:`arm_nav_baselines.channel` refines a quadtree along the cheapest
+chain of cells. Where that finds nothing, it searches for a path on a uniform
+joint grid, coarse to fine: each level halves the cells and looks only inside the
+children of the coarser level's component of unblocked cells (which holds every
+motion from the start, so this search can prove too).
 
 A cell is **clear for the path** when every pose in it keeps ``margin`` (the
 centre's clearance exceeds ``margin`` plus the cell's bound, :mod:`~arm_nav_baselines.proof`) inside the
@@ -27,6 +29,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from arm_nav_baselines.channel import find_channel
 from arm_nav_baselines.proof import (
     BASE_CELLS,
     BLOCKED,
@@ -290,6 +293,13 @@ def decide(
     theta1, theta2, *_ = pose_scalar(start_x, start_y, l1, l2, math.nan)
     theta1 %= 2.0 * math.pi
     target = (float(scenario.target[0]), float(scenario.target[1]), float(scenario.target_radius))
+    # Refined only along the cheapest channel, the quadtree finds passages far narrower than uniform cells.
+    chain, chain_level = find_channel(scenario, l1, l2, singularity_margin, margin, (clear_low2, clear_high2))
+    if len(chain):
+        path = _pulled(chain, target[0], target[1], table, margin, *end_radii, l1, l2)
+        if len(path):
+            n1, n2 = BASE_CELLS[0] << chain_level, BASE_CELLS[1] << chain_level
+            return Decision(SOLVABLE, path, (n1, n2), 0, _cell_bound(n1, n2, l1, l2, singularity_margin))
     n1, n2 = BASE_CELLS
     candidates = np.arange(n1 * n2, dtype=np.int64)
     component = candidates[:0]

@@ -568,13 +568,16 @@ class Planner:
             [v == UNDECIDED and c for v, c in zip(batch.verdicts, batch.certain, strict=True)]
         ):
             began = time.perf_counter()
-            decision = decide(
-                scenarios[row], self.l1, self.l2, self.singularity_margin,
-                self.follow_error(scenarios[row]) + JOINT_STAGE_SPARE, batch.end_radii,
-            )  # fmt: skip
+            margin, ends = self.follow_error(scenarios[row]) + JOINT_STAGE_SPARE, batch.end_radii
+            decision = decide(scenarios[row], self.l1, self.l2, self.singularity_margin, margin, ends)
             batch.verdicts[row], batch.paths[row] = decision.verdict, decision.path
             if decision.verdict == SOLVABLE:
                 batch.resolutions[row] = decision.bound
+                if self.polish:
+                    batch.paths[row] = _polished(
+                        decision.path, batch.tables[row : row + 1], int(batch.counts[row]), margin, margin,
+                        margin, *ends, *ends, self.l1, self.l2,
+                    )  # fmt: skip
             batch.spent[row] += time.perf_counter() - began
 
     def _finer_grids(self, batch: _Batch) -> None:

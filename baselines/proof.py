@@ -95,28 +95,47 @@ def cell_state(
 ) -> tuple[int, bool]:  # fmt: skip
     """``(BLOCKED | CLEAR | MIXED, may reach the target)`` of the cell centred at ``(θ1, θ2)`` with half-widths
     ``half1, half2``."""
+    state, reaches, _ = _cell_facts(
+        theta1, theta2, half1, half2, obstacles, l1, l2, target_x, target_y, target_radius
+    )
+    return state, reaches
+
+
+@njit(cache=True)
+def _cell_facts(
+    theta1: float, theta2: float, half1: float, half2: float, obstacles: Array, l1: float, l2: float,
+    target_x: float, target_y: float, target_radius: float,
+) -> tuple[int, bool, float]:  # fmt: skip
+    """:func:`cell_state` and the least clearance of any pose of the cell."""
     x, y, most, least, move = cell_clearances(theta1, theta2, half1, half2, obstacles, l1, l2)
     if most < -PROOF_SLACK:
-        return BLOCKED, False
+        return BLOCKED, False, least
     reaches = norm_scalar(x - target_x, y - target_y) <= target_radius + move + PROOF_SLACK
-    return (CLEAR if least > PROOF_SLACK else MIXED), reaches
+    return (CLEAR if least > PROOF_SLACK else MIXED), reaches, least
 
 
 @njit(cache=True)
 def _classify(
     keys: Keys, n1: int, n2: int, low2: float, obstacles: Array, l1: float, l2: float, target_x: float,
-    target_y: float, target_radius: float,
-) -> tuple[NDArray[np.int8], NDArray[np.bool_]]:  # fmt: skip
-    """:func:`cell_state` of each key ``i · n2 + j`` at a level of ``n1 × n2`` cells."""
+    target_y: float, target_radius: float, margin: float, band_low2: float, band_high2: float,
+) -> tuple[NDArray[np.int8], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]]:  # fmt: skip
+    """:func:`cell_state` of each key ``i · n2 + j`` at a level of ``n1 × n2`` cells, whether the cell lies
+    inside the θ2 band ``[band_low2, band_high2]``, and whether it is usable by a path there: every pose
+    keeps ``margin``."""
     width1, width2 = 2.0 * math.pi / n1, (math.pi - 2.0 * low2) / n2
-    states, reach = np.empty(len(keys), dtype=np.int8), np.empty(len(keys), dtype=np.bool_)
-    for k in range(len(keys)):
+    count = len(keys)
+    states, reach = np.empty(count, dtype=np.int8), np.empty(count, dtype=np.bool_)
+    in_band, usable = np.empty(count, dtype=np.bool_), np.empty(count, dtype=np.bool_)
+    for k in range(count):
         i, j = keys[k] // n2, keys[k] % n2
-        states[k], reach[k] = cell_state(
-            (i + 0.5) * width1, low2 + (j + 0.5) * width2, 0.5 * width1, 0.5 * width2, obstacles, l1, l2,
-            target_x, target_y, target_radius,
+        theta2 = low2 + (j + 0.5) * width2
+        states[k], reach[k], least = _cell_facts(
+            (i + 0.5) * width1, theta2, 0.5 * width1, 0.5 * width2, obstacles, l1, l2, target_x, target_y,
+            target_radius,
         )  # fmt: skip
-    return states, reach
+        in_band[k] = theta2 - 0.5 * width2 > band_low2 and theta2 + 0.5 * width2 < band_high2
+        usable[k] = in_band[k] and least > margin + PROOF_SLACK
+    return states, reach, in_band, usable
 
 
 @njit(cache=True)
@@ -225,7 +244,7 @@ def prove_unsolvable(
     mixed = np.arange(base1 * base2, dtype=np.int64)
     for level in range(levels):
         n1, n2 = base1 << level, base2 << level
-        states, reach = _classify(mixed, n1, n2, low2, obstacles, l1, l2, *target)
+        states, reach, _, _ = _classify(mixed, n1, n2, low2, obstacles, l1, l2, *target, 0.0, 0.0, math.pi)
         # Clear leaves stay whole, unless they may reach the target: those split, to be sure.
         settled = (states == CLEAR) & ~reach
         splits = (states == MIXED) | ((states == CLEAR) & reach)

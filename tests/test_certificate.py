@@ -154,6 +154,40 @@ def test_without_the_wall_the_same_scenario_is_solvable(planner):
     assert planner.plan(Scenario(start=(8.0, -4.0), target=RING_TARGET, obstacles=opened)).solvable
 
 
+def ring_with_slot(spare):
+    """The ring with disk 6 taken out and disks 5 and 7 grown until the straight way in along 156° (where
+    link 2 comes in) keeps ``spare`` (m) to each, by this file's kinematics every 50 µm along it."""
+    heading = math.radians(156.0)
+    way = np.linspace(1.0, 0.1, 18_001)[:, None] * (math.cos(heading), math.sin(heading)) + RING_TARGET
+    theta1, theta2 = np.array([pose_angles(point) for point in way]).T
+    disks = []
+    for k, (x, y, radius) in enumerate(ring_around(RING_TARGET)):
+        if k == 6:
+            continue
+        if k in (5, 7):
+            radius = float(joint_clearance(theta1, theta2, ((x, y, 0.0),)).min()) - spare
+        disks.append((x, y, radius))
+    return Scenario(start=(8.0, -4.0), target=RING_TARGET, obstacles=tuple(disks))
+
+
+def test_a_slot_one_millimetre_wider_than_the_way_in_is_found_and_one_narrower_is_proved_closed(planner):
+    slot = ring_with_slot(0.0005)  # 0.5 mm each side: 1 mm in all
+    (x5, y5, r5), (x7, y7, r7) = slot.obstacles[5], slot.obstacles[6]
+    assert 0.001 < math.dist((x5, y5), (x7, y7)) - r5 - r7 < 0.002  # link 2 crosses the slot aslant
+    # The plane grids (margins of 0.02 and 0.005 m) cannot pass it; the joint stage's quadtree can.
+    assert Planner(l1=L1, l2=L2, singularity_margin=SINGULARITY_MARGIN, certify=False).plan(slot).verdict == (
+        "undecided"
+    )
+    plan = planner.plan(slot)
+    assert plan.verdict == "solvable" and plan.resolution < 0.0005
+    clearance, r0 = densely_clear(plan.path, slot.obstacles, 0.0, SINGULARITY_MARGIN, spacing=1e-4)
+    assert clearance >= planner.follow_error(slot) and r0 > SINGULARITY_MARGIN
+    assert plan.lower_bound <= plan.optimal_time <= 1.02 * plan.lower_bound
+    # 0.5 mm less on each side (the slot still 0.46 mm wide) and link 2 cannot get in, proved: so the
+    # slot that was found is at most 1 mm wider than the narrowest one the arm can pass.
+    assert planner.plan(ring_with_slot(-0.0005)).verdict == "unsolvable"
+
+
 @pytest.mark.parametrize("family", sorted(FAMILIES))
 def test_nothing_with_a_verified_path_is_proved_unsolvable(planner, family):
     scenarios = FAMILIES[family].draw(
