@@ -48,6 +48,8 @@ CHANNEL_LEVELS = 15
 of about 50 µm for the default arm)."""
 MAX_ROUNDS = 2_000
 """Rounds of refinement past which the search gives up."""
+MAX_LEAVES = 2_000_000
+"""Leaves past which the search gives up: memory and time stay bounded."""
 SPLIT_WEIGHT = 2.0
 """How much more a step through a splittable leaf costs than one through a usable leaf."""
 CHAIN_STEP = 0.05
@@ -208,7 +210,8 @@ def find_channel(
 ) -> tuple[Array, int]:  # fmt: skip
     """End-effector points from ``scenario``'s start through joint cells whose every pose keeps ``margin``
     inside the θ2 ``band``, into a cell wholly inside the target disk (see the module), and the finest level
-    of those cells; ``(0, 2)`` if the search finds none within ``levels`` and ``rounds``."""
+    of those cells; ``(0, 2)`` if the search finds none within ``levels``, ``rounds`` and
+    :data:`MAX_LEAVES`."""
     obstacles = np.array(scenario.obstacles, dtype=np.float64).reshape(-1, 3)
     low2, _ = joint_range(l2, singularity_margin)
     start_x, start_y = float(scenario.start[0]), float(scenario.start[1])
@@ -252,7 +255,7 @@ def find_channel(
         leaf_level = np.repeat(np.arange(levels, dtype=np.int64), sizes)
         usable_all, reach_all, inside_all = (np.concatenate(f) for f in (usable, reach, inside))
         start = _leaf(leaves, first, finest, finest, start_i, start_j, base1, base2)
-        if start < 0:
+        if start < 0 or len(leaves) > MAX_LEAVES:
             return np.empty((0, 2)), 0
         offsets, neighbours = _adjacency(leaves, first, leaf_level, base1, base2)
         weight = np.where(usable_all, 1.0, SPLIT_WEIGHT)
