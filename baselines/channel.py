@@ -29,12 +29,12 @@ from numpy.typing import NDArray
 from arm_nav_baselines.proof import (
     BASE_CELLS,
     BLOCKED,
-    NEIGHBOURS,
     _classify,
     _inside_target,
     _leaf,
     children_of,
     joint_range,
+    touching,
 )
 from arm_nav_env.geometry import norm_scalar
 from arm_nav_env.kinematics import pose_scalar
@@ -99,15 +99,11 @@ def _adjacency(
     count = len(leaves)
     degree = np.zeros(count + 1, dtype=np.int64)
     found = np.full(8 * count, -1, dtype=np.int64)
+    around = np.empty(8, dtype=np.int64)
     for node in range(count):
-        own = leaf_level[node]
-        n1, n2 = base1 << own, base2 << own
-        i, j = leaves[node] // n2, leaves[node] % n2
+        touching(leaves, first, leaf_level, node, base1, base2, around)
         for n in range(8):
-            b = j + NEIGHBOURS[n, 1]
-            if b < 0 or b >= n2:
-                continue
-            other = _leaf(leaves, first, own, own, (i + NEIGHBOURS[n, 0]) % n1, b, base1, base2)
+            other = around[n]
             if other >= 0 and other != node:
                 found[8 * node + n] = other
                 degree[node + 1] += 1

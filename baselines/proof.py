@@ -165,6 +165,25 @@ def _leaf(leaves: Keys, first: Keys, levels: int, level: int, i: int, j: int, ba
 
 
 @njit(cache=True)
+def touching(
+    leaves: Keys, first: Keys, leaf_level: NDArray[np.int64], node: int, base1: int, base2: int, out: Keys
+) -> None:
+    """``out[n]``: the leaf of ``node``'s own level or coarser across its ``n``-th side or corner
+    (:data:`NEIGHBOURS`), or -1 (none: blocked, beyond θ2's range, or held by finer leaves, which find
+    ``node`` from their side)."""
+    own = leaf_level[node]
+    n1, n2 = base1 << own, base2 << own
+    i, j = leaves[node] // n2, leaves[node] % n2
+    for n in range(8):
+        b = j + NEIGHBOURS[n, 1]
+        out[n] = (
+            -1
+            if b < 0 or b >= n2
+            else _leaf(leaves, first, own, own, (i + NEIGHBOURS[n, 0]) % n1, b, base1, base2)
+        )
+
+
+@njit(cache=True)
 def _start_set(
     leaves: Keys, first: Keys, leaf_level: NDArray[np.int64], level: int, base1: int, base2: int,
     start_i: int, start_j: int, allowed: NDArray[np.bool_],
@@ -173,18 +192,12 @@ def _start_set(
     ``(start_i, start_j)`` of ``level`` (none if that leaf is not allowed)."""
     count = len(leaves)
     parent = np.arange(count, dtype=np.int64)
+    around = np.empty(8, dtype=np.int64)
     for node in range(count):
         if not allowed[node]:
             continue
-        own = leaf_level[node]
-        n2 = base2 << own
-        n1 = base1 << own
-        i, j = leaves[node] // n2, leaves[node] % n2
-        for n in range(8):
-            b = j + NEIGHBOURS[n, 1]
-            if b < 0 or b >= n2:
-                continue
-            other = _leaf(leaves, first, level, own, (i + NEIGHBOURS[n, 0]) % n1, b, base1, base2)
+        touching(leaves, first, leaf_level, node, base1, base2, around)
+        for other in around:
             if other >= 0 and allowed[other]:
                 root_a, root_b = _find(parent, node), _find(parent, other)
                 if root_a != root_b:
