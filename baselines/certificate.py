@@ -34,12 +34,12 @@ from arm_nav_baselines.proof import (
     BASE_CELLS,
     BLOCKED,
     NEIGHBOURS,
-    PROOF_SLACK,
     cell_clearances,
     cell_state,
     children_of,
     joint_range,
     prove_unsolvable,
+    usable_cell,
 )
 from arm_nav_env.collision import sweep_is_clear_scalar
 from arm_nav_env.geometry import norm_scalar
@@ -229,8 +229,7 @@ def _is_clear(
         theta2 = low2 + (b + 0.5) * width2
         x, y, _, least, _ = cell_clearances((a + 0.5) * width1, theta2, half1, half2, obstacles, l1, l2)
         points[at, 0], points[at, 1] = x, y
-        inside = theta2 - half2 > clear_low2 and theta2 + half2 < clear_high2
-        state[at] = 1 if inside and least > margin + PROOF_SLACK else 2
+        state[at] = 1 if usable_cell(theta2, half2, least, margin, clear_low2, clear_high2) else 2
     return state[at] == 1
 
 

@@ -37,7 +37,7 @@ from arm_nav_baselines.proof import (
     touching,
 )
 from arm_nav_env.geometry import norm_scalar
-from arm_nav_env.kinematics import pose_scalar
+from arm_nav_env.kinematics import forward_kinematics_scalar, pose_scalar
 from arm_nav_env.scenario import Scenario
 
 Array = NDArray[np.float64]
@@ -75,14 +75,6 @@ def _portal(a: Array, b: Array) -> tuple[float, float]:
     shift = 2.0 * math.pi * round((a[0] + a[1] - b[0] - b[1]) / (4.0 * math.pi))
     low1, high1 = max(a[0], b[0] + shift), min(a[1], b[1] + shift)
     return 0.5 * (low1 + high1), 0.5 * (max(a[2], b[2]) + min(a[3], b[3]))
-
-
-@njit(cache=True)
-def _end_effector(theta1: float, theta2: float, l1: float, l2: float) -> tuple[float, float]:
-    return (
-        l1 * math.cos(theta1) - l2 * math.cos(theta1 + theta2),
-        l1 * math.sin(theta1) - l2 * math.sin(theta1 + theta2),
-    )
 
 
 @njit(cache=True)
@@ -132,7 +124,7 @@ def _cheapest(
     count = len(leaves)
     cost, parent = np.full(count, np.inf), np.full(count, -1, dtype=np.int64)
     done = np.zeros(count, dtype=np.bool_)
-    cx, cy = _end_effector(*_centre(_box(leaves, leaf_level, start, base1, base2, low2)), l1, l2)
+    cx, cy = forward_kinematics_scalar(*_centre(_box(leaves, leaf_level, start, base1, base2, low2)), l1, l2)
     cost[start] = weight[start] * norm_scalar(cx - start_x, cy - start_y)
     heap = [(cost[start], np.int64(start))]
     reached = -1
@@ -145,14 +137,14 @@ def _cheapest(
             reached = node
             break
         box = _box(leaves, leaf_level, node, base1, base2, low2)
-        ax, ay = _end_effector(*_centre(box), l1, l2)
+        ax, ay = forward_kinematics_scalar(*_centre(box), l1, l2)
         for k in range(offsets[node], offsets[node + 1]):
             other = neighbours[k]
             if done[other]:
                 continue
             near = _box(leaves, leaf_level, other, base1, base2, low2)
-            px, py = _end_effector(*_portal(box, near), l1, l2)
-            bx, by = _end_effector(*_centre(near), l1, l2)
+            px, py = forward_kinematics_scalar(*_portal(box, near), l1, l2)
+            bx, by = forward_kinematics_scalar(*_centre(near), l1, l2)
             through = (
                 cost[node]
                 + weight[node] * norm_scalar(px - ax, py - ay)
@@ -193,7 +185,9 @@ def _chain(
         turn2 = joints[k][1] - a2
         pieces = max(1, math.ceil(((l1 + l2) * abs(turn1) + l2 * abs(turn2)) / CHAIN_STEP))
         for piece in range(1, pieces + 1):
-            points.append(_end_effector(a1 + turn1 * piece / pieces, a2 + turn2 * piece / pieces, l1, l2))
+            points.append(
+                forward_kinematics_scalar(a1 + turn1 * piece / pieces, a2 + turn2 * piece / pieces, l1, l2)
+            )
     chain = np.empty((len(points), 2))
     for k in range(len(points)):
         chain[k, 0], chain[k, 1] = points[k]
@@ -227,7 +221,7 @@ def find_channel(
     def add(level: int, new_keys: Keys) -> None:
         n1, n2 = base1 << level, base2 << level
         # "May reach" is asked of half the target's radius: cells near its rim, split, stay near its rim.
-        states, reaches, _, usable_here = _classify(
+        states, reaches, usable_here = _classify(
             new_keys, n1, n2, low2, obstacles, l1, l2, target[0], target[1], 0.5 * target[2], margin, *band
         )
         kept = states != BLOCKED

@@ -118,14 +118,13 @@ def _cell_facts(
 def _classify(
     keys: Keys, n1: int, n2: int, low2: float, obstacles: Array, l1: float, l2: float, target_x: float,
     target_y: float, target_radius: float, margin: float, band_low2: float, band_high2: float,
-) -> tuple[NDArray[np.int8], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]]:  # fmt: skip
-    """:func:`cell_state` of each key ``i · n2 + j`` at a level of ``n1 × n2`` cells, whether the cell lies
-    inside the θ2 band ``[band_low2, band_high2]``, and whether it is usable by a path there: every pose
-    keeps ``margin``."""
+) -> tuple[NDArray[np.int8], NDArray[np.bool_], NDArray[np.bool_]]:  # fmt: skip
+    """:func:`cell_state` of each key ``i · n2 + j`` at a level of ``n1 × n2`` cells, and whether the cell is
+    :func:`usable_cell`."""
     width1, width2 = 2.0 * math.pi / n1, (math.pi - 2.0 * low2) / n2
     count = len(keys)
     states, reach = np.empty(count, dtype=np.int8), np.empty(count, dtype=np.bool_)
-    in_band, usable = np.empty(count, dtype=np.bool_), np.empty(count, dtype=np.bool_)
+    usable = np.empty(count, dtype=np.bool_)
     for k in range(count):
         i, j = keys[k] // n2, keys[k] % n2
         theta2 = low2 + (j + 0.5) * width2
@@ -133,9 +132,17 @@ def _classify(
             (i + 0.5) * width1, theta2, 0.5 * width1, 0.5 * width2, obstacles, l1, l2, target_x, target_y,
             target_radius,
         )  # fmt: skip
-        in_band[k] = theta2 - 0.5 * width2 > band_low2 and theta2 + 0.5 * width2 < band_high2
-        usable[k] = in_band[k] and least > margin + PROOF_SLACK
-    return states, reach, in_band, usable
+        usable[k] = usable_cell(theta2, 0.5 * width2, least, margin, band_low2, band_high2)
+    return states, reach, usable
+
+
+@njit(cache=True)
+def usable_cell(
+    theta2: float, half2: float, least: float, margin: float, band_low2: float, band_high2: float
+) -> bool:
+    """Whether a path may use a cell centred at ``theta2`` (half-width ``half2``) whose least clearance is
+    ``least``: it lies inside the θ2 band ``[band_low2, band_high2]`` and every pose keeps ``margin``."""
+    return theta2 - half2 > band_low2 and theta2 + half2 < band_high2 and least > margin + PROOF_SLACK
 
 
 @njit(cache=True)
@@ -257,7 +264,7 @@ def prove_unsolvable(
     mixed = np.arange(base1 * base2, dtype=np.int64)
     for level in range(levels):
         n1, n2 = base1 << level, base2 << level
-        states, reach, _, _ = _classify(mixed, n1, n2, low2, obstacles, l1, l2, *target, 0.0, 0.0, math.pi)
+        states, reach, _ = _classify(mixed, n1, n2, low2, obstacles, l1, l2, *target, 0.0, 0.0, math.pi)
         # Clear leaves stay whole, unless they may reach the target: those split, to be sure.
         settled = (states == CLEAR) & ~reach
         splits = (states == MIXED) | ((states == CLEAR) & reach)
