@@ -132,18 +132,21 @@ def _run_batch(
     ended: dict[str, np.ndarray] = {}
     interventions, correction = np.zeros(n, dtype=np.int64), np.zeros(n)
     steps = 0
-    # What the policy sees: each row's own observations until its first episode ends, then that episode's
-    # last one, frozen. The rows' autoreset episodes are never counted, and a policy that plans per
-    # scenario would otherwise plan every new one; each row's actions depend on its own observation only.
-    seen = obs
+    # The policy sees only the rows whose first episode runs (each row's actions depend on its own
+    # observation only); the rows that ended run uncounted autoreset episodes at rest.
+    actions = np.zeros((n, 2), dtype=np.float32)
     while active.any():
-        actions, _ = policy.predict(seen, deterministic=True)
+        rows = np.flatnonzero(active)
+        everyone = len(rows) == n
+        chosen, _ = policy.predict(obs if everyone else obs[rows], deterministic=True)
+        actions[:] = 0.0
+        actions[rows] = np.asarray(chosen, dtype=np.float32).reshape(len(rows), 2)
         changed = getattr(policy, "last_correction", None)
         if changed is not None:
-            changed = np.where(active, np.asarray(changed, dtype=np.float64).reshape(n), 0.0)
-            interventions += changed > INTERVENTION_THRESHOLD
-            correction += changed
-        obs, _, terminated, truncated, info = env.step(np.asarray(actions, dtype=np.float32).reshape(n, 2))
+            changed = np.asarray(changed, dtype=np.float64).reshape(len(rows))
+            interventions[rows] += changed > INTERVENTION_THRESHOLD
+            correction[rows] += changed
+        obs, _, terminated, truncated, info = env.step(actions)
         steps += 1
         done = terminated | truncated
         now = obs[:, END_EFFECTOR].astype(np.float64)
@@ -159,11 +162,7 @@ def _run_batch(
                 moved[first] = np.hypot(*(now[first] - positions[(steps - window) % (window + 1), first]).T)
             ended.setdefault("moved", np.full(n, np.inf))[first] = moved[first]
         positions[steps % (window + 1)] = now
-        if len(first):
-            frozen = seen.copy()  # the last step's input: the rows that ended before keep theirs
-            frozen[first] = np.stack([info["final_obs"][i] for i in first])
         active &= ~done
-        seen = obs if active.all() else np.where(active[:, None], obs, frozen)
     env.close()
     return [
         EpisodeResult(

@@ -748,6 +748,8 @@ class PlannerPolicy(BatchedPolicy):
         params = as_params(params, "PlannerPolicy")
         self.planner, self.dt, self.max_obstacles = planner, params.dt, params.max_obstacles
         self._plans: dict[bytes, Plan] = {}
+        self._task_plans: dict[bytes, Plan] = {}
+        """Plans by a row's task as :meth:`predict_batch` reads it from the observation."""
         self._last_task: np.ndarray | None = None
         self._row_plans: list[Any] = []
 
@@ -794,12 +796,15 @@ class PlannerPolicy(BatchedPolicy):
             ),
             axis=1,
         )  # fmt: skip
-        kept = np.zeros(len(batch), dtype=bool)
         if self._last_task is not None and self._last_task.shape == task.shape:
             kept = (self._last_task == task).all(axis=1)
-        rows = self._row_plans if len(self._row_plans) == len(batch) else [None] * len(batch)
+            rows = self._row_plans
+        else:  # another batch (the harness drops the rows that ended): each row's plan found by its task
+            rows = [self._task_plans.get(row.tobytes()) for row in task]
+            kept = np.array([plan is not None for plan in rows], dtype=bool)
         for row in np.flatnonzero(~kept):
             rows[row] = self.plan_for(scenario_of_observation(fields, int(row)))
+            self._task_plans[task[row].tobytes()] = rows[row]
         self._last_task, self._row_plans = task, rows
         positions = np.stack((fields.end_effector_x, fields.end_effector_y), axis=-1).astype(np.float64)
         return follow_paths(rows, positions, self.planner.v_max * self.dt), None

@@ -130,20 +130,24 @@ def test_summaries_against_the_ceiling_count_only_solvable_scenarios():
         summarize(results, [1.0, 1.0])
 
 
-def test_rows_whose_episode_ended_show_the_policy_their_last_observation():
-    # After its first episode a row runs autoreset episodes that are never counted; the policy sees that
-    # row's final observation instead of new scenarios, so a planner plans each scenario of the set once.
+def test_the_policy_sees_only_the_rows_whose_first_episode_runs():
+    # After its first episode a row runs autoreset episodes that are never counted; the policy is shown
+    # only the rows still in their first episode, so a planner plans each scenario of the set once and
+    # a network's cost falls as the episodes end.
     from arm_nav_baselines import PlannerPolicy
     from arm_nav_env import TwoLinkArmObstaclesEnv
 
     scenarios = EnvParams(max_random_obstacles=4).draw(["random"] * 6, np.random.default_rng(4))
     policy = PlannerPolicy.from_env(TwoLinkArmObstaclesEnv())
-    planned = []
-    plan = policy.planner.plan
+    planned, shown = [], []
+    plan, predict = policy.planner.plan, policy.predict
     policy.planner.plan = lambda scenario: planned.append(scenario) or plan(scenario)
+    policy.predict = lambda observation, **kw: shown.append(len(observation)) or predict(observation, **kw)
     results = run_episodes(policy, scenarios, batch_size=6)
     assert len({r.steps for r in results}) > 1  # rows ended at different steps: some ran on after
     assert len(planned) == len(scenarios)
+    assert shown[0] == 6 and shown == sorted(shown, reverse=True)
+    assert sum(shown) == sum(r.steps for r in results)  # each row shown exactly its episode's steps
     alone = [
         run_episodes(PlannerPolicy.from_env(TwoLinkArmObstaclesEnv()), [scenario], batch_size=1)[0]
         for scenario in scenarios
