@@ -204,6 +204,48 @@ def headline_table(folder: str = "compare") -> str:
     return "\n".join(lines)
 
 
+# ---- the planner's constants ---------------------------------------------------------------------------
+
+PLANNER_CONSTANTS: dict[str, tuple[str, ...]] = {
+    "baselines/planner.py": ("JOINT_STAGE_SPARE", "FINE_GRID_DIVISOR", "FINE_GRID_MARGIN"),
+    "baselines/proof.py": ("BASE_CELLS", "PROOF_LEVELS", "MAX_MIXED", "PROOF_SLACK"),
+    "baselines/channel.py": ("CHANNEL_LEVELS", "SPLIT_WEIGHT", "MAX_ROUNDS", "MAX_LEAVES", "CHAIN_STEP"),
+    "baselines/certificate.py": ("LEVELS", "MAX_COMPONENT", "START_REACH"),
+}
+"""The joint stage's constants the planner's page names, by module."""
+
+
+def constants(path: Path) -> dict[str, tuple[str, str]]:
+    """``name -> (value as written, first paragraph of its docstring)`` for a module's documented constants."""
+    text = path.read_text(encoding="utf-8")
+    body = ast.parse(text).body
+    found = {}
+    for node, after in zip(body, body[1:], strict=False):
+        if (
+            isinstance(node, ast.Assign)
+            and len(node.targets) == 1
+            and isinstance(node.targets[0], ast.Name)
+            and isinstance(after, ast.Expr)
+            and isinstance(after.value, ast.Constant)
+            and isinstance(after.value.value, str)
+        ):
+            doc = " ".join(after.value.value.split("\n\n")[0].split()).replace("``", "`")
+            found[node.targets[0].id] = (ast.get_source_segment(text, node.value) or "", doc)
+    return found
+
+
+def constants_table() -> str:
+    """The joint stage's constants: module, name, value and what it sets, from the code."""
+    lines = ["| module | constant | value | what it sets |", "|---|---|---|---|"]
+    for module, names in PLANNER_CONSTANTS.items():
+        documented = constants(ROOT / module)
+        for name in names:
+            value, doc = documented[name]
+            text = re.sub(r":\w+:`~?\.?([^`]+)`", r"`\1`", doc).replace("|", "\\|")
+            lines.append(f"| `{module}` | `{name}` | `{value}` | {text} |")
+    return "\n".join(lines)
+
+
 # ---- where each block goes ------------------------------------------------------------------------------
 
 BLOCKS: dict[tuple[str, str], Callable[[], str]] = {
@@ -217,6 +259,7 @@ BLOCKS: dict[tuple[str, str], Callable[[], str]] = {
     ("docs/results.md", "filter-10000"): lambda: ceiling_table("filter-10000"),
     ("docs/results.md", "learned-1000"): lambda: ceiling_table("learned-1000"),
     ("docs/design.md", "layout"): layout_table,
+    ("docs/baselines.md", "joint-stage-constants"): constants_table,
 }
 """``(file, block name)`` -> the function that writes the block."""
 
