@@ -48,8 +48,10 @@ CHANNEL_LEVELS = 15
 of about 50 µm for the default arm)."""
 MAX_ROUNDS = 2_000
 """Rounds of refinement past which the search gives up."""
-MAX_LEAVES = 2_000_000
-"""Leaves past which the search gives up: memory and time stay bounded."""
+MAX_VISITS = 500_000
+"""Leaves summed over the rounds past which the search gives up: each round's adjacency and Dijkstra visit
+every leaf (a few µs each), so this bounds the time where refining floods a closed passage's rim, and the
+memory (no round holds more leaves)."""
 SPLIT_WEIGHT = 2.0
 """How much more a step through a splittable leaf costs than one through a usable leaf."""
 CHAIN_STEP = 0.05
@@ -201,7 +203,7 @@ def find_channel(
     """End-effector points from ``scenario``'s start through joint cells whose every pose keeps ``margin``
     inside the θ2 ``band``, into a cell wholly inside the target disk (see the module), and the finest level
     of those cells; ``(0, 2)`` if the search finds none within ``levels``, ``rounds`` and
-    :data:`MAX_LEAVES`."""
+    :data:`MAX_VISITS`."""
     obstacles = np.array(scenario.obstacles, dtype=np.float64).reshape(-1, 3)
     low2, _ = joint_range(l2, singularity_margin)
     start_x, start_y = float(scenario.start[0]), float(scenario.start[1])
@@ -238,14 +240,18 @@ def find_channel(
         inside[level] = np.concatenate((inside[level], inside_here))[order]
 
     add(0, np.arange(base1 * base2, dtype=np.int64))
+    visits = 0
     for _ in range(rounds):
         sizes = [len(k) for k in keys]
+        visits += sum(sizes)
+        if visits > MAX_VISITS:
+            return np.empty((0, 2)), 0
         leaves = np.concatenate(keys)
         first = np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)
         leaf_level = np.repeat(np.arange(levels, dtype=np.int64), sizes)
         usable_all, reach_all, inside_all = (np.concatenate(f) for f in (usable, reach, inside))
         start = _leaf(leaves, first, finest, finest, start_i, start_j, base1, base2)
-        if start < 0 or len(leaves) > MAX_LEAVES:
+        if start < 0:
             return np.empty((0, 2)), 0
         offsets, neighbours = _adjacency(leaves, first, leaf_level, base1, base2)
         weight = np.where(usable_all, 1.0, SPLIT_WEIGHT)

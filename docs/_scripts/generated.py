@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import ast
 import inspect
+import itertools
 import json
 import math
 import re
@@ -209,7 +210,7 @@ def headline_table(folder: str = "compare") -> str:
 PLANNER_CONSTANTS: dict[str, tuple[str, ...]] = {
     "baselines/planner.py": ("JOINT_STAGE_SPARE", "FINE_GRID_DIVISOR", "FINE_GRID_MARGIN"),
     "baselines/proof.py": ("BASE_CELLS", "PROOF_LEVELS", "MAX_MIXED", "PROOF_SLACK"),
-    "baselines/channel.py": ("CHANNEL_LEVELS", "SPLIT_WEIGHT", "MAX_ROUNDS", "MAX_LEAVES", "CHAIN_STEP"),
+    "baselines/channel.py": ("CHANNEL_LEVELS", "SPLIT_WEIGHT", "MAX_ROUNDS", "MAX_VISITS", "CHAIN_STEP"),
     "baselines/certificate.py": ("LEVELS", "MAX_COMPONENT", "START_REACH"),
 }
 """The joint stage's constants the planner's page names, by module."""
@@ -220,7 +221,7 @@ def constants(path: Path) -> dict[str, tuple[str, str]]:
     text = path.read_text(encoding="utf-8")
     body = ast.parse(text).body
     found = {}
-    for node, after in zip(body, body[1:], strict=False):
+    for node, after in itertools.pairwise(body):
         if (
             isinstance(node, ast.Assign)
             and len(node.targets) == 1
