@@ -12,7 +12,7 @@ import pytest
 from test_collision import L1, L2, segment_gap
 from test_planner import SINGULARITY_MARGIN, densely_clear
 
-from arm_nav_baselines import Planner, proof
+from arm_nav_baselines import Planner, channel, proof
 from arm_nav_baselines import certificate as joint
 from arm_nav_env.scenario import FAMILIES, Scenario
 
@@ -186,6 +186,19 @@ def test_a_slot_one_millimetre_wider_than_the_way_in_is_found_and_one_narrower_i
     # 0.5 mm less on each side (the slot still 0.46 mm wide) and link 2 cannot get in, proved: so the
     # slot that was found is at most 1 mm wider than the narrowest one the arm can pass.
     assert planner.plan(ring_with_slot(-0.0005)).verdict == "unsolvable"
+
+
+def test_the_channel_search_gives_up_at_its_budget_of_leaves_visited(planner, monkeypatch):
+    # The slot above takes about 100,000 leaf visits (20 rounds); with a budget of 20,000 the search stops
+    # before the round that would pass it, and no later stage finds the slot.
+    visited = []
+    adjacency = channel._adjacency
+    monkeypatch.setattr(
+        channel, "_adjacency", lambda leaves, *rest: visited.append(len(leaves)) or adjacency(leaves, *rest)
+    )
+    monkeypatch.setattr(channel, "MAX_VISITS", 20_000)
+    assert planner.plan(ring_with_slot(0.0005)).verdict == "undecided"
+    assert 0 < sum(visited) <= 20_000 < sum(visited) + 4 * visited[-1]
 
 
 @pytest.mark.parametrize("family", sorted(FAMILIES))
