@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from arm_nav_baselines.channel import find_channel
+from arm_nav_baselines.channel import SPLIT_WEIGHTS, find_channel
 from arm_nav_baselines.proof import (
     BASE_CELLS,
     BLOCKED,
@@ -293,12 +293,15 @@ def decide(
     theta1 %= 2.0 * math.pi
     target = (float(scenario.target[0]), float(scenario.target[1]), float(scenario.target_radius))
     # Refined only along the cheapest channel, the quadtree finds passages far narrower than uniform cells.
-    chain, chain_level = find_channel(scenario, l1, l2, singularity_margin, margin, (clear_low2, clear_high2))
-    if len(chain):
-        path = _pulled(chain, target[0], target[1], table, margin, *end_radii, l1, l2)
-        if len(path):
-            n1, n2 = BASE_CELLS[0] << chain_level, BASE_CELLS[1] << chain_level
-            return Decision(SOLVABLE, path, (n1, n2), 0, _cell_bound(n1, n2, l1, l2, singularity_margin))
+    for split_weight in SPLIT_WEIGHTS:
+        chain, chain_level = find_channel(
+            scenario, l1, l2, singularity_margin, margin, (clear_low2, clear_high2), split_weight=split_weight
+        )
+        if len(chain):
+            path = _pulled(chain, target[0], target[1], table, margin, *end_radii, l1, l2)
+            if len(path):
+                n1, n2 = BASE_CELLS[0] << chain_level, BASE_CELLS[1] << chain_level
+                return Decision(SOLVABLE, path, (n1, n2), 0, _cell_bound(n1, n2, l1, l2, singularity_margin))
     n1, n2 = BASE_CELLS
     candidates = np.arange(n1 * n2, dtype=np.int64)
     component = candidates[:0]

@@ -5,7 +5,7 @@ a passage, this search (after Zhu and Latombe's hierarchical planning) keeps a
 quadtree of unblocked leaves, cells of :mod:`~arm_nav_baselines.proof` at any
 level. A leaf is **usable** when every pose in it keeps ``margin`` inside the θ2
 band, and **splittable** otherwise. Each round, Dijkstra on end-effector length
-(splittable leaves cost :data:`SPLIT_WEIGHT` times more) finds the cheapest
+(splittable leaves cost a factor of :data:`SPLIT_WEIGHTS` more) finds the cheapest
 chain of 8-connected leaves from the start's leaf to one that may reach the
 target, and splits the splittable leaves on it; blocked children are dropped,
 and so are splittable leaves at the floor. A chain of usable leaves ending in
@@ -52,8 +52,10 @@ MAX_VISITS = 500_000
 """Leaves summed over the rounds past which the search gives up: each round's adjacency and Dijkstra visit
 every leaf (a few µs each), so this bounds the time where refining floods a closed passage's rim, and the
 memory (no round holds more leaves)."""
-SPLIT_WEIGHT = 2.0
-"""How much more a step through a splittable leaf costs than one through a usable leaf."""
+SPLIT_WEIGHTS = (2.0, 8.0)
+"""How much more a step through a splittable leaf costs than one through a usable leaf, per search tried in
+turn: the first finds the shortest channels; where it spends its budget in a corridor that may be closed
+(scenario 7348 of unassumed's 10,000), the second prefers a detour that is already usable."""
 CHAIN_STEP = 0.05
 """Longest piece (m, by the displacement bound) of a step of the chain: short enough that a straight
 end-effector segment stays near the joint line it stands for."""
@@ -199,6 +201,7 @@ def _chain(
 def find_channel(
     scenario: Scenario, l1: float, l2: float, singularity_margin: float, margin: float,
     band: tuple[float, float], *, levels: int = CHANNEL_LEVELS, rounds: int = MAX_ROUNDS,
+    split_weight: float = SPLIT_WEIGHTS[0],
 ) -> tuple[Array, int]:  # fmt: skip
     """End-effector points from ``scenario``'s start through joint cells whose every pose keeps ``margin``
     inside the θ2 ``band``, into a cell wholly inside the target disk (see the module), and the finest level
@@ -254,7 +257,7 @@ def find_channel(
         if start < 0:
             return np.empty((0, 2)), 0
         offsets, neighbours = _adjacency(leaves, first, leaf_level, base1, base2)
-        weight = np.where(usable_all, 1.0, SPLIT_WEIGHT)
+        weight = np.where(usable_all, 1.0, split_weight)
         nodes = _cheapest(
             leaves, leaf_level, base1, base2, low2, offsets, neighbours, weight, reach_all | inside_all, start,
             start_x, start_y, l1, l2,

@@ -189,16 +189,26 @@ def test_a_slot_one_millimetre_wider_than_the_way_in_is_found_and_one_narrower_i
 
 
 def test_the_channel_search_gives_up_at_its_budget_of_leaves_visited(planner, monkeypatch):
-    # The slot above takes about 100,000 leaf visits (20 rounds); with a budget of 20,000 the search stops
-    # before the round that would pass it, and no later stage finds the slot.
-    visited = []
-    adjacency = channel._adjacency
+    # The slot above takes about 100,000 leaf visits (20 rounds); with a budget of 20,000 each search (one
+    # per weight) stops before the round that would pass it, and no later stage finds the slot.
+    searches = []
+    find, adjacency = joint.find_channel, channel._adjacency
+
+    def counted(*args, **kwargs):
+        searches.append([])
+        return find(*args, **kwargs)
+
+    monkeypatch.setattr(joint, "find_channel", counted)
     monkeypatch.setattr(
-        channel, "_adjacency", lambda leaves, *rest: visited.append(len(leaves)) or adjacency(leaves, *rest)
+        channel,
+        "_adjacency",
+        lambda leaves, *rest: searches[-1].append(len(leaves)) or adjacency(leaves, *rest),
     )
     monkeypatch.setattr(channel, "MAX_VISITS", 20_000)
     assert planner.plan(ring_with_slot(0.0005)).verdict == "undecided"
-    assert 0 < sum(visited) <= 20_000 < sum(visited) + 4 * visited[-1]
+    assert len(searches) == len(channel.SPLIT_WEIGHTS)
+    for visited in searches:
+        assert 0 < sum(visited) <= 20_000 < sum(visited) + 4 * visited[-1]
 
 
 @pytest.mark.parametrize("family", sorted(FAMILIES))

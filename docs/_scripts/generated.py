@@ -181,6 +181,27 @@ def ceiling_table(folder: str, sets: Sequence[str] = FAMILY_SETS) -> str:
     return "\n".join(lines)
 
 
+def verdict_table(folder: str, sets: Sequence[str] = FAMILY_SETS) -> str:
+    """Per family: the planner's verdicts (undecided as a share too), the bracket's gap over the solvable
+    scenarios, planning time, and the successes of all policies where no path was planned (unsolvable or
+    undecided)."""
+    data = results(folder)
+    lines = [
+        "| family | scenarios | solvable | unsolvable (proved) | undecided | undecided % | "
+        "bracket gap: median % | p90 % | planning ms / scenario | successes with no planned path |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for set_name in sets:
+        c = data["ceiling"][set_name]
+        wrong = sum(per_set[set_name]["success_on_unsolvable_count"] for per_set in data["results"].values())
+        lines.append(
+            f"| {set_name} | {c['scenarios']:,} | {c['solvable']:,} | {c['unsolvable']:,} | {c['undecided']:,} | "
+            f"{100 * c['undecided'] / c['scenarios']:.2f} | {100 * c['bracket_gap_median']:.2f} | "
+            f"{100 * c['bracket_gap_p90']:.2f} | {1000 * c['planning_seconds_per_scenario']:.1f} | {wrong} |"
+        )
+    return "\n".join(lines)
+
+
 def headline_table(folder: str = "compare") -> str:
     """The README's one table: per family, each policy's success among solvable scenarios, collisions and
     median time over the optimal time."""
@@ -210,7 +231,7 @@ def headline_table(folder: str = "compare") -> str:
 PLANNER_CONSTANTS: dict[str, tuple[str, ...]] = {
     "baselines/planner.py": ("JOINT_STAGE_SPARE", "FINE_GRID_DIVISOR", "FINE_GRID_MARGIN"),
     "baselines/proof.py": ("BASE_CELLS", "PROOF_LEVELS", "MAX_MIXED", "PROOF_SLACK"),
-    "baselines/channel.py": ("CHANNEL_LEVELS", "SPLIT_WEIGHT", "MAX_ROUNDS", "MAX_VISITS", "CHAIN_STEP"),
+    "baselines/channel.py": ("CHANNEL_LEVELS", "SPLIT_WEIGHTS", "MAX_ROUNDS", "MAX_VISITS", "CHAIN_STEP"),
     "baselines/certificate.py": ("LEVELS", "MAX_COMPONENT", "START_REACH"),
 }
 """The joint stage's constants the planner's page names, by module."""
