@@ -202,6 +202,27 @@ def verdict_table(folder: str, sets: Sequence[str] = FAMILY_SETS) -> str:
     return "\n".join(lines)
 
 
+def recheck_table(earlier: str, now: str, set_name: str, policies: dict[str, str]) -> str:
+    """Per policy, one set run twice: successes and successes where no path was planned, ``earlier`` (its
+    policy names the keys of ``policies``) beside ``now`` (the values), with each run's planner verdicts."""
+    before, after = results(earlier), results(now)
+    lines = [
+        f"| policy (`docs/{earlier}/` → `docs/{now}/`) | successes | successes with no planned path |",
+        "|---|---|---|",
+    ]
+    for old_name, new_name in policies.items():
+        old, new = before["results"][old_name][set_name], after["results"][new_name][set_name]
+        lines.append(
+            f"| `{old_name}` → `{new_name}` | {old['success_count']:,} → {new['success_count']:,} | "
+            f"{old['success_on_unsolvable_count']} → {new['success_on_unsolvable_count']} |"
+        )
+    solvable = [r["ceiling"][set_name]["solvable"] for r in (before, after)]
+    lines.append(
+        f"| the planner: solvable of {after['ceiling'][set_name]['scenarios']:,} | {solvable[0]:,} → {solvable[1]:,} | |"
+    )
+    return "\n".join(lines)
+
+
 def headline_table(folder: str = "compare") -> str:
     """The README's one table: per family, each policy's success among solvable scenarios, collisions and
     median time over the optimal time."""
@@ -280,6 +301,14 @@ BLOCKS: dict[tuple[str, str], Callable[[], str]] = {
     ("docs/results.md", "ceiling-1000"): lambda: ceiling_table("ceiling-1000"),
     ("docs/results.md", "filter-10000"): lambda: ceiling_table("filter-10000"),
     ("docs/results.md", "learned-1000"): lambda: ceiling_table("learned-1000"),
+    ("docs/results.md", "verdicts-10000"): lambda: verdict_table("compare-10000"),
+    ("docs/results.md", "compare-10000"): lambda: ceiling_table("compare-10000"),
+    ("docs/results.md", "recheck-10000"): lambda: recheck_table(
+        "filter-10000",
+        "unassumed-10000",
+        "unassumed",
+        {"lyapunov": "lyapunov", "ppo": "ppo-plain", "ppo+filter": "ppo-plain+filter"},
+    ),
     ("docs/design.md", "layout"): layout_table,
     ("docs/baselines.md", "joint-stage-constants"): constants_table,
 }
