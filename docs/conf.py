@@ -37,12 +37,10 @@ exclude_patterns = [
     "_scripts",
     "snippets",
     "tutorials",  # sphinx-gallery writes their pages into _tutorials/
-    # result folders: their table.md is written by `arm-nav compare`; the pages include what they show
-    "compare",
-    "ceiling-1000",
-    "filter-10000",
-    "learned-1000",
     "reproduction",
+    # result folders (those with a results.json): their table.md is written by `arm-nav compare`; the pages
+    # include what they show
+    *sorted(folder.name for folder in Path(__file__).parent.iterdir() if (folder / "results.json").is_file()),
 ]
 html_theme = "furo"
 html_title = "arm-nav-env"
