@@ -6,6 +6,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from arm_nav_app.episodes import run_single_episode
 
 
@@ -22,7 +24,7 @@ def write_videos(
     import gymnasium as gym
 
     from arm_nav_env.rendering import caption_frame
-    from arm_nav_harness.video import side_by_side, write_video
+    from arm_nav_harness.video import write_video
 
     names = list(policies)[:2]
     chosen = [
@@ -39,8 +41,15 @@ def write_videos(
                 enforce_assumption_1=False,  # the comparison has validated its sets (unassumed lifts it)
             )
             episode = run_single_episode(env, policies[name], seed=0, record=True)
-            clips.append([caption_frame(f, f"{name}: {episode['outcome']}") for f in episode["frames"]])
+            clips.append((episode["frames"], f"{name}: {episode['outcome']}"))
             fps = env.unwrapped.metadata["render_fps"]
             env.close()
-        frames = side_by_side(*clips) if len(clips) == 2 else clips[0]
-        write_video(out / f"{label}.mp4", frames, fps=fps, force=True)
+        # Next to each other, captioned, as the encoder reads them; the shorter episode holds its last frame.
+        length = max(len(frames) for frames, _ in clips)
+        composed = (
+            np.concatenate(
+                [caption_frame(frames[min(i, len(frames) - 1)], text) for frames, text in clips], axis=1
+            )
+            for i in range(length)
+        )
+        write_video(out / f"{label}.mp4", composed, fps=fps, force=True)

@@ -6,6 +6,7 @@ The only module that imports pygame. Frames fit the reachable disk of radius
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections.abc import Sequence
@@ -92,6 +93,9 @@ class ArmRenderer:
             self.window = None
             self.clock = None
         self.surface = pygame.Surface((size, size))
+        # What does not move within an episode (workspace, obstacles, target, start), drawn once per scenario.
+        self._still = pygame.Surface((size, size))
+        self._still_scenario: Scenario | None = None
         pygame.font.init()
         self.font = pygame.font.Font(None, 20)
 
@@ -100,11 +104,13 @@ class ArmRenderer:
         half = self.size / 2
         return round(half + x * self.scale), round(half - y * self.scale)
 
-    def _disk(self, x: float, y: float, radius: float, fill: tuple[int, int, int], edge=None) -> None:
+    def _disk(
+        self, surface: Any, x: float, y: float, radius: float, fill: tuple[int, int, int], edge=None
+    ) -> None:
         cx, cy = self.to_screen(x, y)
         pixels = max(1, round(radius * self.scale))
-        gfxdraw.filled_circle(self.surface, cx, cy, pixels, fill)
-        gfxdraw.aacircle(self.surface, cx, cy, pixels, edge or fill)
+        gfxdraw.filled_circle(surface, cx, cy, pixels, fill)
+        gfxdraw.aacircle(surface, cx, cy, pixels, edge or fill)
 
     def _thick_line(self, start: tuple[float, float], end: tuple[float, float], width: float, colour) -> None:
         (x0, y0), (x1, y1) = self.to_screen(*start), self.to_screen(*end)
@@ -128,24 +134,9 @@ class ArmRenderer:
         """Draw one frame of the arm at ``(θ1, θ2)`` in ``scenario``."""
         l1, l2 = self.l1, self.l2
         surface = self.surface
-        surface.fill(BACKGROUND)
-        self._disk(0.0, 0.0, l1 + l2, WORKSPACE, WORKSPACE_EDGE)
-        inner = abs(l1 - l2)
-        if inner > 0:
-            self._disk(0.0, 0.0, inner, BACKGROUND, WORKSPACE_EDGE)
-        if self.sensing_band is not None:
-            for ox, oy, r in scenario.obstacles:
-                self._disk(ox, oy, r + self.sensing_band, SENSING_BAND)
-        for ox, oy, r in scenario.obstacles:
-            self._disk(ox, oy, r, OBSTACLE, OBSTACLE_EDGE)
-        px, py = scenario.target
-        cx, cy = self.to_screen(px, py)
-        halo = max(9, round(scenario.target_radius * self.scale) + 6)  # a small target stays findable
-        gfxdraw.aacircle(surface, cx, cy, halo, TARGET)
-        gfxdraw.aacircle(surface, cx, cy, halo - 1, TARGET)
-        self._disk(px, py, max(scenario.target_radius, 2.5 / self.scale), TARGET, TARGET_EDGE)
-        sx, sy = self.to_screen(*scenario.start)
-        gfxdraw.aacircle(surface, sx, sy, 5, TRAIL)
+        if scenario != self._still_scenario:
+            self._draw_still(scenario)
+        surface.blit(self._still, (0, 0))
         if len(trail) > 1:
             points = [self.to_screen(*p) for p in trail]
             pygame.draw.lines(surface, TRAIL, False, points, 2)
@@ -172,6 +163,31 @@ class ArmRenderer:
             return None
         return np.transpose(np.array(pygame.surfarray.pixels3d(surface)), axes=(1, 0, 2)).copy()
 
+    def _draw_still(self, scenario: Scenario) -> None:
+        """The workspace, the obstacles (and their sensing bands), the target and the start, into the layer
+        every frame of ``scenario`` starts from."""
+        l1, l2 = self.l1, self.l2
+        surface = self._still
+        surface.fill(BACKGROUND)
+        self._disk(surface, 0.0, 0.0, l1 + l2, WORKSPACE, WORKSPACE_EDGE)
+        inner = abs(l1 - l2)
+        if inner > 0:
+            self._disk(surface, 0.0, 0.0, inner, BACKGROUND, WORKSPACE_EDGE)
+        if self.sensing_band is not None:
+            for ox, oy, r in scenario.obstacles:
+                self._disk(surface, ox, oy, r + self.sensing_band, SENSING_BAND)
+        for ox, oy, r in scenario.obstacles:
+            self._disk(surface, ox, oy, r, OBSTACLE, OBSTACLE_EDGE)
+        px, py = scenario.target
+        cx, cy = self.to_screen(px, py)
+        halo = max(9, round(scenario.target_radius * self.scale) + 6)  # a small target stays findable
+        gfxdraw.aacircle(surface, cx, cy, halo, TARGET)
+        gfxdraw.aacircle(surface, cx, cy, halo - 1, TARGET)
+        self._disk(surface, px, py, max(scenario.target_radius, 2.5 / self.scale), TARGET, TARGET_EDGE)
+        sx, sy = self.to_screen(*scenario.start)
+        gfxdraw.aacircle(surface, sx, sy, 5, TRAIL)
+        self._still_scenario = scenario
+
     def _status(self, info: dict[str, Any]) -> None:
         if not info:
             return
@@ -195,11 +211,18 @@ class ArmRenderer:
 
 def caption_frame(frame: np.ndarray, text: str, height: int = 28) -> np.ndarray:
     """``frame`` with a caption bar of ``text`` on top, for side-by-side videos."""
+    return np.concatenate([_caption_strip(frame.shape[1], text, height), frame], axis=0)
+
+
+@functools.lru_cache(maxsize=16)
+def _caption_strip(width: int, text: str, height: int) -> np.ndarray:
+    """The caption bar as ``(height, width, 3)`` uint8, read-only: every frame of a clip has the same one."""
     pygame.font.init()
     font = pygame.font.Font(None, 24)
-    bar = pygame.Surface((frame.shape[1], height))
+    bar = pygame.Surface((width, height))
     bar.fill((40, 44, 52))
     label = font.render(text, True, (240, 240, 240))
     bar.blit(label, (10, (height - label.get_height()) // 2))
-    strip = np.transpose(np.array(pygame.surfarray.pixels3d(bar)), axes=(1, 0, 2))
-    return np.concatenate([strip, frame], axis=0)
+    strip = np.transpose(np.array(pygame.surfarray.pixels3d(bar)), axes=(1, 0, 2)).copy()
+    strip.flags.writeable = False
+    return strip

@@ -1,4 +1,4 @@
-"""Policy-agnostic evaluation on a fixed set of scenarios, batched through the vector env.
+"""Policy-agnostic evaluation on a fixed set of scenarios, batched through the functional core.
 
 Any object with ``predict(observations) -> (actions, state)`` works: the
 Lyapunov policy, a loaded SB3 model, :class:`RandomPolicy`. Every policy sees
@@ -13,13 +13,12 @@ from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
 import numpy as np
-from gymnasium.vector import AutoresetMode
 
+from arm_nav_env import core
 from arm_nav_env.core import TERMINATION_REASONS
 from arm_nav_env.observation import END_EFFECTOR
 from arm_nav_env.safety import INTERVENTION_THRESHOLD
 from arm_nav_env.scenario import Scenario
-from arm_nav_env.vector_env import TwoLinkArmObstaclesVectorEnv
 
 OUTCOMES = ("success", "collision", "singularity", "stalled", "timeout")
 """Outcomes of an episode: ``stalled`` is a timeout with the arm at rest (see :data:`STALL_WINDOW`)."""
@@ -120,50 +119,43 @@ def _run_batch(
 ) -> list[EpisodeResult]:
     n = len(scenarios)
     limit = {} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}
-    env = TwoLinkArmObstaclesVectorEnv(
-        num_envs=n, autoreset_mode=AutoresetMode.SAME_STEP, **{**env_kwargs, **limit}
-    )
-    obs, _ = env.reset(seed=0, options={"scenario": scenarios})
-    window = max(1, round(STALL_WINDOW / env.params.dt))
+    # The functional core, as the vector env steps it (bit for bit), without autoreset: a row whose
+    # episode ended leaves the batch, so neither the policy nor the step works on it again.
+    params = core.EnvParams(**{**env_kwargs, **limit})
+    state = core.initial(params, scenarios, np.random.default_rng(0))
+    obs = core.observation(params, state)
+    rows = np.arange(n)  # the scenario of each row of `state`
+    window = max(1, round(STALL_WINDOW / params.dt))
     # End-effector positions of the last `window` steps, a ring buffer indexed by step.
     positions = np.empty((window + 1, n, 2))
     positions[0] = obs[:, END_EFFECTOR]
-    active = np.ones(n, dtype=bool)
-    ended: dict[str, np.ndarray] = {}
+    ended: dict[str, np.ndarray] = {"moved": np.full(n, np.inf)}
     interventions, correction = np.zeros(n, dtype=np.int64), np.zeros(n)
     steps = 0
-    # The policy sees only the rows whose first episode runs (each row's actions depend on its own
-    # observation only); the rows that ended run uncounted autoreset episodes at rest.
-    actions = np.zeros((n, 2), dtype=np.float32)
-    while active.any():
-        rows = np.flatnonzero(active)
-        everyone = len(rows) == n
-        chosen, _ = policy.predict(obs if everyone else obs[rows], deterministic=True)
-        actions[:] = 0.0
-        actions[rows] = np.asarray(chosen, dtype=np.float32).reshape(len(rows), 2)
+    while len(rows):
+        chosen, _ = policy.predict(obs, deterministic=True)
+        actions = np.asarray(chosen, dtype=np.float32).reshape(len(rows), 2)
         changed = getattr(policy, "last_correction", None)
         if changed is not None:
             changed = np.asarray(changed, dtype=np.float64).reshape(len(rows))
             interventions[rows] += changed > INTERVENTION_THRESHOLD
             correction[rows] += changed
-        obs, _, terminated, truncated, info = env.step(actions)
+        state, _, obs, measured = core.step(params, state, actions)
         steps += 1
-        done = terminated | truncated
-        now = obs[:, END_EFFECTOR].astype(np.float64)
-        # Only first episodes count: rows already finished run autoreset episodes.
-        first = np.flatnonzero(done & active)
-        if len(first):
-            final = info["final_info"]
-            for key in ("termination_code", *EPISODE_METRICS):
-                ended.setdefault(key, np.empty(n, dtype=final[key].dtype))[first] = final[key][first]
-            now[first] = np.stack([info["final_obs"][i][END_EFFECTOR] for i in first])
-            moved = np.full(n, np.inf)
-            if steps >= window:
-                moved[first] = np.hypot(*(now[first] - positions[(steps - window) % (window + 1), first]).T)
-            ended.setdefault("moved", np.full(n, np.inf))[first] = moved[first]
-        positions[steps % (window + 1)] = now
-        active &= ~done
-    env.close()
+        positions[steps % (window + 1), rows] = obs[:, END_EFFECTOR]
+        done = core.terminal(params, state) | core.truncated(params, state)
+        finished = np.flatnonzero(done)
+        if not len(finished):
+            continue
+        final = core.info(params, state, measured)
+        scenario = rows[finished]
+        for key in ("termination_code", *EPISODE_METRICS):
+            ended.setdefault(key, np.empty(n, dtype=final[key].dtype))[scenario] = final[key][finished]
+        if steps >= window:
+            then = positions[(steps - window) % (window + 1), scenario]
+            ended["moved"][scenario] = np.hypot(*(positions[steps % (window + 1), scenario] - then).T)
+        running = np.flatnonzero(~done)
+        state, obs, rows = core.select_rows(state, running), obs[running], rows[running]
     return [
         EpisodeResult(
             outcome=TERMINATION_REASONS[ended["termination_code"][i]]

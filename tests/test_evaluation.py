@@ -74,7 +74,7 @@ def test_wilson_interval_known_cases():
 
 
 def test_a_batch_gives_each_scenario_the_result_it_gets_alone():
-    # Rows that finish early keep running autoreset episodes; those must not overwrite them.
+    # Rows that finish early leave the batch; the others must run on exactly as they would alone.
     scenarios = [*PRESETS.values(), *EnvParams().draw(["random"] * 21, np.random.default_rng(1))]
     batched = run_episodes(LyapunovPolicy(), scenarios, batch_size=len(scenarios))
     alone = [run_episodes(LyapunovPolicy(), [scenario])[0] for scenario in scenarios]
@@ -82,6 +82,29 @@ def test_a_batch_gives_each_scenario_the_result_it_gets_alone():
     assert [r.time for r in batched] == pytest.approx([r.time for r in alone])
     assert [r.min_clearance for r in batched] == pytest.approx([r.min_clearance for r in alone])
     assert {r.outcome for r in batched} >= {"success", "collision", "stalled"}
+
+
+def test_each_episode_is_the_one_the_gymnasium_env_gives():
+    # The harness steps the functional core itself (no autoreset); a user stepping the registered env
+    # with the same policy must see the same episode, to the last bit.
+    import gymnasium as gym
+
+    scenarios = [*PRESETS.values(), *EnvParams().draw(["random"] * 21, np.random.default_rng(1))]
+    policy = LyapunovPolicy()
+    results = run_episodes(policy, scenarios, batch_size=len(scenarios))
+    for scenario, result in zip(scenarios, results, strict=True):
+        env = gym.make("TwoLinkArmObstacles-v0", scenario=scenario)
+        obs, info = env.reset(seed=0)
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(policy.predict(obs)[0])
+            total, done = total + reward, terminated or truncated
+        assert info.get("termination_reason", result.outcome) == result.outcome
+        assert (info["time"], info["episode_steps"], info["episode_min_clearance"]) == (
+            result.time, result.steps, result.min_clearance
+        )  # fmt: skip
+        assert info["episode_return"] == result.episode_return == pytest.approx(total)
+    assert {r.outcome for r in results} >= {"success", "collision", "stalled"}
 
 
 class Constant:
