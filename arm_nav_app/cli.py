@@ -135,7 +135,10 @@ def _add_compare(commands: Any) -> None:
         default=2,
         help="side-by-side videos of the first two policies: paper-ex2, then scenarios of the first family (default: 2; 0 for none)",
     )
-    c.add_argument("--batch-size", type=_count(1), default=1024, help="envs stepped together (default: 1024)")
+    c.add_argument(
+        "--batch-size", type=_count(1), default=4096,
+        help="envs stepped together: the sets with the same env arguments, one after another (default: 4096)",
+    )  # fmt: skip
     c.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     c.add_argument(
         "--address", default=None,

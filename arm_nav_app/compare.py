@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import dataclasses
 import json
 import math
+import multiprocessing
+import os
 import shlex
 import sys
 import time
@@ -22,6 +25,11 @@ from arm_nav_harness.outputs import check_output_folder, output_folder
 RANDOM_SET_SEED = 2026
 """Seed of the default scenario sets of ``arm-nav compare`` (each family's own stream, see :func:`family_rng`)."""
 PRESET_SETS = ("paper-sim1", "paper-ex1", "paper-ex2")
+POLICY_PROCESSES = 2
+"""Policies ``arm-nav compare`` runs at once, each in a process of its own (at most one per CPU)."""
+PROCESSES_MIN_EPISODES = 1000
+"""Episodes per policy from which the policies run in processes: below it, starting a process (an
+interpreter, the compiled kernels, a network) costs more than it saves."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,6 +52,8 @@ class Comparison:
     command: str
     address: str | None = None
     """Ray cluster whose tasks run the episodes (:mod:`arm_nav_app.distributed`); None: this process."""
+    models: dict[Path, Any] = dataclasses.field(default_factory=dict)
+    """The SB3 models the policies loaded, by path (see :func:`arm_nav_app.policies.make_policy`)."""
 
 
 def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
@@ -67,8 +77,9 @@ def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     written = written_files(args, say=True)
     env = gym.make("TwoLinkArmObstacles-v0")
     sets, env_kwargs, file_set = _scenario_sets(args, env.unwrapped.params)
+    models: dict[Path, Any] = {}
     comparison = Comparison(
-        policies=_named_policies(args.policy, env),
+        policies=_named_policies(args.policy, env, models),
         policy_specs=list(args.policy),
         sets=sets,
         env_kwargs=env_kwargs,
@@ -80,6 +91,7 @@ def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         progress=not args.no_progress,
         command=shlex.join(["arm-nav", *argv]),
         address=args.address,
+        models=models,
     )
     with output_folder(args.out, args.force) as out:
         results, contradictions = _run_and_write(comparison, env, out, written, args.videos)
@@ -93,11 +105,12 @@ def compare(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     return results
 
 
-def _named_policies(specs: list[str], env: Any) -> dict[str, Any]:
-    """The ``--policy`` values built for ``env``, by name; two with one name are refused."""
+def _named_policies(specs: list[str], env: Any, loaded: dict[Path, Any]) -> dict[str, Any]:
+    """The ``--policy`` values built for ``env``, by name; two with one name are refused. ``loaded``: the
+    SB3 models loaded so far, by path; each is loaded once (``ppo`` and ``ppo+filter`` share one)."""
     policies: dict[str, Any] = {}
     for spec in specs:
-        name, policy = make_policy(spec, env)
+        name, policy = make_policy(spec, env, loaded)
         if name in policies:
             raise SystemExit(
                 f"arm-nav compare: two policies are named {name!r} (--policy {spec}); give each a distinct one"
@@ -181,25 +194,120 @@ def _plan_ceiling(
     return ceiling, planned
 
 
+@dataclasses.dataclass(frozen=True)
+class Batch:
+    """Scenarios one vector env runs together: consecutive sets that share env arguments, in order."""
+
+    parts: list[tuple[str, int]]
+    """``(set name, scenarios)`` of each slice, in order."""
+    scenarios: list[Any]
+    env_kwargs: dict[str, Any] | None
+
+
+def batches(comparison: Comparison) -> list[Batch]:
+    """The batches every policy runs, locally and on a cluster alike (so each episode runs the same way
+    in both): the sets with the same env arguments one after another, cut every ``batch_size``
+    scenarios. Few large batches rather than one per set: the tail of a batch, where a handful of long
+    episodes run on, costs each policy call about the same whatever the batch."""
+    groups: dict[str, list[str]] = {}
+    for set_name in comparison.sets:
+        kwargs = comparison.env_kwargs.get(set_name)
+        groups.setdefault(json.dumps(kwargs, sort_keys=True), []).append(set_name)
+    out: list[Batch] = []
+    for names in groups.values():
+        labelled = [(name, scenario) for name in names for scenario in comparison.sets[name]]
+        kwargs = comparison.env_kwargs.get(names[0])
+        for first in range(0, len(labelled), comparison.batch_size):
+            chunk = labelled[first : first + comparison.batch_size]
+            parts: list[tuple[str, int]] = []
+            for name, _ in chunk:
+                if parts and parts[-1][0] == name:
+                    parts[-1] = (name, parts[-1][1] + 1)
+                else:
+                    parts.append((name, 1))
+            out.append(Batch(parts, [scenario for _, scenario in chunk], kwargs))
+    return out
+
+
+def split_runs(batch: Batch, results: list[Any], runs: dict[tuple[str, str], list[Any]], policy: str) -> None:
+    """Append a batch's episode results to ``runs[(policy, set)]``, set by set."""
+    first = 0
+    for set_name, count in batch.parts:
+        runs.setdefault((policy, set_name), []).extend(results[first : first + count])
+        first += count
+
+
+def run_policy(
+    policy_name: str, policy: Any, work: list[Batch], progress: Any, *, single_threaded: bool = False
+) -> dict[tuple[str, str], list[Any]]:
+    """One policy's episodes on every batch of ``work``, by ``(policy, set)``; ``single_threaded``: numba's
+    and torch's threads held to one (a process beside others on a few cores); neither changes a result."""
+    from arm_nav_harness.evaluation import run_episodes
+
+    if single_threaded:
+        import numba
+
+        numba.set_num_threads(1)
+        if "torch" in sys.modules:  # loaded with the policy, if it has a network
+            sys.modules["torch"].set_num_threads(1)
+    runs: dict[tuple[str, str], list[Any]] = {}
+    for batch in work:
+        results = run_episodes(
+            policy, batch.scenarios, env_kwargs=batch.env_kwargs, batch_size=len(batch.scenarios),
+            progress=progress,
+        )  # fmt: skip
+        split_runs(batch, results, runs, policy_name)
+    return runs
+
+
+def _expected_cost(policy: Any) -> int:
+    """A rank of how long a policy's episodes take, for the order processes take them in (never a result)."""
+    from arm_nav_baselines import SafetyFilter
+
+    inner = policy.policy if isinstance(policy, SafetyFilter) else policy
+    return 2 * isinstance(policy, SafetyFilter) + (type(inner).__module__.startswith("arm_nav_train"))
+
+
+def in_set_order(
+    comparison: Comparison, runs: dict[tuple[str, str], list[Any]]
+) -> dict[tuple[str, str], list[Any]]:
+    """``runs`` by policy, then set, in the comparison's order (as the tables and ``episodes.csv`` list them)."""
+    return {(p, s): runs.get((p, s), []) for p in comparison.policies for s in comparison.sets}
+
+
 def _run_policies(
     comparison: Comparison, planned: dict[str, list[Any]]
 ) -> tuple[dict[str, dict[str, Any]], list[dict[str, Any]], dict[str, Any] | None]:
     """Every policy on every set: the summaries by policy and set, one row per episode, and where the
     episodes ran when a Ray cluster ran them."""
-    from arm_nav_harness.evaluation import results_as_dicts, run_episodes, summarize
+    from arm_nav_harness.evaluation import results_as_dicts, summarize
 
     total = len(comparison.policies) * sum(len(s) for s in comparison.sets.values())
     progress = _progress_bar(total, enabled=comparison.progress)
     placement = None
     if comparison.address is None:
-        runs = {
-            (policy_name, set_name): run_episodes(
-                policy, scenarios, env_kwargs=comparison.env_kwargs.get(set_name),
-                batch_size=comparison.batch_size, progress=progress.update,
-            )
-            for policy_name, policy in comparison.policies.items()
-            for set_name, scenarios in comparison.sets.items()
-        }  # fmt: skip
+        runs: dict[tuple[str, str], list[Any]] = {}
+        work = batches(comparison)
+        processes = min(POLICY_PROCESSES, os.cpu_count() or 1, len(comparison.policies))
+        if processes == 1 or sum(len(batch.scenarios) for batch in work) < PROCESSES_MIN_EPISODES:
+            for policy_name, policy in comparison.policies.items():
+                runs.update(run_policy(policy_name, policy, work, progress.update))
+        else:
+            # Policies side by side in processes of their own: a batch's long tail runs on one core, and
+            # a policy's steps are Python glue around compiled kernels, which threads would serialise on
+            # the GIL. Each episode runs as it does in this process (tests/test_compare.py). The likely
+            # longest first (a filter adds its own work to its policy's, a network is the costliest).
+            context = multiprocessing.get_context("spawn")  # never fork a process with threads running
+            ordered = sorted(comparison.policies.items(), key=lambda named: -_expected_cost(named[1]))
+            with concurrent.futures.ProcessPoolExecutor(processes, mp_context=context) as pool:
+                futures = [
+                    pool.submit(run_policy, policy_name, policy, work, None, single_threaded=True)
+                    for policy_name, policy in ordered
+                ]
+                for future in concurrent.futures.as_completed(futures):
+                    runs.update(future.result())
+                    progress.update(sum(len(batch.scenarios) for batch in work))
+        runs = in_set_order(comparison, runs)
     else:
         from arm_nav_app.distributed import run_on_cluster
 
@@ -262,6 +370,21 @@ def _run_and_write(
 
     planner = Planner.from_env(env)
     ceiling, planned = _plan_ceiling(comparison, planner)
+    sets = comparison.sets
+    video_set = comparison.families[0] if comparison.families else comparison.file_set
+    if "videos" in written:
+        # In a thread while the episodes run: those leave a core mostly idle (their batches' long tails run
+        # on one), and the encoder is a process of its own. Its policies are its own (a filter's or the
+        # random policy's state is not shared between threads), following the plans just made.
+        video_policies = _named_policies(comparison.policy_specs[:2], env, comparison.models)
+        for policy in video_policies.values():
+            if (share := getattr(policy, "share_plans", None)) is not None:
+                for name in ("paper-ex2", video_set):
+                    if name in planned:
+                        share(sets[name], planned[name])
+        video_args = (video_policies, sets.get(video_set, []), videos, out, sets, video_set or "")
+        encoder = concurrent.futures.ThreadPoolExecutor(1, "arm-nav-videos")
+        videos_written = encoder.submit(write_videos, *video_args)
     results, episodes, placement = _run_policies(comparison, planned)
     table = markdown_table(results, ceiling)
     print(table)
@@ -273,13 +396,12 @@ def _run_and_write(
     write_text(out / "results.csv", summary_csv(results), force=True)
     write_text(out / "episodes.csv", csv_text(episodes), force=True)
     write_text(out / "table.md", table + "\n", force=True)
-    sets = comparison.sets
     if "outcomes.png" in written:
         chart_sets = [name for name in sets if name not in PRESET_SETS]
         bar_chart(results, chart_sets or list(sets), out / "outcomes.png")
     if "videos" in written:
-        video_set = comparison.families[0] if comparison.families else comparison.file_set
-        write_videos(comparison.policies, sets.get(video_set, []), videos, out, sets, video_set or "")
+        videos_written.result()  # its error, if any, is raised here
+        encoder.shutdown()
     contradictions = [
         f"{e['policy']}/{e['set']}/{e['index']}"
         for e in episodes

@@ -1,7 +1,7 @@
 """``arm-nav compare --address``: the episodes as Ray tasks on a cluster, with the local run's results.
 
-Each (policy, set, batch) is one task, a batch being the ``--batch-size`` scenarios the local run steps
-together in one vector env, so every episode runs exactly as it does locally; the planner plans in the
+Each (policy, batch) is one task, a batch being the scenarios the local run steps together
+(:func:`arm_nav_app.compare.batches`), so every episode runs exactly as it does locally; the planner plans in the
 driver, once, and its plans travel with the policies that follow them. A policy whose actions depend on
 what it was asked before (``sequential``: the seeded random policy's stream) runs all its sets in one task,
 in the local order. Every node needs the package installed (the same version) with the ``rllib`` extra.
@@ -12,6 +12,8 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Callable
 from typing import Any
+
+from arm_nav_app.compare import Batch, batches, in_set_order, split_runs
 
 
 def address_problem(address: str) -> str | None:
@@ -49,36 +51,30 @@ def run_on_cluster(
     ray.init(address=comparison.address, log_to_driver=False, configure_logging=False)
     try:
         task = ray.remote(num_cpus=1)(_run_unit)
-        size = comparison.batch_size
-        units: list[tuple[list[tuple[str, str, int]], Any]] = []  # (what each part is, its future)
+        units: list[tuple[str, list[Batch], Any]] = []  # (policy, its batches, their future)
         for policy_name, policy in comparison.policies.items():
             shared = ray.put(policy)
-            parts = [
-                (set_name, scenarios[first : first + size], comparison.env_kwargs.get(set_name), first)
-                for set_name, scenarios in comparison.sets.items()
-                for first in range(0, len(scenarios), size)
-            ]
-            groups = [parts] if getattr(policy, "sequential", False) else [[part] for part in parts]
+            work = batches(comparison)
+            groups = [work] if getattr(policy, "sequential", False) else [[batch] for batch in work]
             for group in groups:
-                future = task.remote(shared, [(chunk, kwargs) for _, chunk, kwargs, _ in group], size)
-                units.append(
-                    ([(policy_name, set_name, len(chunk)) for set_name, chunk, _, _ in group], future)
-                )
-        by_future = {future: index for index, (_, future) in enumerate(units)}
+                work_of = [(batch.scenarios, batch.env_kwargs) for batch in group]
+                units.append((policy_name, group, task.remote(shared, work_of, comparison.batch_size)))
+        by_future = {future: index for index, (_, _, future) in enumerate(units)}
         done: dict[int, Any] = {}
-        pending = [future for _, future in units]
+        pending = [future for _, _, future in units]
         while pending:
             ready, pending = ray.wait(pending, num_returns=1)
             index = by_future[ready[0]]
             done[index] = ray.get(ready[0])
-            progress(sum(count for _, _, count in units[index][0]))
+            progress(sum(len(batch.scenarios) for batch in units[index][1]))
         runs: dict[tuple[str, str], list[Any]] = {}
         nodes: Counter[str] = Counter()
-        for index, (parts, _) in enumerate(units):
+        for index, (policy_name, group, _) in enumerate(units):
             results, node = done[index]
             nodes[node] += 1
-            for (policy_name, set_name, _), part in zip(parts, results, strict=True):
-                runs.setdefault((policy_name, set_name), []).extend(part)
+            for batch, part in zip(group, results, strict=True):
+                split_runs(batch, part, runs, policy_name)
+        runs = in_set_order(comparison, runs)
         placement = {
             "address": comparison.address,
             "nodes_alive": sum(1 for node in ray.nodes() if node.get("Alive")),

@@ -67,14 +67,18 @@ def policy_names_help() -> str:
     )
 
 
-def make_policy(spec: str, env: Any) -> tuple[str, Any]:
+def make_policy(spec: str, env: Any, loaded: dict[Path, Any] | None = None) -> tuple[str, Any]:
     """``(name, policy)`` for a name of :data:`BUILT_IN` or :data:`SHIPPED_MODELS`, a saved SB3 model's
     path, an RLlib checkpoint folder (``arm_nav_train.rllib_ppo``), or any of those followed by ``+filter``
-    (wrapped in :class:`arm_nav_baselines.SafetyFilter`)."""
+    (wrapped in :class:`arm_nav_baselines.SafetyFilter`).
+
+    ``loaded``: SB3 models already loaded, by resolved path; a model found there is shared (its policy
+    keeps no state between calls), one loaded here is added, so ``ppo`` and ``ppo+filter`` load it once.
+    """
     if spec.endswith(FILTER_SUFFIX) and len(spec) > len(FILTER_SUFFIX):
         from arm_nav_baselines import SafetyFilter
 
-        name, policy = make_policy(spec[: -len(FILTER_SUFFIX)], env)
+        name, policy = make_policy(spec[: -len(FILTER_SUFFIX)], env, loaded)
         if isinstance(policy, SafetyFilter):
             raise SystemExit(f"--policy {spec!r}: the policy is already filtered")
         return name + FILTER_SUFFIX, SafetyFilter.from_env(policy, env)
@@ -95,7 +99,10 @@ def make_policy(spec: str, env: Any) -> tuple[str, Any]:
     require("train", f"--policy {spec}")
     from arm_nav_train.policy import load_policy
 
-    policy = load_policy(path)
+    loaded = {} if loaded is None else loaded
+    if path.resolve() not in loaded:
+        loaded[path.resolve()] = load_policy(path)
+    policy = loaded[path.resolve()]
     expected = env.observation_space.shape[-1:]
     if policy.observation_shape != expected:
         raise SystemExit(

@@ -161,7 +161,10 @@ class ArmRenderer:
             if self.clock is not None:
                 self.clock.tick(self.fps)
             return None
-        return np.transpose(np.array(pygame.surfarray.pixels3d(surface)), axes=(1, 0, 2)).copy()
+        # Row-major RGB bytes in one C copy (a third of the time of copying pixels3d's strided view).
+        return np.frombuffer(bytearray(pygame.image.tobytes(surface, "RGB")), dtype=np.uint8).reshape(
+            self.size, self.size, 3
+        )
 
     def _draw_still(self, scenario: Scenario) -> None:
         """The workspace, the obstacles (and their sensing bands), the target and the start, into the layer

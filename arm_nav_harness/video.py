@@ -11,6 +11,10 @@ from gymnasium.error import DependencyNotInstalled
 
 from arm_nav_harness.outputs import write_atomically
 
+ENCODER_PRESET = "veryfast"
+"""x264's speed preset: on these flat-coloured frames about a third faster than its default (``medium``)
+and no larger."""
+
 
 def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: int, force: bool = False) -> Path:
     """Encode ``frames`` (``(H, W, 3)`` uint8, even sizes) as an H.264 mp4 at ``fps``, atomically.
@@ -33,8 +37,9 @@ def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: int, force:
 
     def encode(tmp: Path) -> None:
         writer = imageio_ffmpeg.write_frames(
-            str(tmp), (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p", macro_block_size=1
-        )
+            str(tmp), (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p", macro_block_size=1,
+            output_params=["-preset", ENCODER_PRESET],
+        )  # fmt: skip
         writer.send(None)
         for frame in itertools.chain([first], frames):
             writer.send(np.ascontiguousarray(frame, dtype=np.uint8))

@@ -210,3 +210,51 @@ def test_compare_on_a_cluster_without_ray_names_the_extra_and_creates_nothing(tm
     with pytest.raises(SystemExit, match=r"--address needs the 'rllib' extra \(.*\): ray is not installed"):
         main(["compare", "--address", "auto", "--policy", "lyapunov", "--episodes", "2", "--out", str(out)])
     assert not out.exists()
+
+
+def test_sets_with_the_same_env_arguments_run_in_shared_batches_cut_at_the_batch_size():
+    from arm_nav_app.compare import Comparison, batches
+
+    sets = {"a": ["a0", "a1"], "lifted": ["u0", "u1", "u2"], "b": ["b0", "b1", "b2"], "c": ["c0"]}
+    comparison = Comparison(
+        policies={}, policy_specs=[], sets=sets, env_kwargs={"lifted": {"enforce_assumption_1": False}},
+        families=[], seed=0, scenario_file=None, file_set=None, batch_size=4, progress=False, command="",
+    )  # fmt: skip
+    cut = [(batch.parts, batch.scenarios, batch.env_kwargs) for batch in batches(comparison)]
+    assert cut == [
+        ([("a", 2), ("b", 2)], ["a0", "a1", "b0", "b1"], None),
+        ([("b", 1), ("c", 1)], ["b2", "c0"], None),
+        ([("lifted", 3)], ["u0", "u1", "u2"], {"enforce_assumption_1": False}),
+    ]
+
+
+def test_policies_in_processes_give_the_episodes_of_one_process(tmp_path, monkeypatch):
+    # Above PROCESSES_MIN_EPISODES the policies run side by side in spawned processes (one thread of
+    # numba and torch each); every episode must be the one this process runs, to the last digit, with
+    # the random policy's stream and the filter's interventions among them.
+    import arm_nav_app.compare as compare
+
+    args = ["compare", "--policy", "lyapunov", "--policy", "random", "--policy", "lyapunov+filter"]
+    args += [
+        "--family",
+        "random",
+        "--family",
+        "unassumed",
+        "--episodes",
+        "5",
+        "--videos",
+        "0",
+        "--no-progress",
+    ]
+    monkeypatch.setattr(compare, "POLICY_PROCESSES", 1)
+    main([*args, "--out", str(tmp_path / "one")])
+    monkeypatch.setattr(compare, "POLICY_PROCESSES", 2)
+    monkeypatch.setattr(compare, "PROCESSES_MIN_EPISODES", 1)
+    started = []
+    spawn = compare.multiprocessing.get_context("spawn")
+    monkeypatch.setattr(compare.multiprocessing, "get_context", lambda name: started.append(name) or spawn)
+    main([*args, "--out", str(tmp_path / "two")])
+    assert started == ["spawn"]
+    one, two = ((tmp_path / name / "episodes.csv").read_text() for name in ("one", "two"))
+    assert one == two and len(one.splitlines()) == 1 + 3 * (3 + 5 + 5)
+    assert "lyapunov+filter,unassumed" in one

@@ -274,3 +274,25 @@ def test_a_model_that_reads_normalised_observations_says_so_inside_its_zip(tmp_p
     unmarked.save(alone / "model.zip")
     with pytest.raises(ValueError, match=r"has no readable resolved.normalize entry"):
         load_policy(alone)
+
+
+@pytest.mark.parametrize("name", ["ppo", "ppo-plain"])
+def test_the_direct_deterministic_action_is_sb3s_predict_to_the_bit(name):
+    # load_policy computes a deterministic action from the actor's modules without SB3's distribution
+    # objects; it must be SB3's own number at every batch size, stochastic calls still going through SB3.
+    policy = load_policy(shipped_model(name))
+    env = gym.make_vec("TwoLinkArmObstacles-v0", num_envs=300, vectorization_mode="vector_entry_point")
+    obs, _ = env.reset(seed=5)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        obs, *_ = env.step(rng.uniform(-1.0, 1.0, (300, 2)).astype(np.float32))
+    for rows in (1, 7, 300):
+        expected, _ = policy.model.predict(policy.normalize(obs[:rows]), deterministic=True)
+        np.testing.assert_array_equal(policy.predict(obs[:rows])[0], expected)
+        assert np.abs(expected).max() <= 1.0
+    one, _ = policy.predict(obs[0])
+    assert one.shape == (2,) and np.array_equal(
+        one, policy.model.predict(policy.normalize(obs[0]), deterministic=True)[0]
+    )
+    sampled = [policy.predict(obs[:7], deterministic=False)[0] for _ in range(2)]
+    assert not np.array_equal(*sampled)
