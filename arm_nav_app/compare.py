@@ -9,6 +9,7 @@ import json
 import math
 import multiprocessing
 import os
+import pickle
 import shlex
 import sys
 import time
@@ -196,7 +197,8 @@ def _plan_ceiling(
 
 @dataclasses.dataclass(frozen=True)
 class Batch:
-    """Scenarios one vector env runs together: consecutive sets that share env arguments, in order."""
+    """Scenarios the harness steps together (:func:`arm_nav_harness.evaluation.run_episodes`): consecutive
+    sets that share env arguments, in order."""
 
     parts: list[tuple[str, int]]
     """``(set name, scenarios)`` of each slice, in order."""
@@ -268,6 +270,15 @@ def _expected_cost(policy: Any) -> int:
     return 2 * isinstance(policy, SafetyFilter) + (type(inner).__module__.startswith("arm_nav_train"))
 
 
+def _picklable(policy: Any) -> bool:
+    """Whether ``policy`` can be sent to another process."""
+    try:
+        pickle.dumps(policy)
+    except Exception:  # pickling raises whatever a member's __reduce__ raises
+        return False
+    return True
+
+
 def in_set_order(
     comparison: Comparison, runs: dict[tuple[str, str], list[Any]]
 ) -> dict[tuple[str, str], list[Any]]:
@@ -299,11 +310,17 @@ def _run_policies(
             # longest first (a filter adds its own work to its policy's, a network is the costliest).
             context = multiprocessing.get_context("spawn")  # never fork a process with threads running
             ordered = sorted(comparison.policies.items(), key=lambda named: -_expected_cost(named[1]))
+            # A policy that cannot travel to a process (a model whose zip holds a lambda) runs here meanwhile.
+            staying = [(name, policy) for name, policy in ordered if not _picklable(policy)]
+            kept = {name for name, _ in staying}
             with concurrent.futures.ProcessPoolExecutor(processes, mp_context=context) as pool:
                 futures = [
                     pool.submit(run_policy, policy_name, policy, work, None, single_threaded=True)
                     for policy_name, policy in ordered
+                    if policy_name not in kept
                 ]
+                for policy_name, policy in staying:
+                    runs.update(run_policy(policy_name, policy, work, progress.update))
                 for future in concurrent.futures.as_completed(futures):
                     runs.update(future.result())
                     progress.update(sum(len(batch.scenarios) for batch in work))

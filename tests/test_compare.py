@@ -230,7 +230,7 @@ def test_sets_with_the_same_env_arguments_run_in_shared_batches_cut_at_the_batch
 
 def test_policies_in_processes_give_the_episodes_of_one_process(tmp_path, monkeypatch):
     # Above PROCESSES_MIN_EPISODES the policies run side by side in spawned processes (one thread of
-    # numba and torch each); every episode must be the one this process runs, to the last digit, with
+    # numba and torch each); every episode must be the one a single process runs, to the last digit,
     # the random policy's stream and the filter's interventions among them.
     import arm_nav_app.compare as compare
 
@@ -253,6 +253,10 @@ def test_policies_in_processes_give_the_episodes_of_one_process(tmp_path, monkey
     started = []
     spawn = compare.multiprocessing.get_context("spawn")
     monkeypatch.setattr(compare.multiprocessing, "get_context", lambda name: started.append(name) or spawn)
+    # A policy that cannot be pickled runs in this process meanwhile: here the random one.
+    from arm_nav_harness.evaluation import RandomPolicy
+
+    monkeypatch.setattr(compare, "_picklable", lambda policy: not isinstance(policy, RandomPolicy))
     main([*args, "--out", str(tmp_path / "two")])
     assert started == ["spawn"]
     one, two = ((tmp_path / name / "episodes.csv").read_text() for name in ("one", "two"))
