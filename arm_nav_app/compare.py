@@ -12,6 +12,7 @@ import os
 import pickle
 import shlex
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -313,7 +314,8 @@ def _run_policies(
             # A policy that cannot travel to a process (a model whose zip holds a lambda) runs here meanwhile.
             staying = [(name, policy) for name, policy in ordered if not _picklable(policy)]
             kept = {name for name, _ in staying}
-            with concurrent.futures.ProcessPoolExecutor(processes, mp_context=context) as pool:
+            pool = concurrent.futures.ProcessPoolExecutor(processes, mp_context=context)
+            try:
                 futures = [
                     pool.submit(run_policy, policy_name, policy, work, None, single_threaded=True)
                     for policy_name, policy in ordered
@@ -324,6 +326,8 @@ def _run_policies(
                 for future in concurrent.futures.as_completed(futures):
                     runs.update(future.result())
                     progress.update(sum(len(batch.scenarios) for batch in work))
+            finally:  # after an interrupt or an error, no policy waiting its turn starts
+                pool.shutdown(cancel_futures=True)
         runs = in_set_order(comparison, runs)
     else:
         from arm_nav_app.distributed import run_on_cluster
@@ -382,13 +386,12 @@ def _run_and_write(
     """Plan, run, print the table and write every file of ``written`` into ``out``; the results, and the
     episodes (``policy/set/index``) that succeeded where the planner proved no motion can."""
     from arm_nav_baselines import Planner
-    from arm_nav_baselines.certificate import UNSOLVABLE
-    from arm_nav_harness.outputs import write_text
 
     planner = Planner.from_env(env)
     ceiling, planned = _plan_ceiling(comparison, planner)
     sets = comparison.sets
     video_set = comparison.families[0] if comparison.families else comparison.file_set
+    videos_written, cancel = None, threading.Event()
     if "videos" in written:
         # In a thread while the episodes run: those leave a core mostly idle (their batches' long tails run
         # on one), and the encoder is a process of its own. Its policies are its own (a filter's or the
@@ -399,9 +402,28 @@ def _run_and_write(
                 for name in ("paper-ex2", video_set):
                     if name in planned:
                         share(sets[name], planned[name])
-        video_args = (video_policies, sets.get(video_set, []), videos, out, sets, video_set or "")
+        video_args = (video_policies, sets.get(video_set, []), videos, out, sets, video_set or "", cancel)
         encoder = concurrent.futures.ThreadPoolExecutor(1, "arm-nav-videos")
         videos_written = encoder.submit(write_videos, *video_args)
+    try:
+        return _run_and_write_tables(comparison, planner, ceiling, planned, out, written, videos_written)
+    except BaseException:  # an interrupt too: the thread must be done before the caller removes `out`
+        cancel.set()
+        raise
+    finally:
+        if "videos" in written:
+            encoder.shutdown()
+
+
+def _run_and_write_tables(
+    comparison: Comparison, planner: Any, ceiling: dict[str, Any], planned: dict[str, list[Any]], out: Path,
+    written: list[str], videos_written: Any,
+) -> tuple[dict[str, Any], list[str]]:  # fmt: skip
+    """The episodes, the tables and the chart, then the videos' thread finished; see :func:`_run_and_write`."""
+    from arm_nav_baselines.certificate import UNSOLVABLE
+    from arm_nav_harness.outputs import write_text
+
+    sets = comparison.sets
     results, episodes, placement = _run_policies(comparison, planned)
     table = markdown_table(results, ceiling)
     print(table)
@@ -416,9 +438,8 @@ def _run_and_write(
     if "outcomes.png" in written:
         chart_sets = [name for name in sets if name not in PRESET_SETS]
         bar_chart(results, chart_sets or list(sets), out / "outcomes.png")
-    if "videos" in written:
+    if videos_written is not None:
         videos_written.result()  # its error, if any, is raised here
-        encoder.shutdown()
     contradictions = [
         f"{e['policy']}/{e['set']}/{e['index']}"
         for e in episodes

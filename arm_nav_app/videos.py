@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -18,9 +19,11 @@ def write_videos(
     out: Path,
     sets: dict,
     set_name: str = "random",
+    cancelled: threading.Event | None = None,
 ) -> None:
     """Side-by-side videos of the first two policies on paper-ex2 and the first ``count − 1`` of
-    ``scenarios`` (from the set ``set_name``, which names the files)."""
+    ``scenarios`` (from the set ``set_name``, which names the files). Once ``cancelled`` is set (by a
+    caller whose run was interrupted) it stops at the next episode or frame, leaving no partial file."""
     import gymnasium as gym
 
     from arm_nav_env.rendering import caption_frame
@@ -34,6 +37,7 @@ def write_videos(
     for label, scenario in chosen:
         clips = []
         for name in names:
+            _stop_if(cancelled)
             env = gym.make(
                 "TwoLinkArmObstacles-v0",
                 scenario=scenario,
@@ -47,9 +51,19 @@ def write_videos(
         # Next to each other, captioned, as the encoder reads them; the shorter episode holds its last frame.
         length = max(len(frames) for frames, _ in clips)
         composed = (
-            np.concatenate(
+            _stop_if(cancelled)
+            or np.concatenate(
                 [caption_frame(frames[min(i, len(frames) - 1)], text) for frames, text in clips], axis=1
             )
             for i in range(length)
         )
         write_video(out / f"{label}.mp4", composed, fps=fps, force=True)
+
+
+class VideosCancelled(Exception):
+    """The videos were cancelled (see :func:`write_videos`)."""
+
+
+def _stop_if(cancelled: threading.Event | None) -> None:
+    if cancelled is not None and cancelled.is_set():
+        raise VideosCancelled
