@@ -271,6 +271,17 @@ def _expected_cost(policy: Any) -> int:
     return 2 * isinstance(policy, SafetyFilter) + (type(inner).__module__.startswith("arm_nav_train"))
 
 
+def _stop_workers(pool: concurrent.futures.ProcessPoolExecutor) -> None:
+    """End ``pool``'s processes now, whatever they run (Python 3.14's ``terminate_workers``; before it,
+    the processes the executor keeps)."""
+    terminate = getattr(pool, "terminate_workers", None)
+    if terminate is not None:
+        terminate()
+        return
+    for process in list(getattr(pool, "_processes", {}).values()):
+        process.terminate()
+
+
 def _picklable(policy: Any) -> bool:
     """Whether ``policy`` can be sent to another process."""
     try:
@@ -326,7 +337,10 @@ def _run_policies(
                 for future in concurrent.futures.as_completed(futures):
                     runs.update(future.result())
                     progress.update(sum(len(batch.scenarios) for batch in work))
-            finally:  # after an interrupt or an error, no policy waiting its turn starts
+            except BaseException:  # an interrupt or an error: no policy runs on, none waiting starts
+                _stop_workers(pool)
+                raise
+            finally:
                 pool.shutdown(cancel_futures=True)
         runs = in_set_order(comparison, runs)
     else:
