@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import threading
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +26,6 @@ def write_videos(
     caller whose run was interrupted) it stops at the next episode or frame, leaving no partial file."""
     import gymnasium as gym
 
-    from arm_nav_env.rendering import caption_frame
     from arm_nav_harness.video import write_video
 
     names = list(policies)[:2]
@@ -48,16 +47,19 @@ def write_videos(
             clips.append((episode["frames"], f"{name}: {episode['outcome']}"))
             fps = env.unwrapped.metadata["render_fps"]
             env.close()
-        # Next to each other, captioned, as the encoder reads them; the shorter episode holds its last frame.
-        length = max(len(frames) for frames, _ in clips)
-        composed = (
-            _stop_if(cancelled)
-            or np.concatenate(
-                [caption_frame(frames[min(i, len(frames) - 1)], text) for frames, text in clips], axis=1
-            )
-            for i in range(length)
+        write_video(out / f"{label}.mp4", _composed(clips, cancelled), fps=fps, force=True)
+
+
+def _composed(clips: list[tuple[list[Any], str]], cancelled: threading.Event | None) -> Iterator[np.ndarray]:
+    """The clips' frames next to each other, captioned, made as the encoder reads them; the shorter episode
+    holds its last frame."""
+    from arm_nav_env.rendering import caption_frame
+
+    for i in range(max(len(frames) for frames, _ in clips)):
+        _stop_if(cancelled)
+        yield np.concatenate(
+            [caption_frame(frames[min(i, len(frames) - 1)], text) for frames, text in clips], axis=1
         )
-        write_video(out / f"{label}.mp4", composed, fps=fps, force=True)
 
 
 class VideosCancelled(Exception):
