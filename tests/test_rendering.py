@@ -227,3 +227,21 @@ def test_human_mode_on_a_headless_machine_draws_offscreen_silently_and_without_w
     assert result.returncode == 0, result.stderr
     assert result.stdout.split() == ["offscreen", "0"]
     assert "XDG_RUNTIME_DIR" not in result.stderr and result.stderr == "", result.stderr
+
+
+def test_a_renderer_reused_across_scenarios_draws_each_ones_obstacles():
+    # The still layer (workspace, obstacles, target, start) is drawn once per scenario: an env reset into
+    # another scenario must show that one's, exactly as a fresh env does, and come back to the first.
+    from arm_nav_env import PRESETS
+
+    env = gym.make("TwoLinkArmObstacles-v0", render_mode="rgb_array")
+    frames = {}
+    for name in ("paper-ex1", "paper-ex2", "paper-ex1"):
+        env.reset(seed=0, options={"scenario": PRESETS[name]})
+        frame = env.render()
+        fresh = gym.make("TwoLinkArmObstacles-v0", render_mode="rgb_array", scenario=PRESETS[name])
+        fresh.reset(seed=0)
+        np.testing.assert_array_equal(frame, fresh.render())
+        assert frame.flags.writeable and frame.shape == (600, 600, 3)
+        frames.setdefault(name, frame)
+    assert not np.array_equal(frames["paper-ex1"], frames["paper-ex2"])
