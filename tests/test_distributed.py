@@ -41,9 +41,10 @@ def test_compare_on_two_nodes_gives_the_local_results(two_nodes, tmp_path):
         tmp_path / "local" / "episodes.csv"
     ).read_text()
     placement = cluster["meta"]["cluster"]
-    # 4 batched policies x (3 presets + 3 + 3 batches) + the random policy's one task.
-    assert placement["nodes_alive"] == 2 and placement["tasks"] == 4 * 9 + 1
-    assert len(placement["tasks_per_node"]) == 2 and sum(placement["tasks_per_node"].values()) == 37
+    # The sets share env arguments, so 3 presets + 12 + 12 scenarios run in batches of 4: 7 per policy.
+    # 4 batched policies x 7 tasks + the random policy's one task.
+    assert placement["nodes_alive"] == 2 and placement["tasks"] == 4 * 7 + 1
+    assert len(placement["tasks_per_node"]) == 2 and sum(placement["tasks_per_node"].values()) == 29
     assert "cluster" not in local["meta"]
 
 
