@@ -137,7 +137,7 @@ def _add_compare(commands: Any) -> None:
     )
     c.add_argument(
         "--batch-size", type=_count(1), default=4096,
-        help="envs stepped together: the sets with the same env arguments, one after another (default: 4096)",
+        help="envs stepped together: the sets with the same env arguments, one after another (default: %(default)s)",
     )  # fmt: skip
     c.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     c.add_argument(

@@ -161,10 +161,7 @@ class ArmRenderer:
             if self.clock is not None:
                 self.clock.tick(self.fps)
             return None
-        # Row-major RGB bytes in one C copy (a third of the time of copying pixels3d's strided view).
-        return np.frombuffer(bytearray(pygame.image.tobytes(surface, "RGB")), dtype=np.uint8).reshape(
-            self.size, self.size, 3
-        )
+        return _pixels(surface)
 
     def _draw_still(self, scenario: Scenario) -> None:
         """The workspace, the obstacles (and their sensing bands), the target and the start, into the layer
@@ -212,6 +209,15 @@ class ArmRenderer:
             self.window = None
 
 
+def _pixels(surface: Any) -> np.ndarray:
+    """``surface`` as a new ``(H, W, 3)`` uint8 array: its RGB bytes row by row in one C copy (a third of
+    the time of copying ``pixels3d``'s strided view)."""
+    width, height = surface.get_size()
+    return np.frombuffer(bytearray(pygame.image.tobytes(surface, "RGB")), dtype=np.uint8).reshape(
+        height, width, 3
+    )
+
+
 def caption_frame(frame: np.ndarray, text: str, height: int = 28) -> np.ndarray:
     """``frame`` with a caption bar of ``text`` on top, for side-by-side videos."""
     return np.concatenate([_caption_strip(frame.shape[1], text, height), frame], axis=0)
@@ -226,6 +232,6 @@ def _caption_strip(width: int, text: str, height: int) -> np.ndarray:
     bar.fill((40, 44, 52))
     label = font.render(text, True, (240, 240, 240))
     bar.blit(label, (10, (height - label.get_height()) // 2))
-    strip = np.transpose(np.array(pygame.surfarray.pixels3d(bar)), axes=(1, 0, 2)).copy()
+    strip = _pixels(bar)
     strip.flags.writeable = False
     return strip

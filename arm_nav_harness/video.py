@@ -12,8 +12,8 @@ from gymnasium.error import DependencyNotInstalled
 from arm_nav_harness.outputs import write_atomically
 
 ENCODER_PRESET = "veryfast"
-"""x264's speed preset: on these flat-coloured frames about a third faster than its default (``medium``)
-and no larger."""
+"""x264's speed preset: on these flat-coloured frames about a quarter less encoding time than its default
+(``medium``), and files about a tenth smaller."""
 
 
 def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: int, force: bool = False) -> Path:

@@ -249,6 +249,7 @@ def test_policies_in_processes_give_the_episodes_of_one_process(tmp_path, monkey
     monkeypatch.setattr(compare, "POLICY_PROCESSES", 1)
     main([*args, "--out", str(tmp_path / "one")])
     monkeypatch.setattr(compare, "POLICY_PROCESSES", 2)
+    monkeypatch.setattr(compare.os, "cpu_count", lambda: 2)  # processes on a one-CPU machine too
     monkeypatch.setattr(compare, "PROCESSES_MIN_EPISODES", 1)
     started = []
     spawn = compare.multiprocessing.get_context("spawn")
