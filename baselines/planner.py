@@ -74,6 +74,7 @@ from arm_nav_env.observation import (
 from arm_nav_env.scenario import Scenario
 
 Array = NDArray[np.float64]
+GridScratch = tuple[NDArray[np.int8], Array, NDArray[np.int64], Array, NDArray[np.bool_], NDArray[np.int64]]
 
 UNKNOWN, FREE, BLOCKED = 0, 1, 2
 # The 16 neighbours and, for knight moves, the two cells the segment crosses (else repeats of the target).
@@ -134,13 +135,44 @@ def _end_spares(
 
 
 @njit(cache=True)
+def _grid_scratch(cells: int) -> GridScratch:
+    """The grid search's work arrays for ``cells`` cells, reset: each cell's status, cost from the start,
+    parent, last leg to the target and whether it is done, and the list of the cells classified so far."""
+    return (
+        np.zeros(cells, dtype=np.int8), np.full(cells, np.inf), np.full(cells, -1, dtype=np.int64),
+        np.full(cells, np.inf), np.zeros(cells, dtype=np.bool_), np.empty(cells, dtype=np.int64),
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _reset(scratch: GridScratch, classified: int) -> None:
+    """Reset the first ``classified`` cells of the scratch's list: every other cell is untouched (a search
+    writes only to cells it has classified)."""
+    status, cost, parent, to_target, done, cells = scratch
+    for k in range(classified):
+        cell = cells[k]
+        status[cell], parent[cell], done[cell] = UNKNOWN, -1, False
+        cost[cell] = to_target[cell] = np.inf
+
+
+@njit(cache=True)
+def _grid_cells(h: float, r_high: float) -> int:
+    """Cells of the search's grid at cell width ``h`` for end-effector radii up to ``r_high``."""
+    return (2 * (math.ceil(r_high / h) + 1) + 1) ** 2
+
+
+@njit(cache=True)
 def _plan_kernel(
     start_x: float, start_y: float, target_x: float, target_y: float, table: Array, count: int, h: float,
     margin: float, r_low: float, r_high: float, end_low: float, end_high: float, l1: float, l2: float,
-    floor: float, polish: bool,
+    floor: float, polish: bool, scratch: GridScratch,
 ) -> Array:  # fmt: skip
     """The path's vertices ``(K, 2)`` from the start to the target's centre (:func:`_polished` if ``polish``);
     ``(0, 2)`` if none is found.
+
+    ``scratch`` (:func:`_grid_scratch`) holds the search's arrays, reset, for a grid of at least this one's
+    cells (else the kernel makes its own); it is left reset. Reused from one scenario to the next, it spares
+    each scenario allocating and filling megabytes, which cost more than the search in an open workspace.
 
     ``r_low``/``r_high`` bound the grid's end-effector radius; segments that
     touch the start or the target may use the wider ``end_low``/``end_high``
@@ -162,11 +194,12 @@ def _plan_kernel(
 
     offset = math.ceil(r_high / h) + 1
     n = 2 * offset + 1
-    status = np.zeros(n * n, dtype=np.int8)
-    cost = np.full(n * n, np.inf)
-    parent = np.full(n * n, -1, dtype=np.int64)
-    to_target = np.full(n * n, np.inf)  # the last leg's length where a cell joins the target
-    done = np.zeros(n * n, dtype=np.bool_)
+    if len(scratch[0]) < n * n:
+        scratch = _grid_scratch(n * n)
+    # to_target: the last leg's length where a cell joins the target. Only cells whose status is set are
+    # written at, in any of these arrays: listed as they are classified, they are reset from that list.
+    status, cost, parent, to_target, done, classified_cells = scratch
+    classified = 0
     heap = [(0.0, np.int64(0))]
     heap.pop()
     reach = math.ceil(CONNECT_CELLS)
@@ -182,6 +215,8 @@ def _plan_kernel(
                 node = i * n + j
                 if status[node] == UNKNOWN:
                     status[node] = _cell_status(i, j, offset, h, table, count, margin, r_low, r_high, l1, l2)
+                    classified_cells[classified] = node
+                    classified += 1
                 if status[node] != FREE:
                     continue
                 if end == 0:
@@ -220,6 +255,8 @@ def _plan_kernel(
                     status[cell] = _cell_status(
                         ca, cb, offset, h, table, count, margin, r_low, r_high, l1, l2
                     )
+                    classified_cells[classified] = cell
+                    classified += 1
                 if status[cell] != FREE:
                     blocked = True
                     break
@@ -234,6 +271,7 @@ def _plan_kernel(
                     heap, (cost[neighbour] + norm_scalar(x - target_x, y - target_y), np.int64(neighbour))
                 )
     if best_node < 0:
+        _reset(scratch, classified)
         return np.empty((0, 2))
 
     cells = 0
@@ -248,6 +286,7 @@ def _plan_kernel(
     for k in range(cells, 0, -1):
         points[k, 0], points[k, 1] = (node // n - offset) * h, (node % n - offset) * h
         node = parent[node]
+    _reset(scratch, classified)
 
     # String pulling: from each kept vertex, the farthest later one an exactly checked segment reaches.
     last = cells + 1
@@ -517,11 +556,14 @@ class Planner:
         """
         began = time.perf_counter()
         batch = self._batch(scenarios)
-        kernel = _plan_batch_parallel if threads and len(scenarios) > 1 else _plan_batch
-        paths, sizes, used, seconds = kernel(
+        grid = (
             *batch.rows(), self.resolution, 0 if self.certify else self.refinements, self.margin, *self.radii,
             *batch.end_radii, self.l1, self.l2, self.polish,
         )  # fmt: skip
+        if threads and len(scenarios) > 1:
+            paths, sizes, used, seconds = _plan_batch_parallel(*grid, numba.get_num_threads())
+        else:
+            paths, sizes, used, seconds = _plan_batch(*grid)
         batch.verdicts = [SOLVABLE if size else UNDECIDED for size in sizes]
         batch.paths = [paths[row, : sizes[row]].copy() for row in range(len(scenarios))]
         batch.resolutions, batch.spent = [float(r) for r in used], np.nan_to_num(seconds)
@@ -651,14 +693,14 @@ PATH_CAPACITY = 1024
 def _plan_row(
     tasks: Array, tables: Array, counts: NDArray[np.int64], i: int, h: float, refinements: int, margin: float,
     r_low: float, r_high: float, end_low: float, end_high: float, l1: float, l2: float, polish: bool,
-    paths: Array, sizes: NDArray[np.int64], used: Array,
+    paths: Array, sizes: NDArray[np.int64], used: Array, scratch: GridScratch,
 ) -> None:  # fmt: skip
     step = h
     path = np.empty((0, 2))
     for refinement in range(refinements + 1):
         path = _plan_kernel(
             tasks[i, 0], tasks[i, 1], tasks[i, 2], tasks[i, 3], tables[i : i + 1], counts[i], step, margin,
-            r_low, r_high, end_low, end_high, l1, l2, tasks[i, 4], polish,
+            r_low, r_high, end_low, end_high, l1, l2, tasks[i, 4], polish, scratch,
         )  # fmt: skip
         if len(path) or refinement == refinements:
             break
@@ -676,10 +718,11 @@ def _plan_batch(
     n = len(tasks)
     paths, sizes, used = np.empty((n, PATH_CAPACITY, 2)), np.zeros(n, dtype=np.int64), np.empty(n)
     seconds = np.empty(n)
+    scratch = _grid_scratch(_grid_cells(h, r_high))
     for i in range(n):
         with numba.objmode(began="f8"):
             began = time.perf_counter()
-        _plan_row(tasks, tables, counts, i, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2, polish, paths, sizes, used)  # fmt: skip
+        _plan_row(tasks, tables, counts, i, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2, polish, paths, sizes, used, scratch)  # fmt: skip
         with numba.objmode(spent="f8"):
             spent = time.perf_counter() - began
         seconds[i] = spent
@@ -688,12 +731,16 @@ def _plan_batch(
 
 @njit(cache=True, parallel=True)
 def _plan_batch_parallel(
-    tasks, tables, counts, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2, polish
+    tasks, tables, counts, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2, polish, threads
 ):  # type: ignore[no-untyped-def]
     n = len(tasks)
     paths, sizes, used = np.empty((n, PATH_CAPACITY, 2)), np.zeros(n, dtype=np.int64), np.empty(n)
-    for i in prange(n):
-        _plan_row(tasks, tables, counts, i, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2, polish, paths, sizes, used)  # fmt: skip
+    parts = min(n, threads)
+    # A scratch per part, one part per thread: contiguous rows, as prange gave each thread its rows before.
+    for part in prange(parts):
+        scratch = _grid_scratch(_grid_cells(h, r_high))
+        for i in range(part * n // parts, (part + 1) * n // parts):
+            _plan_row(tasks, tables, counts, i, h, refinements, margin, r_low, r_high, end_low, end_high, l1, l2, polish, paths, sizes, used, scratch)  # fmt: skip
     return paths, sizes, used, np.full(n, np.nan)
 
 
@@ -741,6 +788,8 @@ class PlannerPolicy(BatchedPolicy):
     are cached per scenario; :meth:`share_plans` fills the cache from plans made
     elsewhere (the comparison plans each scenario once for its table).
     """
+
+    follows_plans = True
 
     def __init__(self, planner: Planner, params: EnvParams | None = None) -> None:
         if not isinstance(planner, Planner):

@@ -133,6 +133,29 @@ def test_threaded_and_serial_planning_agree(planner):
         np.testing.assert_array_equal(a.path, b.path)
 
 
+@pytest.mark.parametrize("polish", [True, False])
+def test_a_batch_plans_each_scenario_as_it_is_planned_alone(polish):
+    # The batch's grid search reuses its work arrays from one scenario to the next: after searches that
+    # fail (unassumed scenarios with no way through) and that succeed, each plan is the one made afresh.
+    # (Unpolished, a path shows more of the grid's: polishing pulls nearby grid paths to one.)
+    planner = Planner(l1=L1, l2=L2, singularity_margin=SINGULARITY_MARGIN, polish=polish)
+    unassumed = FAMILIES["unassumed"].draw(
+        np.random.default_rng(4), 10, l1=L1, l2=L2, singularity_margin=0.25
+    )
+    clutter = FAMILIES["clutter"].draw(np.random.default_rng(4), 10, l1=L1, l2=L2, singularity_margin=0.25)
+    scenarios = [scenario for pair in zip(unassumed, clutter, strict=True) for scenario in pair]
+    batch = planner.plan_all(scenarios, threads=False)
+    assert {"solvable", "unsolvable"} <= {plan.verdict for plan in batch}
+    for scenario, planned in zip(scenarios, batch, strict=True):
+        alone = planner.plan(scenario)
+        assert (planned.verdict, planned.length, planned.resolution) == (
+            alone.verdict,
+            alone.length,
+            alone.resolution,
+        )
+        np.testing.assert_array_equal(planned.path, alone.path)
+
+
 def test_the_planner_policy_reaches_every_solvable_target_near_the_optimal_time():
     env = gym.make("TwoLinkArmObstacles-v0")
     policy = PlannerPolicy.from_env(env)
