@@ -789,8 +789,6 @@ class PlannerPolicy(BatchedPolicy):
     elsewhere (the comparison plans each scenario once for its table).
     """
 
-    follows_plans = True
-
     def __init__(self, planner: Planner, params: EnvParams | None = None) -> None:
         if not isinstance(planner, Planner):
             raise ValueError(f"planner must be a Planner, got {type(planner).__name__}")
