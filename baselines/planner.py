@@ -156,9 +156,18 @@ def _reset(scratch: GridScratch, classified: int) -> None:
 
 
 @njit(cache=True)
+def _grid_side(h: float, r_high: float) -> tuple[int, int]:
+    """``(offset, n)`` of the search's ``n × n`` grid at cell width ``h`` for end-effector radii up to
+    ``r_high``: cell ``(i, j)`` is centred at ``((i − offset) h, (j − offset) h)``."""
+    offset = math.ceil(r_high / h) + 1
+    return offset, 2 * offset + 1
+
+
+@njit(cache=True)
 def _grid_cells(h: float, r_high: float) -> int:
-    """Cells of the search's grid at cell width ``h`` for end-effector radii up to ``r_high``."""
-    return (2 * (math.ceil(r_high / h) + 1) + 1) ** 2
+    """Cells of the search's grid (:func:`_grid_side`)."""
+    n = _grid_side(h, r_high)[1]
+    return n * n
 
 
 @njit(cache=True)
@@ -192,8 +201,7 @@ def _plan_kernel(
         path[0, 0], path[0, 1], path[1, 0], path[1, 1] = start_x, start_y, target_x, target_y
         return path
 
-    offset = math.ceil(r_high / h) + 1
-    n = 2 * offset + 1
+    offset, n = _grid_side(h, r_high)
     if len(scratch[0]) < n * n:
         scratch = _grid_scratch(n * n)
     # to_target: the last leg's length where a cell joins the target. Only cells whose status is set are
