@@ -78,6 +78,7 @@ DELEGATED = {
     "train": ("arm_nav_train.ppo", "train PPO"),
     "imitate": ("arm_nav_train.imitate", "behaviour cloning from the planner with DAgger, PPO's first stage"),
     "curve": ("arm_nav_train.curve", "plot a run's checkpoints against timesteps"),
+    "her": ("arm_nav_train.her", "train SAC + HER on the goal env, measured on held-out targets"),
     "zoo": ("arm_nav_train.zoo", "run an rl-zoo3 script with the env registered"),
     "rllib": ("arm_nav_train.rllib_ppo", "train Ray RLlib PPO"),
 }

@@ -25,6 +25,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from arm_nav_env.core import COLLISION, SINGULARITY, SUCCESS, real_number
+from arm_nav_env.core.layout import OBSERVATION_HEAD, OBSERVATION_SLOT, ObservationField
 from arm_nav_env.env import TwoLinkArmObstaclesEnv
 from arm_nav_env.observation import END_EFFECTOR, HEAD_FIELDS, rounding_bound
 from arm_nav_env.scenario import Scenario
@@ -56,6 +57,12 @@ def _entries(info: Any, key: str, default: float, count: int) -> np.ndarray:
     if not all(isinstance(item, dict) for item in items):
         raise ValueError(f"info must be a dict, a sequence of dicts or None, got {type(info).__name__}")
     return np.array([float(item.get(key, default)) for item in items])
+
+
+def goal_free_fields(max_obstacles: int) -> list[ObservationField]:
+    """The declared fields of ``observation``'s entries, in order (a slot's once per slot)."""
+    fields = [field for field in OBSERVATION_HEAD if not field.goal_dependent]
+    return fields + list(OBSERVATION_SLOT) * max_obstacles
 
 
 def goal_observation(obs: np.ndarray) -> dict[str, np.ndarray]:

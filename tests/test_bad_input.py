@@ -2,7 +2,7 @@
 nothing created and nothing lost.
 
 The fuzz runs every command line (``arm-nav compare|rollout|scenarios|reproduce|train``, ``python -m
-arm_nav_train.ppo|arm_nav_train.imitate|arm_nav_train.rllib_ppo|arm_nav_train.curve``) in this process over generated bad values of each of
+arm_nav_train.ppo|arm_nav_train.imitate|arm_nav_train.rllib_ppo|arm_nav_train.curve|arm_nav_train.her``) in this process over generated bad values of each of
 its options: each must exit through ``SystemExit`` (argparse's code 2, or our one-line message), print no
 traceback, and leave the folder it ran in as it was. The other tests take the constructors, the env's
 ``step``/``reset``, the policies, scenario files and output paths one class of bad input at a time.
@@ -95,8 +95,8 @@ def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.Se
 
         return run
 
-    ppo, imitate, rllib_ppo, curve = (
-        entry(f"arm_nav_train.{name}") for name in ("ppo", "imitate", "rllib_ppo", "curve")
+    ppo, imitate, rllib_ppo, curve, her = (
+        entry(f"arm_nav_train.{name}") for name in ("ppo", "imitate", "rllib_ppo", "curve", "her")
     )
     out = str(tmp / "out")
     paths = bad_paths(tmp)
@@ -177,6 +177,22 @@ def _commands(tmp: Path) -> dict[str, tuple[callable, list[str], dict[str, st.Se
                 "--out": paths,
             },
         ),
+        "arm_nav_train.her": (
+            her,
+            ["--out", out, "--total-timesteps", "64"],
+            {
+                "--seed": BAD_TRAINING_SEED,
+                "--total-timesteps": BAD_POSITIVE,
+                "--eval-freq": BAD_POSITIVE,
+                "--eval-episodes": BAD_POSITIVE,
+                "--torch-threads": BAD_POSITIVE,
+                "--hyperparams": bad_hyperparams(tmp),
+                "--env-kwarg": st.one_of(
+                    BAD_ENV_KWARG, st.sampled_from(["failure_penalty=-1", "target_radius=0"])
+                ),
+                "--out": paths,
+            },
+        ),
         "arm_nav_train.imitate": (
             imitate,
             ["--out", out, "--demo-scenarios", "2"],
@@ -228,7 +244,7 @@ def _snapshot(folder: Path) -> set[str]:
 @pytest.mark.parametrize(
     "command",
     ["arm-nav compare", "arm-nav rollout", "arm-nav scenarios", "arm-nav dataset", "arm-nav reproduce", "arm_nav_train.ppo", "arm_nav_train.imitate",
-     "arm_nav_train.rllib_ppo", "arm_nav_train.curve"],
+     "arm_nav_train.rllib_ppo", "arm_nav_train.curve", "arm_nav_train.her"],
 )  # fmt: skip
 def test_every_command_refuses_generated_bad_values_in_one_line_and_creates_nothing(
     command, tmp_path_factory, capsys

@@ -121,34 +121,127 @@ def test_sac_with_her_runs_through_the_sb3_adapter_and_its_env_method():
     np.testing.assert_array_equal(rewards, [0.0, -101.0])
 
 
-def _successes(model, env, seeds):
-    successes = 0
-    for seed in seeds:
-        obs, _ = env.reset(seed=seed)
-        while True:
-            action, _ = model.predict(obs, deterministic=True)
-            obs, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                successes += info["is_success"]
-                break
-    return successes
+def _recipe_file(tmp_path, **changes):
+    """The shipped recipe with ``changes`` to its entry (a dict's keys over the entry's), written to
+    ``tmp_path``; its path."""
+    import yaml
+
+    from arm_nav_train.her import DEFAULT_HYPERPARAMS, ENV_ID
+
+    table = yaml.safe_load(DEFAULT_HYPERPARAMS.read_text(encoding="utf-8"))
+    entry = table[ENV_ID]
+    for key, value in changes.items():
+        entry[key] = {**entry[key], **value} if isinstance(value, dict) else value
+    path = tmp_path / "recipe.yml"
+    path.write_text(yaml.safe_dump(table), encoding="utf-8")
+    return path
+
+
+def _refusal(main, argv):
+    """The one-line message ``main(argv)`` exits with."""
+    import contextlib
+    import io
+
+    with contextlib.redirect_stderr(io.StringIO()) as err, pytest.raises(SystemExit):
+        main(argv)
+    return err.getvalue()
+
+
+def test_a_goal_model_runs_on_flat_observations_as_sb3_normalises_its_dict(tmp_path):
+    """GoalPolicy splits flat observations into the Dict and scales each entry as VecNormalize does."""
+    needs("train")
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from arm_nav_train.policy import GoalPolicy
+
+    kwargs = {"max_episode_steps": 20}
+    venv = VecNormalize(
+        DummyVecEnv([lambda: gym.make("TwoLinkArmObstaclesGoal-v0", **kwargs)]), norm_reward=False
+    )
+    venv.seed(0)
+    model = her_sac(venv, learning_starts=30, batch_size=16)
+    model.learn(60)  # moves the statistics off zero mean, unit variance
+    flat_env = gym.make("TwoLinkArmObstacles-v0")
+    goal_env = gym.make("TwoLinkArmObstaclesGoal-v0")
+    flat = np.stack([flat_env.reset(seed=seed)[0] for seed in range(5)])
+    goals = [goal_env.reset(seed=seed)[0] for seed in range(5)]
+    policy = GoalPolicy(model, venv.obs_rms, venv.clip_obs, venv.epsilon)
+    assert policy.max_obstacles == 8
+    expected = np.stack([model.predict(venv.normalize_obs(goal), deterministic=True)[0] for goal in goals])
+    np.testing.assert_allclose(policy.predict(flat)[0], expected, rtol=0, atol=1e-6)
+    assert not np.allclose(expected, GoalPolicy(model).predict(flat)[0], atol=1e-3)  # the scaling matters
+
+
+def test_her_training_evaluates_before_and_as_it_learns_and_refuses_what_would_fail(
+    tmp_path, one_torch_thread
+):
+    """``arm_nav_train.her`` evaluates before training, every ``--eval-freq`` steps and at the end, keeps the
+    best and the last model, and refuses a ``learning_starts`` before the first episode surely ended (SB3's
+    HER would raise there) and a run folder that is not empty."""
+    needs("train")
+    import csv
+
+    from arm_nav_train import her
+
+    recipe = _recipe_file(tmp_path, learning_starts=50, batch_size=32)
+    assert "learning_starts (50) must be >= the training episodes' max_episode_steps (100)" in _refusal(
+        her.main, ["--hyperparams", str(recipe), "--out", str(tmp_path / "refused")]
+    )
+    out = tmp_path / "run"
+    her.main(["--hyperparams", str(recipe), "--total-timesteps", "300", "--eval-freq", "200",
+              "--eval-episodes", "8", "--env-kwarg", "max_episode_steps=50", "--out", str(out)])  # fmt: skip
+    assert {p.name for p in out.iterdir()} == {"config.json", "evaluations.csv", "model.zip", "best"}
+    with (out / "evaluations.csv").open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [int(row["timesteps"]) for row in rows] == [0, 200, 300]
+    for row in rows:
+        rates = [
+            float(row[f"{name}_rate"])
+            for name in ("success", "collision", "singularity", "stalled", "timeout")
+        ]
+        assert sum(rates) == pytest.approx(1.0)
+    again = ["--hyperparams", str(recipe), "--env-kwarg", "max_episode_steps=50", "--out", str(out)]
+    assert "already exists and is not empty; pass --force" in _refusal(her.main, again)
+
+
+def test_the_her_recipe_is_one_rl_zoo3_reads(tmp_path):
+    """rl-zoo3's ``train`` takes the shipped file as it is (its env kwargs, HER buffer, normalisation)."""
+    needs("train", "zoo")
+    import subprocess
+    import sys
+
+    from arm_nav_train.her import DEFAULT_HYPERPARAMS, ENV_ID
+
+    recipe = _recipe_file(
+        tmp_path, n_timesteps=300, learning_starts=100, env_kwargs={"max_episode_steps": 50}
+    )
+    done = subprocess.run(
+        [sys.executable, "-m", "arm_nav_app.cli", "zoo", "train", "--algo", "sac", "--env", ENV_ID, "-conf",
+         str(recipe), "-f", str(tmp_path / "logs"), "--eval-freq", "-1", "--seed", "0"],
+        capture_output=True, text=True, timeout=600, cwd=tmp_path,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "HerReplayBuffer" in done.stdout and "GoalRelativeExtractor" in done.stdout
+    assert list((tmp_path / "logs" / "sac").glob(f"{ENV_ID}_1/{ENV_ID}.zip"))
+    assert DEFAULT_HYPERPARAMS.is_file()
 
 
 @pytest.mark.slow
-def test_her_learns_to_reach_targets_without_obstacles(one_torch_thread):
-    """SAC + HER, 15,000 steps (8.5 min here) on random scenarios without obstacles, episodes of 200
-    steps: on 50 held-out targets the deterministic policy must succeed at least 5 times more than the
-    same model before training (measured: 0 before, 8 after; more steps would do better)."""
-    import gymnasium as gym
+def test_the_her_recipe_reaches_held_out_targets_without_obstacles(tmp_path, one_torch_thread):
+    """The shipped recipe, trained as ``python -m arm_nav_train.her`` does (RECIPE_MINUTES here): the
+    untrained model reaches almost none of the 200 held-out targets, the trained one RECIPE_SUCCESS."""
+    needs("train")
+    import csv
 
-    kwargs = {"min_random_obstacles": 0, "max_random_obstacles": 0, "max_episode_steps": 200}
-    env = gym.make("TwoLinkArmObstaclesGoal-v0", **kwargs)
-    model = her_sac(env, learning_starts=1000)
-    test_env = gym.make("TwoLinkArmObstaclesGoal-v0", **kwargs)
-    held_out = range(1000, 1050)
-    before = _successes(model, test_env, held_out)
-    model.learn(15_000)
-    assert _successes(model, test_env, held_out) >= before + 5
+    from arm_nav_train import her
+
+    out = tmp_path / "run"
+    her.main(["--out", str(out)])
+    with (out / "evaluations.csv").open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert int(rows[0]["timesteps"]) == 0 and float(rows[0]["success_rate"]) <= 0.05
+    assert float(rows[-1]["success_rate"]) >= 0.9
 
 
 def _drive_to_target(env):
@@ -231,3 +324,39 @@ def test_the_goal_vector_env_is_registered_and_its_reset_step_earns_nothing():
             break
         ended = bool(terminated[0] or truncated[0])
     assert ended
+
+
+def test_the_goal_relative_extractor_computes_the_way_to_each_goal_it_is_given():
+    """Hand-computed: the arm's end-effector at (3, 4) m, the goal at the origin or at the end-effector;
+    entries in metres divided by the 12 m reach, the near-field features exp(−d / 0.25 m)."""
+    needs("train")
+    import gymnasium as gym
+    import torch
+
+    from arm_nav_train.features import GoalRelativeExtractor
+
+    env = gym.make("TwoLinkArmObstaclesGoal-v0")
+    extractor = GoalRelativeExtractor(env.observation_space)
+    goal, _ = env.reset(seed=0)
+    rest = torch.tensor(goal["observation"])[None].repeat(2, 1)
+    names = ["cos_theta1", "sin_theta1", "cos_theta2", "sin_theta2", "end_effector_x", "end_effector_y"]
+    names += ["singularity_distance"]
+    rest[:, : len(names)] = torch.tensor([0.6, 0.8, 1.0, 0.0, 3.0, 4.0, 0.5])
+    observations = {
+        "observation": rest,
+        "achieved_goal": torch.tensor([[3.0, 4.0], [3.0, 4.0]]),
+        "desired_goal": torch.tensor([[0.0, 0.0], [3.0, 4.0]]),
+    }
+    features = extractor(observations)
+    size = rest.shape[1]
+    assert features.shape == (2, size + 11) == (2, extractor.features_dim)
+    np.testing.assert_allclose(features[0, :7], [0.6, 0.8, 1.0, 0.0, 0.25, 4 / 12, 0.5 / 12], rtol=1e-6)
+    tail = [3 / 12, 4 / 12, 0, 0, -3 / 12, -4 / 12, 5 / 12, -0.6, -0.8, np.exp(-20.0), np.exp(-2.0)]
+    np.testing.assert_allclose(features[0, size:], tail, rtol=1e-5, atol=1e-12)
+    # At the goal: a zero vector, direction zero (not NaN), the near-field feature 1.
+    at_goal = features[1, size + 4 :].numpy()
+    np.testing.assert_allclose(at_goal, [0, 0, 0, 0, 0, 1.0, np.exp(-2.0)], atol=1e-7)
+    with pytest.raises(ValueError, match="not 12 \\+ 7 \\* max_obstacles"):
+        GoalRelativeExtractor(
+            gym.spaces.Dict({**env.observation_space.spaces, "observation": gym.spaces.Box(-1, 1, (13,))})
+        )

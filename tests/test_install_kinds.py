@@ -34,6 +34,7 @@ COMMANDS = {
     "train --help": ["-m", "arm_nav_app.cli", "train", "--help"],
     "arm_nav_train.imitate --help": ["-m", "arm_nav_train.imitate", "--help"],
     "arm_nav_train.curve --help": ["-m", "arm_nav_train.curve", "--help"],
+    "her --help": ["-m", "arm_nav_app.cli", "her", "--help"],
     "arm_nav_train.rllib_ppo --help": ["-m", "arm_nav_train.rllib_ppo", "--help"],
 }
 """What a user of each install runs (recipes shortened to a smoke size)."""

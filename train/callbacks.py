@@ -1,4 +1,4 @@
-"""The evaluation callback of PPO training: the deterministic policy on a fixed seeded scenario set."""
+"""The evaluation callback of training (PPO, SAC + HER): the deterministic policy on a fixed seeded scenario set."""
 
 from __future__ import annotations
 
@@ -6,20 +6,21 @@ import csv
 from pathlib import Path
 from typing import Any
 
+from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecNormalize
 
 from arm_nav_harness.evaluation import OUTCOMES, run_episodes, summarize
 from arm_nav_harness.outputs import write_atomically
-from arm_nav_train.policy import NormalizedPolicy
+from arm_nav_train.policy import GoalPolicy, NormalizedPolicy
 
 BEST_MODEL_FILE = "best/model.zip"
 BEST_NORMALIZATION_FILE = "best/vecnormalize.pkl"
 
 
 class SuccessRateCallback(BaseCallback):
-    """Evaluate every ``eval_freq`` timesteps: log the outcome rates, append them to ``evaluations.csv`` and
-    keep the best model (success, then fewer collisions) in ``best/``."""
+    """Evaluate every ``eval_freq`` timesteps (and before training, with ``at_start``): log the outcome rates,
+    append them to ``evaluations.csv`` and keep the best model (success, then fewer collisions) in ``best/``."""
 
     def __init__(
         self,
@@ -29,8 +30,10 @@ class SuccessRateCallback(BaseCallback):
         eval_freq: int,
         out: Path,
         start: int,
+        at_start: bool = False,
     ) -> None:
         super().__init__()
+        self.at_start = at_start
         self.env, self.scenarios, self.env_kwargs, self.eval_freq, self.out = (
             env,
             scenarios,
@@ -42,19 +45,24 @@ class SuccessRateCallback(BaseCallback):
         self.best: tuple[float, float] | None = previous_best(out / "evaluations.csv")
         self.evaluations = 0
 
+    def _on_training_start(self) -> None:
+        if self.at_start and self.num_timesteps == 0:  # the untrained model: a curve's first point
+            self.evaluate()
+            self.model.logger.dump(0)
+
     def _on_step(self) -> bool:
         if self.next_eval is not None and self.num_timesteps >= self.next_eval:
             self.next_eval += self.eval_freq
             self.evaluate()
         return True
 
-    def frozen_policy(self) -> NormalizedPolicy:
-        """The model as it is now, with the normalisation statistics as they are now."""
+    def frozen_policy(self) -> NormalizedPolicy | GoalPolicy:
+        """The model as it is now, with the normalisation statistics as they are now (a goal-env model's
+        Dict statistics by key)."""
         env = self.env
         stats = env.obs_rms if isinstance(env, VecNormalize) and env.norm_obs else None
-        return NormalizedPolicy(
-            self.model, stats, getattr(env, "clip_obs", 10.0), getattr(env, "epsilon", 1e-8)
-        )
+        kind = GoalPolicy if isinstance(self.model.observation_space, spaces.Dict) else NormalizedPolicy
+        return kind(self.model, stats, getattr(env, "clip_obs", 10.0), getattr(env, "epsilon", 1e-8))
 
     def evaluate(self) -> None:
         """One evaluation: log, append a row to ``evaluations.csv``, keep the model if it is the best yet."""

@@ -16,6 +16,7 @@ import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
+from arm_nav_env.goal_env import GOAL_DEPENDENT
 from arm_nav_env.observation import ARM_FIELDS, HEAD_SIZE, SLOT_FIELDS, TASK_FIELDS
 
 _ARM = {name: index for index, name in enumerate(ARM_FIELDS)}
@@ -23,6 +24,8 @@ _TASK = {name: len(ARM_FIELDS) + index for index, name in enumerate(TASK_FIELDS)
 _SLOT = {name: index for index, name in enumerate(SLOT_FIELDS)}
 OBSTACLE_FEATURES = 15
 """Inputs of the per-obstacle network (see :meth:`ObstacleSetExtractor.obstacle_features`)."""
+GOAL_FREE_HEAD = HEAD_SIZE - len(GOAL_DEPENDENT)
+"""Head entries of the goal env's ``observation``."""
 
 
 class ObstacleSetExtractor(BaseFeaturesExtractor):
@@ -105,3 +108,59 @@ class ObstacleSetExtractor(BaseFeaturesExtractor):
         # Embeddings are >= 0 (ReLU), so masking by 0 leaves the max over the present ones (0 if none).
         largest = (embedded * mask).amax(1)
         return torch.cat((self.arm_features(observations), largest, mean), dim=-1)
+
+
+class GoalRelativeExtractor(BaseFeaturesExtractor):
+    """The goal env's Dict observation at fixed scales, plus the goal-relative entries it leaves out.
+
+    The Dict drops the flat observation's vector, distance and direction to the target, since HER
+    relabels ``desired_goal`` alone; computed here from the two goals, they are right for every
+    relabelled goal too. Lengths are divided by the reach, so no statistics travel with a model (train
+    without VecNormalize: a zero vector must mean the goal is reached). Two near-field features,
+    ``exp(−d / near)`` of the distance to the goal and of the singularity distance, give the networks
+    the resolution of a 0.2 m target disk and a 0.25 m singularity margin on a 24 m workspace.
+
+    Args:
+        observation_space: the goal env's.
+        reach: ``l1 + l2``, m.
+        near: length scale of the near-field features, m.
+    """
+
+    def __init__(self, observation_space: gym.spaces.Dict, reach: float = 12.0, near: float = 0.25) -> None:
+        from arm_nav_env.goal_env import goal_free_fields
+
+        size = observation_space["observation"].shape[0]
+        if (size - GOAL_FREE_HEAD) % len(SLOT_FIELDS) or size < GOAL_FREE_HEAD:
+            raise ValueError(
+                f"goal-free observation of {size} entries is not {GOAL_FREE_HEAD} + 7 * max_obstacles"
+            )
+        fields = goal_free_fields((size - GOAL_FREE_HEAD) // len(SLOT_FIELDS))
+        super().__init__(observation_space, size + 11)
+        self.reach, self.near = float(reach), float(near)
+        # Lengths (the layout's unit "m") in units of the reach; derived, so not saved.
+        scale = torch.tensor([self.reach if field.unit == "m" else 1.0 for field in fields])
+        self.register_buffer("scale", scale, persistent=False)
+        self.singularity = [field.name for field in fields].index("singularity_distance")
+
+    def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
+        achieved, desired, rest = (
+            observations["achieved_goal"],
+            observations["desired_goal"],
+            observations["observation"],
+        )
+        to_goal = desired - achieved
+        distance = torch.linalg.vector_norm(to_goal, dim=-1, keepdim=True)
+        singularity = rest[:, self.singularity : self.singularity + 1].clamp_min(0.0)
+        return torch.cat(
+            (
+                rest / self.scale,
+                achieved / self.reach,
+                desired / self.reach,
+                to_goal / self.reach,
+                distance / self.reach,
+                to_goal / distance.clamp_min(1e-6),
+                torch.exp(-distance / self.near),
+                torch.exp(-singularity / self.near),
+            ),
+            dim=-1,
+        )

@@ -1,4 +1,4 @@
-"""Loading a trained PPO model with its observation normalisation, as a plain ``predict`` policy."""
+"""Loading a trained model with its observation normalisation, as a plain ``predict`` policy of flat observations."""
 
 from __future__ import annotations
 
@@ -61,6 +61,48 @@ class NormalizedPolicy(BatchedPolicy):
         """The model's actions for raw observations ``(N, D)``, normalised as in training."""
         if deterministic and state is None and _has_mean_action(self.model):
             return _mean_action(self.model.policy, self.normalize(batch)), None
+        return self.model.predict(self.normalize(batch), state, episode_start, deterministic)
+
+
+class GoalPolicy(BatchedPolicy):
+    """A model trained on the goal env's Dict observation (SAC + HER), as a policy of flat observations.
+
+    ``predict`` splits raw flat observations into the goal env's Dict (:func:`arm_nav_env.goal_env.goal_observation`),
+    normalises the entries VecNormalize normalised in training with its statistics (``obs_rms``: a dict by
+    key, or ``None``), then asks the model, so the harness and ``arm-nav compare`` run it like any other policy.
+    """
+
+    checked_as = "this goal-env model"
+
+    def __init__(
+        self, model: Any, obs_rms: dict[str, Any] | None = None, clip_obs: float = 10.0, epsilon: float = 1e-8
+    ) -> None:
+        from arm_nav_env.goal_env import GOAL_DEPENDENT
+        from arm_nav_env.observation import HEAD_SIZE, SLOT_FIELDS
+
+        self.model = model
+        self.obs_rms = obs_rms
+        self.clip_obs = clip_obs
+        self.epsilon = epsilon
+        goal_free = model.observation_space["observation"].shape[0]
+        self.max_obstacles = (goal_free + len(GOAL_DEPENDENT) - HEAD_SIZE) // len(SLOT_FIELDS)
+
+    def normalize(self, batch: np.ndarray) -> dict[str, np.ndarray]:
+        """The Dict observation of flat observations ``(N, D)``, as the network saw it in training."""
+        from arm_nav_env.goal_env import goal_observation
+
+        goal = goal_observation(np.asarray(batch, dtype=np.float32))
+        if self.obs_rms is None:
+            return goal
+        for key, stats in self.obs_rms.items():  # VecNormalize's norm_obs_keys: maybe not all of them
+            scaled = (goal[key] - stats.mean) / np.sqrt(stats.var + self.epsilon)
+            goal[key] = np.clip(scaled, -self.clip_obs, self.clip_obs).astype(np.float32)
+        return goal
+
+    def predict_batch(
+        self, batch: np.ndarray, state: Any, episode_start: np.ndarray | None, deterministic: bool
+    ) -> tuple[np.ndarray, Any]:
+        """The model's actions for raw flat observations ``(N, D)``."""
         return self.model.predict(self.normalize(batch), state, episode_start, deterministic)
 
 

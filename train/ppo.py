@@ -119,7 +119,8 @@ def _problem(args: Args) -> str | None:
 
 
 def load_hyperparams(path: Path, env_id: str) -> dict[str, Any]:
-    """The zoo-format entry for ``env_id``: ``policy_kwargs`` and ``normalize`` strings become dicts."""
+    """The zoo-format entry for ``env_id``: ``policy_kwargs``, ``normalize`` and ``replay_buffer_kwargs``
+    strings become dicts, ``replay_buffer_class: HerReplayBuffer`` SB3's class, ``lin_`` values schedules."""
     import yaml
 
     with path.open(encoding="utf-8") as handle:
@@ -129,13 +130,19 @@ def load_hyperparams(path: Path, env_id: str) -> dict[str, Any]:
     params = dict(table[env_id])
     import torch.nn as nn
 
-    from arm_nav_train.features import ObstacleSetExtractor
+    from arm_nav_train import features
+    from arm_nav_train.zoo import HYPERPARAMETER_NAMES
 
-    namespace = {"__builtins__": {}, "dict": dict, "nn": nn, "ObstacleSetExtractor": ObstacleSetExtractor}
-    for key in ("policy_kwargs", "normalize"):
+    namespace = {"__builtins__": {}, "dict": dict, "nn": nn}
+    namespace.update({name: getattr(features, name) for name in HYPERPARAMETER_NAMES})
+    for key in ("policy_kwargs", "normalize", "replay_buffer_kwargs"):
         if isinstance(params.get(key), str):
-            # The zoo's convention; only dict(), nn.* and our extractor are in scope.
+            # The zoo's convention; only dict(), nn.* and our extractors are in scope.
             params[key] = eval(params[key], namespace)
+    if params.get("replay_buffer_class") == "HerReplayBuffer":  # the one class name the zoo resolves
+        from stable_baselines3 import HerReplayBuffer
+
+        params["replay_buffer_class"] = HerReplayBuffer
     for key in ("learning_rate", "clip_range"):
         value = params.get(key)
         if isinstance(value, str) and value.startswith("lin_"):

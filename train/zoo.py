@@ -3,7 +3,8 @@
 rl-zoo3's ``record_video`` has no ``--gym-packages`` option and looks the
 env id up in its own table (a prefixed ``arm_nav_env:...`` id raises
 ``KeyError``), so it cannot import the package. This runs any of its scripts
-(``record_video``, ``enjoy``, ``train``) after importing ``arm_nav_env``::
+(``record_video``, ``enjoy``, ``train``) after importing ``arm_nav_env``, with the features extractors
+that our hyperparameter files name in scope of zoo's ``policy_kwargs`` evaluation::
 
     arm-nav zoo record_video --algo ppo --env TwoLinkArmObstacles-v0 -f train/models --exp-id 2 -n 500
 """
@@ -14,6 +15,8 @@ import runpy
 import sys
 
 SCRIPTS = ("record_video", "enjoy", "train")
+HYPERPARAMETER_NAMES = ("ObstacleSetExtractor", "GoalRelativeExtractor")
+"""The features extractors (``arm_nav_train.features``) that our hyperparameter files' ``policy_kwargs`` may name."""
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m arm_nav_train.zoo") -> None:
@@ -25,8 +28,14 @@ def main(argv: list[str] | None = None, prog: str = "python -m arm_nav_train.zoo
         return
     if not argv or argv[0] not in SCRIPTS:
         raise SystemExit(usage)
-    import arm_nav_env  # noqa: F401  (registers TwoLinkArmObstacles-v0)
+    import rl_zoo3.exp_manager
 
+    import arm_nav_env  # noqa: F401  (registers TwoLinkArmObstacles-v0)
+    from arm_nav_train import features
+
+    # zoo evaluates a file's policy_kwargs in its own module: our files name our extractors there.
+    for name in HYPERPARAMETER_NAMES:
+        setattr(rl_zoo3.exp_manager, name, getattr(features, name))
     sys.argv = [f"rl_zoo3.{argv[0]}", *argv[1:]]
     runpy.run_module(f"rl_zoo3.{argv[0]}", run_name="__main__", alter_sys=True)
 

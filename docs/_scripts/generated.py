@@ -289,6 +289,36 @@ def constants_table() -> str:
     return "\n".join(lines)
 
 
+HER_RUNS = {"obstacle-free": "her/obstacle-free", "random": "her/random"}
+"""The SAC + HER runs the docs show, by what they trained on: their ``evaluations.csv`` folders under docs/."""
+
+
+def her_table() -> str:
+    """Success and failures on each run's held-out set against timesteps, from its ``evaluations.csv``."""
+    import csv
+
+    runs = {}
+    for name, folder in HER_RUNS.items():
+        with (ROOT / "docs" / folder / "evaluations.csv").open(newline="", encoding="utf-8") as handle:
+            runs[name] = {int(row["timesteps"]): row for row in csv.DictReader(handle)}
+    header = "| timesteps | " + " | ".join(
+        f"{name}: success % | {name}: collision + singularity %" for name in runs
+    )
+    lines = [header + " |", "|---:|" + "---:|---:|" * len(runs)]
+    for steps in sorted(set().union(*runs.values())):
+        cells = []
+        for rows in runs.values():
+            row = rows.get(steps)
+            failed = None if row is None else float(row["collision_rate"]) + float(row["singularity_rate"])
+            cells += (
+                ["—", "—"]
+                if row is None
+                else [f"{100 * float(row['success_rate']):.1f}", f"{100 * failed:.1f}"]
+            )
+        lines.append(f"| {steps:,} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 # ---- where each block goes ------------------------------------------------------------------------------
 
 BLOCKS: dict[tuple[str, str], Callable[[], str]] = {
@@ -311,6 +341,7 @@ BLOCKS: dict[tuple[str, str], Callable[[], str]] = {
     ),
     ("docs/design.md", "layout"): layout_table,
     ("docs/baselines.md", "joint-stage-constants"): constants_table,
+    ("docs/integrations.md", "her-curve"): her_table,
 }
 """``(file, block name)`` -> the function that writes the block."""
 
