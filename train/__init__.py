@@ -1,1 +1,1 @@
-"""PPO training on ``TwoLinkArmObstacles-v0`` and loading of trained policies (the ``train`` extra)."""
+"""Training (PPO, imitation, SAC + HER on the goal env) and loading of trained policies (the ``train`` extra)."""
