@@ -13,6 +13,7 @@ best model to ``best/``, the last to ``model.zip``::
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -145,7 +146,7 @@ def train(args: Args) -> Path:
     from arm_nav_harness.outputs import prepare_output_dir, write_text
     from arm_nav_train.callbacks import SuccessRateCallback
     from arm_nav_train.policy import mark_normalization
-    from arm_nav_train.ppo import _save_final, _versions, eval_scenarios, normalize_options
+    from arm_nav_train.ppo import eval_scenarios, normalize_options, package_versions, save_final
 
     params, env_kwargs, total = recipe(args)
     normalize = normalize_options(params.pop("normalize", False))
@@ -165,10 +166,8 @@ def train(args: Args) -> Path:
             "normalize": normalize,
             "policy": policy,
         },
-        "versions": _versions(),
+        "versions": package_versions(),
     }
-    import json
-
     write_text(out / "config.json", json.dumps(config, indent=2, default=str) + "\n", force=True)
     evaluation_kwargs = {k: v for k, v in env_kwargs.items() if k not in TRAINING_ONLY}
     scenarios = eval_scenarios(args.eval_episodes, evaluation_kwargs)
@@ -176,7 +175,7 @@ def train(args: Args) -> Path:
     model.learn(total, callback=evaluation, progress_bar=args.progress_bar)
     if model.num_timesteps % args.eval_freq:
         evaluation.evaluate()
-    return _save_final(out, model, env)
+    return save_final(out, model, env)
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m arm_nav_train.her") -> None:

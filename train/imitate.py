@@ -391,7 +391,7 @@ def _write_run_record(args: Args, out: Path, env_kwargs: dict[str, Any], normali
     import torch
 
     from arm_nav_harness.outputs import write_text
-    from arm_nav_train.ppo import _versions
+    from arm_nav_train.ppo import package_versions
 
     config = {
         "args": {**asdict(args), "out": str(args.out), "hyperparams": str(args.hyperparams)},
@@ -401,7 +401,7 @@ def _write_run_record(args: Args, out: Path, env_kwargs: dict[str, Any], normali
             "held_out": list(HELD_OUT),
             "torch_threads": torch.get_num_threads(),
         },
-        "versions": _versions(),
+        "versions": package_versions(),
     }
     write_text(out / "config.json", json.dumps(config, indent=2, default=str) + "\n", force=True)
     write_text(out / "command.txt", shlex.join([sys.executable, "-m", "arm_nav_train.imitate", *sys.argv[1:]]) + "\n",

@@ -221,7 +221,7 @@ def train(args: Args) -> Path:
         config["hyperparams_entry"] = f"from the checkpoint {args.resume}"
     _write_run_record(out, config)
     _learn(args, model, env, n_envs=n_envs, total=total, out=out)
-    return _save_final(out, model, env)
+    return save_final(out, model, env)
 
 
 def _run_config(
@@ -247,7 +247,7 @@ def _run_config(
             **{k: v for k, v in params.items() if k not in ("policy_kwargs", "learning_rate", "clip_range")},
         },
         "hyperparams_entry": yaml.safe_load(args.hyperparams.read_text(encoding="utf-8"))[args.env_id],
-        "versions": _versions(),
+        "versions": package_versions(),
     }
 
 
@@ -342,7 +342,7 @@ def _learn(args: Args, model: Any, env: Any, *, n_envs: int, total: int, out: Pa
         model.logger.dump(model.num_timesteps)
 
 
-def _save_final(out: Path, model: Any, env: Any) -> Path:
+def save_final(out: Path, model: Any, env: Any) -> Path:
     """Write the model (and its statistics) atomically; the model's path."""
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -357,7 +357,8 @@ def _save_final(out: Path, model: Any, env: Any) -> Path:
     return out / MODEL_FILE
 
 
-def _versions() -> dict[str, str]:
+def package_versions() -> dict[str, str]:
+    """The versions of the packages a trained result depends on, for a run's ``config.json``."""
     from importlib.metadata import version
 
     return {
