@@ -71,19 +71,18 @@ def _problem(args: Args) -> str | None:
         env_kwargs_problem,
         first_problem,
         hyperparams_problem,
+        minimum_problem,
         output_problem,
         seed_problem,
     )
 
-    for name, value, minimum in (
-        ("--total-timesteps", args.total_timesteps, 1),
-        ("--eval-freq", args.eval_freq, 1),
-        ("--eval-episodes", args.eval_episodes, 1),
-        ("--torch-threads", args.torch_threads, 1),
-    ):
-        if value is not None and value < minimum:
-            return f"{name} must be >= {minimum}, got {value}"
     return first_problem(
+        lambda: minimum_problem(
+            ("--total-timesteps", args.total_timesteps, 1),
+            ("--eval-freq", args.eval_freq, 1),
+            ("--eval-episodes", args.eval_episodes, 1),
+            ("--torch-threads", args.torch_threads, 1),
+        ),
         lambda: seed_problem(args.seed),
         lambda: hyperparams_problem(args.hyperparams, ENV_ID),
         lambda: env_kwargs_problem(args.env_kwargs, TRAINING_ONLY[1:]),

@@ -227,6 +227,15 @@ def checkpoint_problem(path: Path) -> str | None:
     return None
 
 
+def minimum_problem(*checks: tuple[str, int | None, int]) -> str | None:
+    """The refusal of the first ``(flag, value, minimum)`` whose value (``None``: not given) is below its
+    minimum."""
+    for flag, value, minimum in checks:
+        if value is not None and value < minimum:
+            return f"{flag} must be >= {minimum}, got {value}"
+    return None
+
+
 def first_problem(*problems: Callable[[], str | None]) -> str | None:
     """The first message of ``problems`` (each run only if those before it found nothing)."""
     for problem in problems:

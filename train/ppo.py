@@ -92,20 +92,21 @@ def _problem(args: Args) -> str | None:
         env_kwargs_problem,
         first_problem,
         hyperparams_problem,
+        minimum_problem,
         output_problem,
         seed_problem,
     )
 
-    for name, value, minimum in (
+    problem = minimum_problem(
         ("--n-envs", args.n_envs, 1),
         ("--total-timesteps", args.total_timesteps, 1),
         ("--eval-freq", args.eval_freq, 1),
         ("--eval-episodes", args.eval_episodes, 1),
         ("--checkpoint-freq", args.checkpoint_freq, 0),
         ("--torch-threads", args.torch_threads, 0),
-    ):
-        if value is not None and value < minimum:
-            return f"{name} must be >= {minimum}, got {value}"
+    )
+    if problem:
+        return problem
     if args.env_id != ENV_IDS[0]:
         return f"--env-id must be {ENV_IDS[0]} (this command trains the arm env; the id keys the hyperparameters), got {args.env_id!r}"
     return first_problem(
