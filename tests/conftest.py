@@ -16,7 +16,11 @@ settings.load_profile("interpreted" if os.environ.get("NUMBA_DISABLE_JIT") == "1
 
 @pytest.fixture
 def one_torch_thread():
-    """Training results depend on torch's thread count; pin it for the test, then restore it."""
+    """Training results depend on torch's thread count; pin it for the test, then restore it (skipped,
+    naming the extra, where torch is not installed)."""
+    from extras import needs
+
+    needs("train")
     import torch
 
     threads = torch.get_num_threads()
