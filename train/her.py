@@ -20,9 +20,12 @@ from typing import Any
 
 DEFAULT_HYPERPARAMS = Path(__file__).with_name("hyperparams") / "sac-her.yml"
 ENV_ID = "TwoLinkArmObstaclesGoal-v0"
-TRAINING_ONLY = ("max_episode_steps", "failure_penalty", "target_radius")
-"""Keys of the recipe's ``env_kwargs`` that shape training alone: evaluation keeps the env's own time limit,
-and the last two are the goal env's reward's (:class:`arm_nav_env.goal_env.TwoLinkArmObstaclesGoalEnv`)."""
+GOAL_REWARD_KEYS = ("failure_penalty", "target_radius")
+"""Env arguments of the goal env's reward (:class:`arm_nav_env.goal_env.TwoLinkArmObstaclesGoalEnv`), not of
+:class:`arm_nav_env.EnvParams`."""
+TRAINING_ONLY = ("max_episode_steps", *GOAL_REWARD_KEYS)
+"""Keys of the recipe's ``env_kwargs`` that shape training alone: evaluation keeps the env's own time limit
+and runs the flat env."""
 
 
 @dataclass
@@ -85,7 +88,7 @@ def _problem(args: Args) -> str | None:
         ),
         lambda: seed_problem(args.seed),
         lambda: hyperparams_problem(args.hyperparams, ENV_ID),
-        lambda: env_kwargs_problem(args.env_kwargs, TRAINING_ONLY[1:]),
+        lambda: env_kwargs_problem(args.env_kwargs, GOAL_REWARD_KEYS),
         lambda: _goal_reward_problem(args.env_kwargs),
         lambda: _learning_starts_problem(args),
         lambda: output_problem(args.out, args.force),
@@ -116,7 +119,7 @@ def _goal_reward_problem(env_kwargs: dict[str, Any]) -> str | None:
     from arm_nav_env.goal_env import TwoLinkArmObstaclesGoalEnv
 
     try:
-        TwoLinkArmObstaclesGoalEnv(**{key: env_kwargs[key] for key in TRAINING_ONLY[1:] if key in env_kwargs})
+        TwoLinkArmObstaclesGoalEnv(**{key: env_kwargs[key] for key in GOAL_REWARD_KEYS if key in env_kwargs})
     except (TypeError, ValueError) as error:
         return f"--env-kwarg: {error}"
     return None
