@@ -31,6 +31,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from arm_nav_env.compiled import INLINED
 from arm_nav_env.geometry import (
     annulus_exit_time_scalar,
     link_gaps_scalar,
@@ -56,7 +57,7 @@ MAX_ADVANCES = 100_000_000
 """Guards against a bug, never reached: advancement steps are at least ``tolerance / V`` long."""
 
 
-@njit(cache=True)
+@njit(**INLINED)
 def arm_clearance_scalar(
     cos_theta1: float, sin_theta1: float, x: float, y: float, obstacles: Array, row: int, first: int, count: int,
     l1: float, l2: float,
@@ -80,7 +81,7 @@ def arm_clearance_scalar(
     return smallest
 
 
-@njit(cache=True)
+@njit(**INLINED)
 def link_speed_bound_scalar(
     x: float, y: float, u1: float, u2: float, t_from: float, t_to: float, l1: float, l2: float
 ) -> float:
@@ -91,7 +92,7 @@ def link_speed_bound_scalar(
     return norm_scalar(u1, u2) / max(sin_low, 1e-12)
 
 
-@njit(cache=True)
+@njit(**INLINED)
 def step_speed_bound_scalar(
     x: float, y: float, u1: float, u2: float, t_end: float, l1: float, l2: float, sin_floor: float
 ) -> float:
@@ -110,7 +111,7 @@ def step_speed_bound_scalar(
     return speed / max(sin_low, sin_floor)
 
 
-@njit(cache=True)
+@njit(**INLINED)
 def safe_advance_scalar(
     x: float, y: float, u1: float, u2: float, t: float, gap: float, t_end: float, l1: float, l2: float
 ) -> float:
@@ -125,7 +126,7 @@ def safe_advance_scalar(
     return t + gap / link_speed_bound_scalar(x, y, u1, u2, t, window_end, l1, l2)
 
 
-@njit(cache=True)  # shared by every kernel, compiled once
+@njit(**INLINED)  # shared by every kernel, compiled once
 def first_contact_time_scalar(
     theta1: float,
     x: float,

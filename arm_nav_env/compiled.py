@@ -47,6 +47,14 @@ if _fallback is not None:
     numba.config.CACHE_DIR = _fallback
 
 
+INLINED: dict[str, Any] = {"cache": True, "forceinline": True, "_nrt": False}
+"""``numba.njit`` options of a scalar function that compiled kernels call per row: typed and compiled once
+(numba's ``inline="always"`` would type it again at every call site), then inlined by LLVM into each caller
+(``forceinline``), with its array arguments left unreference-counted (``_nrt=False``: such a function must
+not allocate). A call that is not inlined costs more than most of these functions' arithmetic: each array
+argument is reference-counted atomically, and a step's row made a dozen such calls."""
+
+
 def lazy_vectorize(signatures: list[str], **options: Any) -> Callable[[Callable[..., Any]], Any]:
     """``numba.vectorize(signatures, **options)`` compiled at the first call, not at import: a program that
     never broadcasts a function pays nothing for it (with an empty cache, compiling every ufunc at import

@@ -15,11 +15,11 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from arm_nav_env.compiled import lazy_guvectorize, lazy_vectorize
+from arm_nav_env.compiled import INLINED, lazy_guvectorize, lazy_vectorize
 
 Array = NDArray[np.float64]
 
-_SCALAR = {"cache": True}
+_SCALAR = INLINED
 _LEAF = {"cache": True, "inline": "always"}
 """Tiny helpers are inlined where they are called: compiling each on its own costs more at a cold start."""
 _UFUNC = {"cache": True}

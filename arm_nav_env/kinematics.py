@@ -19,13 +19,13 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from arm_nav_env.compiled import lazy_guvectorize
+from arm_nav_env.compiled import INLINED, lazy_guvectorize
 
 Array = NDArray[np.float64]
 
 TWO_PI = 2.0 * math.pi
 
-_SCALAR = {"cache": True}
+_SCALAR = INLINED
 _LEAF = {"cache": True, "inline": "always"}
 """Tiny helpers are inlined where they are called: compiling each on its own costs more at a cold start."""
 

@@ -18,7 +18,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from arm_nav_env.collision import CONTACT_TOLERANCE, first_contact_time_scalar
-from arm_nav_env.compiled import row_kernel
+from arm_nav_env.compiled import INLINED, row_kernel
 from arm_nav_env.core.layout import (
     ARM,
     ARM_SLOT,
@@ -54,7 +54,7 @@ HEAD_SIZE, SLOT_SIZE = OBSERVATION_HEAD.size, OBSERVATION_SLOT.size
 REWARD_ROWS_SIZE, INFO_SIZE = REWARD_ROWS.size, INFO.size
 
 
-@njit(cache=True)
+@njit(**INLINED)
 def measure_pose_row(
     elbow_x: float, elbow_y: float, x: float, y: float, table: Array, i: int, l1: float, l2: float, out: Array,
     row: int,
@@ -79,7 +79,7 @@ def measure_pose_row(
     return smallest
 
 
-@njit(cache=True)
+@njit(**INLINED)
 def reward_row(
     constants: Array, action_norm_squared: float, previous_distance: float, distance: float, clearance: float,
     reached: bool, collided: bool, singular: bool, rewards: Array, i: int,
@@ -103,7 +103,7 @@ def reward_row(
     return total
 
 
-@njit(cache=True)
+@njit(**INLINED)
 def transition_row(
     constants: Array, table: Array, arm: Array, a1: float, a2: float, out: Array, rewards: Array, i: int
 ) -> tuple[bool, float, float, float, float]:
@@ -165,7 +165,7 @@ def transition_row(
     return True, cos1, sin1, cos2, sin2
 
 
-@njit(cache=True)
+@njit(**INLINED)
 def observation_fill(
     constants: Array, table: Array, arm: Array, i: int, obs: Array, row: int, cos1: float, sin1: float,
     cos2: float, sin2: float,
@@ -205,7 +205,7 @@ def observation_fill(
         obs[row, base + OBS_SLOT.away_y] = arm[i, slot + A_SLOT.away_y] if present else 0.0
 
 
-@njit(cache=True)
+@njit(**INLINED)
 def info_fill(constants: Array, arm: Array, i: int, sin2: float, out: Array, column: int) -> None:
     """Write the :data:`~arm_nav_env.core.layout.INFO` entries of ``arm[i]`` (whose ``sin θ2`` is ``sin2``)
     into ``out[:, column]``."""
@@ -223,7 +223,7 @@ def info_fill(constants: Array, arm: Array, i: int, sin2: float, out: Array, col
     out[INFO_AT.episode_return, column] = arm[i, A.episode_return]
 
 
-@njit(cache=True)
+@njit(**INLINED)
 def pose_trigonometry(constants: Array, arm: Array, i: int) -> tuple[float, float, float, float]:
     """``cos θ1, sin θ1, cos θ2, sin θ2`` of ``arm[i]``'s pose as every kernel computes them."""
     _, _, cos1, sin1, cos2, sin2 = pose_scalar(
