@@ -60,9 +60,10 @@ MAX_ADVANCES = 100_000_000
 @njit(**INLINED)
 def arm_clearance_scalar(
     cos_theta1: float, sin_theta1: float, x: float, y: float, obstacles: Array, row: int, first: int, count: int,
-    l1: float, l2: float,
+    grow: float, l1: float, l2: float,
 ) -> float:  # fmt: skip
-    """Smallest clearance of either link to ``count`` obstacles ``(ox, oy, r)`` packed in a table's row.
+    """Smallest clearance of either link to ``count`` obstacles ``(ox, oy, r)`` packed in a table's row, each
+    grown by ``grow`` m (0: as they are).
 
     The arm's end-effector is at ``(x, y)`` and its elbow at ``l1 (cos θ1, sin θ1)``.
     Obstacle k is ``obstacles[row, first + 3k : first + 3k + 3]`` (indexing a
@@ -74,8 +75,8 @@ def arm_clearance_scalar(
     for k in range(count):
         column = first + 3 * k
         link1, link2, _, _ = link_gaps_scalar(
-            elbow_x, elbow_y, x, y, obstacles[row, column], obstacles[row, column + 1], obstacles[row, column + 2],
-            l1, l2,
+            elbow_x, elbow_y, x, y, obstacles[row, column], obstacles[row, column + 1],
+            obstacles[row, column + 2] + grow, l1, l2,
         )  # fmt: skip
         smallest = min(smallest, link1, link2)
     return smallest
@@ -139,6 +140,7 @@ def first_contact_time_scalar(
     row: int,
     first: int,
     count: int,
+    grow: float,
     l1: float,
     l2: float,
     sin_floor: float,
@@ -147,7 +149,7 @@ def first_contact_time_scalar(
 
     ``(θ1, x, y)`` is the arm's pose at ``t = 0``, with smallest clearance
     ``clearance`` to the ``count`` obstacles of ``obstacles``' row ``row`` (packed
-    from column ``first`` as in :func:`arm_clearance_scalar`); it holds the
+    from column ``first`` as in :func:`arm_clearance_scalar`, each grown by ``grow``); it holds the
     end-effector velocity ``u``. A contact exactly at ``t_end`` is left to the
     caller. ``sin_floor`` is the smallest ``|sin θ2|`` the step can reach (the
     singularity margin over ``l2``): with it a cheap bound first settles the
@@ -169,13 +171,13 @@ def first_contact_time_scalar(
         if t >= t_end:
             return math.inf
         _, _, pose_x, pose_y, cos1, sin1, _, _ = exact_flow_pose_scalar(theta1, x, y, u1, u2, t, l1, l2)
-        gap = arm_clearance_scalar(cos1, sin1, pose_x, pose_y, obstacles, row, first, count, l1, l2)
+        gap = arm_clearance_scalar(cos1, sin1, pose_x, pose_y, obstacles, row, first, count, grow, l1, l2)
         if gap <= CONTACT_TOLERANCE or (advances >= GRAZE_ADVANCES and gap <= GRAZE_TOLERANCE):
             return t
     raise RuntimeError("conservative advancement did not converge")  # pragma: no cover
 
 
-@njit(cache=True)
+@njit(**INLINED)
 def sweep_is_clear_scalar(
     x: float, y: float, u1: float, u2: float, t_end: float, obstacles: Array, row: int, first: int, count: int,
     margin: float, r_low: float, r_high: float, l1: float, l2: float,
@@ -193,22 +195,18 @@ def sweep_is_clear_scalar(
     """
     if annulus_exit_time_scalar(x, y, u1, u2, r_low, r_high, t_end) <= t_end:
         return False
-    grown = np.empty((1, 3 * count))
-    for k in range(count):
-        column = first + 3 * k
-        grown[0, 3 * k] = obstacles[row, column]
-        grown[0, 3 * k + 1] = obstacles[row, column + 1]
-        grown[0, 3 * k + 2] = obstacles[row, column + 2] + margin
     theta1, _, cos1, sin1, _, _ = pose_scalar(x, y, l1, l2, math.nan)
-    clearance = arm_clearance_scalar(cos1, sin1, x, y, grown, 0, 0, count, l1, l2)
+    clearance = arm_clearance_scalar(cos1, sin1, x, y, obstacles, row, first, count, margin, l1, l2)
     if clearance <= CONTACT_TOLERANCE:
         return False
     sin_floor = min(sin_theta2_at_radius_scalar(r_low, l1, l2), sin_theta2_at_radius_scalar(r_high, l1, l2))
     t_contact = first_contact_time_scalar(
-        theta1, x, y, u1, u2, t_end, clearance, grown, 0, 0, count, l1, l2, sin_floor
+        theta1, x, y, u1, u2, t_end, clearance, obstacles, row, first, count, margin, l1, l2, sin_floor
     )
     if t_contact < math.inf:
         return False
     # A contact exactly at the end is left to the caller by the search: measure the end pose.
     _, _, end_x, end_y, cos1, sin1, _, _ = exact_flow_pose_scalar(theta1, x, y, u1, u2, t_end, l1, l2)
-    return arm_clearance_scalar(cos1, sin1, end_x, end_y, grown, 0, 0, count, l1, l2) > CONTACT_TOLERANCE
+    return arm_clearance_scalar(cos1, sin1, end_x, end_y, obstacles, row, first, count, margin, l1, l2) > (
+        CONTACT_TOLERANCE
+    )

@@ -38,7 +38,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from arm_nav_env.collision import CONTACT_TOLERANCE, sweep_is_clear_scalar
-from arm_nav_env.compiled import row_kernel, run_rows
+from arm_nav_env.compiled import INLINED, row_kernel, run_rows
 from arm_nav_env.core import EnvParams, env_default, real_number
 from arm_nav_env.core.layout import FILTER_CONSTANT, OBSTACLE, TASK
 from arm_nav_env.geometry import link_gaps_scalar, singularity_free_radii
@@ -110,7 +110,7 @@ class FilterParams:
         return np.array([constant.value(self) for constant in FILTER_CONSTANT])
 
 
-@njit(cache=True)
+@njit(**INLINED)
 def barriers_scalar(x: float, y: float, table: Array, row: int, constants: Array, out: Array) -> int:
     """Write the barrier values at end-effector ``(x, y)`` into ``out``; their number.
 
@@ -183,7 +183,7 @@ def closest_feasible_scalar(
     return best1, best2
 
 
-@njit(cache=True)
+@njit(**INLINED)
 def step_is_safe_scalar(
     x: float, y: float, u1: float, u2: float, table: Array, row: int, constants: Array, now: Array, count: int,
     after: Array, position_error: float,

@@ -58,6 +58,7 @@ from arm_nav_baselines.certificate import SOLVABLE, UNDECIDED, decide
 from arm_nav_baselines.lower_bound import path_length_lower_bound
 from arm_nav_baselines.policy import BatchedPolicy
 from arm_nav_env.collision import CONTACT_TOLERANCE, arm_clearance_scalar, sweep_is_clear_scalar
+from arm_nav_env.compiled import INLINED
 from arm_nav_env.core import EnvParams, as_params, env_default, params_of, real_number
 from arm_nav_env.geometry import (
     disk_entry_time_scalar,
@@ -94,7 +95,7 @@ CONNECT_CELLS = 3.0
 """The start and the target join grid cells within this many cell widths, by exactly checked segments."""
 
 
-@njit(cache=True)
+@njit(**INLINED)
 def _cell_status(
     i: int, j: int, offset: int, h: float, table: Array, count: int, margin: float, r_low: float, r_high: float,
     l1: float, l2: float,
@@ -108,11 +109,11 @@ def _cell_status(
         sin_theta2_at_radius_scalar(radius - half, l1, l2), sin_theta2_at_radius_scalar(radius + half, l1, l2)
     )
     _, _, cos1, sin1, _, _ = pose_scalar(x, y, l1, l2, math.nan)
-    clearance = arm_clearance_scalar(cos1, sin1, x, y, table, 0, 0, count, l1, l2)
+    clearance = arm_clearance_scalar(cos1, sin1, x, y, table, 0, 0, count, 0.0, l1, l2)
     return FREE if clearance > margin + half / sin_low else BLOCKED
 
 
-@njit(cache=True)
+@njit(**INLINED)
 def _segment_clear(
     ax: float, ay: float, bx: float, by: float, table: Array, count: int, margin: float, r_low: float,
     r_high: float, l1: float, l2: float,
@@ -122,16 +123,18 @@ def _segment_clear(
     )
 
 
-@njit(cache=True)
+@njit(**INLINED)
 def _end_spares(
     start_x: float, start_y: float, target_x: float, target_y: float, table: Array, count: int, l1: float,
     l2: float, floor: float,
 ) -> tuple[float, float]:  # fmt: skip
     """The arm's clearance at the start and at the target beyond ``floor``, m."""
     _, _, c1, s1, _, _ = pose_scalar(start_x, start_y, l1, l2, math.nan)
-    start_spare = arm_clearance_scalar(c1, s1, start_x, start_y, table, 0, 0, count, l1, l2) - floor
+    start_spare = arm_clearance_scalar(c1, s1, start_x, start_y, table, 0, 0, count, 0.0, l1, l2) - floor
     _, _, c1, s1, _, _ = pose_scalar(target_x, target_y, l1, l2, math.nan)
-    return start_spare, arm_clearance_scalar(c1, s1, target_x, target_y, table, 0, 0, count, l1, l2) - floor
+    return start_spare, arm_clearance_scalar(
+        c1, s1, target_x, target_y, table, 0, 0, count, 0.0, l1, l2
+    ) - floor
 
 
 @njit(cache=True)

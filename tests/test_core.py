@@ -392,7 +392,7 @@ def test_an_arm_already_touching_stops_at_once():
     from arm_nav_env.collision import first_contact_time_scalar
 
     obstacles = np.array([[8.0, 0.5, 0.5]])  # the end-effector at (8, 0) touches it
-    t = first_contact_time_scalar(1.0, 8.0, 0.0, 1.0, 0.0, 0.1, 0.0, obstacles, 0, 0, 1, 6.0, 6.0, 0.04)
+    t = first_contact_time_scalar(1.0, 8.0, 0.0, 1.0, 0.0, 0.1, 0.0, obstacles, 0, 0, 1, 0.0, 6.0, 6.0, 0.04)
     assert t == 0.0
 
 

@@ -135,7 +135,7 @@ def transition_row(
     t_end = min(t_goal, t_singular, dt)
     t_contact = first_contact_time_scalar(
         theta1, x, y, u1, u2, t_end, arm[i, A.clearance], table, i, TASK_SIZE, int(table[i, T.obstacle_count]),
-        l1, l2, constants[K.sin_floor],
+        0.0, l1, l2, constants[K.sin_floor],
     )  # fmt: skip
     t_stop = min(t_contact, t_end)
     theta1, theta2, x, y, cos1, sin1, cos2, sin2 = exact_flow_pose_scalar(
