@@ -32,9 +32,26 @@ vector.step(vector.action_space.sample())
 done = time.perf_counter()
 print(imported - start, single - imported, done - single)
 """
+FLOOR = """
+import time
+start = time.perf_counter()
+import gymnasium as gym
+import numba
+imported = time.perf_counter()
+
+
+@numba.njit(cache=True)
+def one(x):
+    return x + 1.0
+
+
+one(1.0)
+print(imported - start, time.perf_counter() - imported, 0.0)
+"""
 PROBES = {
     "cold (empty cache)": ("arm_nav_env", "TwoLinkArmObstacles-v0"),
     "warm (cached)": ("arm_nav_env", "TwoLinkArmObstacles-v0"),
+    "floor: gymnasium + numba, one cached call": None,
     "peer: CartPole-v1": ("gymnasium", "CartPole-v1"),
 }
 
@@ -43,9 +60,20 @@ def main() -> None:
     print("| run | import | first gym.make + reset + step | first vector env (512) step | total |")
     print("|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as cache:
-        for run, (module, env_id) in PROBES.items():
+        floor = os.path.join(cache, "floor.py")  # numba caches only functions defined in a file
+        with open(floor, "w") as file:
+            file.write(FLOOR)
+        for run, probe in PROBES.items():
+            if probe is None:
+                subprocess.run(  # fills the cache
+                    [sys.executable, floor],
+                    env={**os.environ, "NUMBA_CACHE_DIR": cache},
+                    capture_output=True,
+                    check=True,
+                )
+            command = ["-c", PROBE.format(module=probe[0], env_id=probe[1])] if probe else [floor]
             result = subprocess.run(
-                [sys.executable, "-c", PROBE.format(module=module, env_id=env_id)],
+                [sys.executable, *command],
                 env={**os.environ, "NUMBA_CACHE_DIR": cache},
                 capture_output=True,
                 text=True,
