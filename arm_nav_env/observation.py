@@ -18,8 +18,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
+from numba import njit
 
+from arm_nav_env.compiled import INLINED, lazy_vectorize
 from arm_nav_env.core.layout import (
     CLEARANCE_BOUND,
     OBSERVATION_HEAD,
@@ -52,6 +53,7 @@ __all__ = [
     "observation_bounds",
     "observation_size",
     "rounding_bound",
+    "rounding_bound_scalar",
     "unpack_observation",
 ]
 
@@ -60,13 +62,20 @@ OBSERVATION_ROUNDING = 2.0**-24
 """Relative error of an observation entry: each is the env's float64 value rounded to float32 (half an ulp)."""
 
 
-def rounding_bound(values: NDArray[np.floating]) -> NDArray[np.float64]:
-    """How far the float64 values behind float32 observation entries ``values`` may lie from them; broadcasts.
+@njit(**INLINED)
+def rounding_bound_scalar(value: float) -> float:
+    """How far the float64 value behind the float32 observation entry ``value`` may lie from it.
 
     ``|v − v₃₂| ≤ 2⁻²⁴ |v|`` for round-to-nearest, so ``|v| ≤ |v₃₂| / (1 − 2⁻²⁴)``; a margin of 2 on top
     covers the float64 arithmetic that uses the bound, and a floor the subnormals.
     """
-    return 2.0 * OBSERVATION_ROUNDING * np.abs(np.asarray(values, dtype=np.float64)) + 1e-40
+    return 2.0 * OBSERVATION_ROUNDING * abs(value) + 1e-40
+
+
+@lazy_vectorize(["f8(f8)"], cache=True)
+def rounding_bound(values):  # type: ignore[no-untyped-def]
+    """:func:`rounding_bound_scalar` of each of ``values`` (float64); broadcasts."""
+    return rounding_bound_scalar(values)
 
 
 ARM_FIELDS = OBSERVATION_HEAD.names[:TASK_START]

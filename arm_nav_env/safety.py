@@ -40,9 +40,10 @@ from numpy.typing import NDArray
 from arm_nav_env.collision import CONTACT_TOLERANCE, sweep_is_clear_scalar
 from arm_nav_env.compiled import INLINED, row_kernel, run_rows
 from arm_nav_env.core import EnvParams, env_default, real_number
-from arm_nav_env.core.layout import FILTER_CONSTANT, OBSTACLE, TASK
+from arm_nav_env.core.layout import FILTER_CONSTANT, OBSERVATION_HEAD, OBSERVATION_SLOT, OBSTACLE, TASK
 from arm_nav_env.geometry import link_gaps_scalar, singularity_free_radii
 from arm_nav_env.kinematics import elbow_of_cosine_sine_scalar, pose_scalar
+from arm_nav_env.observation import checked_observation, rounding_bound_scalar
 
 Array = NDArray[np.float64]
 
@@ -61,6 +62,8 @@ HUGE_ACTION = 1e30
 """Entries above this are clipped to norm 1 (the env's clip) before the float32 rounding, which would overflow."""
 K, T, T_SLOT = FILTER_CONSTANT.index, TASK.index, OBSTACLE.index  # constants, task and obstacle columns
 TASK_SIZE, OBSTACLE_SIZE = TASK.size, OBSTACLE.size  # where a table row's obstacles start, and each's width
+OBS, OBS_SLOT = OBSERVATION_HEAD.index, OBSERVATION_SLOT.index  # observation entries
+HEAD_SIZE, SLOT_SIZE = OBSERVATION_HEAD.size, OBSERVATION_SLOT.size  # where the slots start, and each's width
 
 
 @dataclass(frozen=True)
@@ -331,21 +334,34 @@ def scenario_table_of_observations(observation: np.ndarray, max_obstacles: int) 
     its centre's and radius's rounding (:func:`arm_nav_env.observation.rounding_bound`), and each position
     comes with the bound on its own.
     """
-    from arm_nav_env.observation import rounding_bound, unpack_observation
+    # A non-finite entry is refused here, so every bound the kernel computes is finite.
+    checked = checked_observation(np.asarray(observation).reshape(-1, observation.shape[-1]), max_obstacles)
+    values = np.ascontiguousarray(checked, dtype=np.float64)  # float32 to float64 is exact
+    table = np.zeros((len(values), TASK.size + OBSTACLE.size * max_obstacles))
+    positions, errors = np.empty((len(values), 2)), np.empty(len(values))
+    _observation_tables(values, max_obstacles, table, positions, errors)
+    return table, positions, errors
 
-    fields = unpack_observation(np.asarray(observation).reshape(-1, observation.shape[-1]), max_obstacles)
-    present = fields.obstacle_present > 0.5
-    # A stable sort by absence packs each row's present slots first, in their order.
-    order = np.argsort(~present, axis=1, kind="stable")
-    table = np.zeros((len(present), TASK.size + OBSTACLE.size * max_obstacles))
-    obstacles = table[:, TASK.size :].reshape(len(present), max_obstacles, OBSTACLE.size)
-    ox, oy, radius = (
-        f.astype(np.float64) for f in (fields.obstacle_x, fields.obstacle_y, fields.obstacle_radius)
-    )
-    grown = radius + rounding_bound(np.hypot(ox, oy)) + rounding_bound(radius)
-    for column, values in ((T_SLOT.x, ox), (T_SLOT.y, oy), (T_SLOT.radius, grown)):
-        obstacles[:, :, column] = np.take_along_axis(np.where(present, values, 0.0), order, axis=1)
-    table[:, T.obstacle_count] = present.sum(axis=1)
-    positions = np.stack((fields.end_effector_x, fields.end_effector_y), axis=-1).astype(np.float64)
-    # unpack_observation refuses non-finite entries, so every bound here is finite.
-    return table, positions, rounding_bound(np.hypot(positions[:, 0], positions[:, 1]))
+
+@njit(cache=True)
+def _observation_tables(
+    observations: Array, max_obstacles: int, table: Array, positions: Array, errors: Array
+) -> None:
+    """Fill :func:`scenario_table_of_observations`' arrays from float64 ``observations``, row by row."""
+    for i in range(len(observations)):
+        count = 0
+        for k in range(max_obstacles):
+            slot = HEAD_SIZE + SLOT_SIZE * k
+            if observations[i, slot + OBS_SLOT.present] > 0.5:
+                ox, oy = observations[i, slot + OBS_SLOT.x], observations[i, slot + OBS_SLOT.y]
+                radius = observations[i, slot + OBS_SLOT.radius]
+                column = TASK_SIZE + OBSTACLE_SIZE * count
+                table[i, column + T_SLOT.x], table[i, column + T_SLOT.y] = ox, oy
+                table[i, column + T_SLOT.radius] = (
+                    radius + rounding_bound_scalar(math.hypot(ox, oy)) + rounding_bound_scalar(radius)
+                )
+                count += 1
+        table[i, T.obstacle_count] = count
+        x, y = observations[i, OBS.end_effector_x], observations[i, OBS.end_effector_y]
+        positions[i, 0], positions[i, 1] = x, y
+        errors[i] = rounding_bound_scalar(math.hypot(x, y))

@@ -69,7 +69,7 @@ from arm_nav_env.geometry import (
 from arm_nav_env.kinematics import pose_scalar
 from arm_nav_env.observation import (
     TASK_ENTRIES,
-    rounding_bound,
+    rounding_bound_scalar,
     unpack_observation,
 )
 from arm_nav_env.scenario import Scenario
@@ -514,7 +514,7 @@ class Planner:
         self.certify, self.polish = certify, polish
         self.end_radii = singularity_free_radii(self.l1, self.l2, self.singularity_margin)
         # How far an arm following a path from float32 positions may stray from it (see follow_error).
-        self.follow_position_error = FOLLOW_STRAY * float(rounding_bound(self.l1 + self.l2))
+        self.follow_position_error = FOLLOW_STRAY * rounding_bound_scalar(self.l1 + self.l2)
         self.radii = singularity_free_radii(
             self.l1, self.l2, self.singularity_margin + self.singularity_spare
         )
@@ -548,7 +548,7 @@ class Planner:
         """
         obstacle_error = max(
             (
-                float(rounding_bound(math.hypot(ox, oy)) + rounding_bound(r))
+                rounding_bound_scalar(math.hypot(ox, oy)) + rounding_bound_scalar(r)
                 for ox, oy, r in scenario.obstacles
             ),
             default=0.0,

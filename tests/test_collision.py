@@ -17,6 +17,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from arm_nav_env import Scenario, TwoLinkArmObstaclesEnv, collision
+from arm_nav_env.kinematics import inverse_kinematics_scalar
 
 L1 = L2 = 6.0
 TRIALS = int(os.environ.get("ARM_NAV_CCD_TRIALS", "2000"))  # fewer for mutation runs
@@ -310,3 +311,46 @@ def test_the_sweep_check_agrees_with_a_dense_check_of_the_whole_motion():
             assert clear, (x, y, u1, u2, obstacles)
         verdicts[clear] += 1
     assert min(verdicts.values()) >= 20  # both verdicts were exercised
+
+
+@settings(max_examples=examples(200), deadline=None)
+@given(
+    radius=st.floats(3.5, 11.5),
+    angle=st.floats(-math.pi, math.pi),
+    heading=st.floats(-math.pi, math.pi),
+    grow=st.sampled_from([0.0, 1e-9, 1e-5, 0.05, 0.3]),
+    seed=st.integers(0, 2**16),
+)
+def test_growing_the_obstacles_in_the_search_is_the_search_against_grown_obstacles(
+    radius, angle, heading, grow, seed
+):
+    # The filter and the planner keep a margin by growing the obstacles on the fly (grow); the result must be
+    # the clearance and the first contact against a table whose radii are grown, to the bit, and grow = 0
+    # must be the step's own search.
+    rng = np.random.default_rng(seed)
+    x, y = radius * math.cos(angle), radius * math.sin(angle)
+    u1, u2 = 1.0 * math.cos(heading), 1.0 * math.sin(heading)
+    obstacles = np.array(
+        [[rng.uniform(-10, 10), rng.uniform(-10, 10), rng.uniform(0.1, 1.5)] for _ in range(3)]
+    )
+    table = np.concatenate(([9.0], obstacles.ravel()))[
+        None
+    ]  # a leading column, as a scenario table's task has
+    grown = table.copy()
+    grown[0, 3::3] += grow
+    theta1, _ = inverse_kinematics_scalar(x, y, L1, L2, math.nan)
+    cos1, sin1 = math.cos(theta1), math.sin(theta1)
+    on_the_fly = collision.arm_clearance_scalar(cos1, sin1, x, y, table, 0, 1, 3, grow, L1, L2)
+    assert on_the_fly == collision.arm_clearance_scalar(cos1, sin1, x, y, grown, 0, 1, 3, 0.0, L1, L2)
+    assert (
+        on_the_fly
+        <= collision.arm_clearance_scalar(cos1, sin1, x, y, table, 0, 1, 3, 0.0, L1, L2) - grow + 1e-12
+    )
+    if on_the_fly > 0.0:
+        times = [
+            collision.first_contact_time_scalar(
+                theta1, x, y, u1, u2, 1.0, on_the_fly, obstacles_table, 0, 1, 3, g, L1, L2, 0.04
+            )
+            for obstacles_table, g in ((table, grow), (grown, 0.0))
+        ]
+        assert times[0] == times[1]
