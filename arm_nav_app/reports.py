@@ -41,6 +41,13 @@ def _fmt_quantile(metric: dict[str, float] | None) -> str:
     return f"{metric['value']:.2f} [{metric['low']:.2f}, {metric['high']:.2f}]"
 
 
+def _fmt_kind_rate(summary: dict[str, Any], kind: str) -> str:
+    """The collision rate among one kind of scenario (``solvable`` or ``unsolvable``); "—" where the set has
+    none of that kind, or for results written before the split."""
+    metric = summary.get(f"collision_on_{kind}_rate")
+    return "—" if metric is None or not math.isfinite(metric["value"]) else _fmt_rate(metric)
+
+
 def interventions_cell(summary: dict[str, Any]) -> str:
     """The share of steps a safety filter changed the action, in %; "—" for a policy without a filter."""
     return f"{100 * summary['intervention_rate']['value']:.1f}" if summary["interventions"] else "—"
@@ -75,14 +82,16 @@ def markdown_table(
         "",
         "Against the ceiling: the planner's verdicts per set (solvable / proved unsolvable / undecided) and "
         "median optimal time; per policy the success among solvable scenarios, successes on scenarios "
-        "without a planned path, the time to target over the optimal time's upper bound (the planner's path; "
+        "without a planned path, collisions among the solvable scenarios and among those without a planned "
+        "path, the time to target over the optimal time's upper bound (the planner's path; "
         "median and 90th percentile over successes, with 95% order-statistic intervals) and over its lower "
         "bound (median), and the share of steps a safety filter changed the action.",
         "",
         "| scenarios | solvable / unsolvable / undecided | optimal time median (s) | policy | "
-        "success among solvable % | successes on unsolvable | time / optimal, median | time / optimal, p90 | "
+        "success among solvable % | successes on unsolvable | collision % on solvable | "
+        "collision % on unsolvable | time / optimal, median | time / optimal, p90 | "
         "time / lower bound, median | filter interventions % |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for set_name in set_names:
         c = ceiling[set_name]
@@ -93,7 +102,8 @@ def markdown_table(
             rows.append(
                 f"| {set_name} | {verdicts} | {c['optimal_time_median']:.1f} | {policy_name} | "
                 f"{_fmt_rate(s['success_among_solvable_rate']) if c['solvable'] else '—'} | "
-                f"{s['success_on_unsolvable_count']} | {_fmt_quantile(s.get('time_ratio_median'))} | "
+                f"{s['success_on_unsolvable_count']} | {_fmt_kind_rate(s, 'solvable')} | "
+                f"{_fmt_kind_rate(s, 'unsolvable')} | {_fmt_quantile(s.get('time_ratio_median'))} | "
                 f"{_fmt_quantile(s.get('time_ratio_p90'))} | "
                 f"{_fmt_quantile(s.get('time_over_lower_bound_median'))} | {interventions} |"
             )

@@ -268,6 +268,17 @@ def summarize(
             for r, t in zip(results, optimal_times, strict=True)
             if not math.isfinite(t)
         )
+        # Collisions apart on the two kinds: without a planned path the right answer is to stay safe.
+        unsolvable = [r for r, t in zip(results, optimal_times, strict=True) if not math.isfinite(t)]
+        for kind, group in (("solvable", [r for r, _ in solvable]), ("unsolvable", unsolvable)):
+            collided = sum(r.outcome == "collision" for r in group)
+            low, high = wilson_interval(collided, len(group))
+            summary[f"collision_on_{kind}_count"] = collided
+            summary[f"collision_on_{kind}_rate"] = {
+                "value": collided / len(group) if group else math.nan,
+                "low": low,
+                "high": high,
+            }
         summary["time_ratio_median"] = quantile_interval(won, 0.5)
         summary["time_ratio_p90"] = quantile_interval(won, 0.9)
     if optimal_times is not None and lower_bounds is not None:

@@ -153,6 +153,26 @@ def test_summaries_against_the_ceiling_count_only_solvable_scenarios():
         summarize(results, [1.0, 1.0])
 
 
+def test_collisions_are_counted_apart_on_solvable_scenarios_and_on_those_without_a_planned_path():
+    def episode(outcome):
+        return EpisodeResult(outcome, 1.0, 10, 1.0, 0.5, 0.0, 1.0, 0.0)
+
+    outcomes = ["success", "collision", "collision", "stalled", "success", "collision"]
+    optimal = [1.0, 1.0, math.inf, math.inf, math.inf, 2.0]
+    summary = summarize([episode(o) for o in outcomes], optimal)
+    assert summary["collision_on_solvable_count"] == 2  # of 3 solvable
+    assert summary["collision_on_unsolvable_count"] == 1  # of 3 without a path
+    assert summary["collision_on_solvable_rate"]["value"] == pytest.approx(2 / 3)
+    assert summary["collision_on_unsolvable_rate"]["value"] == pytest.approx(1 / 3)
+    low, high = (
+        summary["collision_on_unsolvable_rate"]["low"],
+        summary["collision_on_unsolvable_rate"]["high"],
+    )
+    assert 0.0 < low < 1 / 3 < high < 1.0
+    alone = summarize([episode("collision")], [1.0])
+    assert math.isnan(alone["collision_on_unsolvable_rate"]["value"])  # no such scenario: no rate
+
+
 def test_the_policy_sees_only_the_rows_whose_first_episode_runs():
     # After its first episode a row runs autoreset episodes that are never counted; the policy is shown
     # only the rows still in their first episode, so a planner plans each scenario of the set once and

@@ -156,15 +156,17 @@ def outcome_table(folder: str) -> str:
 
 
 def ceiling_table(folder: str, sets: Sequence[str] = FAMILY_SETS) -> str:
-    """Per family and policy: success among solvable scenarios and collisions (%, 95% intervals), stalls,
+    """Per family and policy: success among solvable scenarios and collisions (%, 95% intervals; also apart
+    on the solvable scenarios and on those without a planned path, where the results record them), stalls,
     time over the planner's optimal time (median, p90) and the filter's share of changed steps."""
     from arm_nav_app.reports import interventions_cell
 
     data = results(folder)
     lines = [
-        "| family (solvable / scenarios) | policy | success among solvable % | collision % | stalled % | "
-        "time / optimal: median | p90 | filter interventions % |",
-        "|---|---|---|---|---|---|---|---|",
+        "| family (solvable / scenarios) | policy | success among solvable % | collision % | "
+        "collision % on solvable | on unsolvable | stalled % | time / optimal: median | p90 | "
+        "filter interventions % |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for set_name in sets:
         ceiling = data["ceiling"][set_name]
@@ -174,7 +176,8 @@ def ceiling_table(folder: str, sets: Sequence[str] = FAMILY_SETS) -> str:
             interventions = interventions_cell(s)
             lines.append(
                 f"| {label} | {policy} | {_percent(s['success_among_solvable_rate'])} | "
-                f"{_percent(s['collision_rate'])} | {_percent(s['stalled_rate'], interval=False)} | "
+                f"{_percent(s['collision_rate'])} | {_percent(s.get('collision_on_solvable_rate'))} | "
+                f"{_percent(s.get('collision_on_unsolvable_rate'))} | {_percent(s['stalled_rate'], interval=False)} | "
                 f"{_ratio(s.get('time_ratio_median'))} | {_ratio(s.get('time_ratio_p90'))} | {interventions} |"
             )
             label = ""
