@@ -30,6 +30,7 @@ the policy wrapper :class:`arm_nav_baselines.SafetyFilter` and the env wrapper
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -232,8 +233,9 @@ def _velocity_of(a1: float, a2: float, v_max: float) -> tuple[float, float]:
 
 @njit(cache=True, inline="always")
 def _as_sent(value: float) -> float:
-    """``value`` rounded to float32, as the action leaves the filter, so the step checked is the one run."""
-    return float(np.float32(value))
+    """``value`` rounded to float32, as the action leaves the filter, so the step checked is the one run;
+    a float64 (compiled, ``float()`` of a float32 stays a float32, whose arithmetic the env does not do)."""
+    return np.float64(np.float32(value))
 
 
 @njit(cache=True)
@@ -280,15 +282,29 @@ def filter_row(
     return 0.0, 0.0
 
 
+@njit(cache=True, inline="always")
+def _at_least_one(value: float) -> float:
+    """``np.maximum(value, 1.0)``: NaN stays NaN."""
+    return value if value != value or value > 1.0 else 1.0
+
+
 @row_kernel
 def _filter_rows(
-    constants: Array, table: Array, positions: Array, actions: Array, errors: Array, out: Array, start: int,
-    stop: int,
+    constants: Array, table: Array, positions: Array, actions: Array, errors: Array, out: Array, moved: Array,
+    start: int, stop: int,
 ) -> None:  # fmt: skip
     for i in range(start, stop):
-        out[i, 0], out[i, 1] = filter_row(
-            constants, table, i, positions[i, 0], positions[i, 1], actions[i, 0], actions[i, 1], errors[i]
-        )
+        a1, a2 = actions[i, 0], actions[i, 1]
+        f1, f2 = filter_row(constants, table, i, positions[i, 0], positions[i, 1], a1, a2, errors[i])
+        out[i, 0], out[i, 1] = f1, f2
+        # How far the filter moved the action: between the clipped forms of what it sent and what came in
+        # (as sent: clipped first where huge, rounded to float32); a row with a NaN is never huge.
+        if (abs(a1) > HUGE_ACTION or abs(a2) > HUGE_ACTION) and a1 == a1 and a2 == a2:
+            size = math.hypot(a1, a2)
+            a1, a2 = a1 / size, a2 / size
+        a1, a2 = _as_sent(a1), _as_sent(a2)
+        sent_norm, filtered_norm = _at_least_one(math.hypot(a1, a2)), _at_least_one(math.hypot(f1, f2))
+        moved[i] = math.hypot(f1 / filtered_norm - a1 / sent_norm, f2 / filtered_norm - a2 / sent_norm)
 
 
 def filter_actions(
@@ -314,15 +330,16 @@ def filter_actions(
         if position_errors is None
         else np.ascontiguousarray(position_errors, dtype=np.float64).reshape(len(wanted))
     )
-    filtered = np.empty((len(wanted), 2))
-    with np.errstate(invalid="ignore", over="ignore"):
-        run_rows(_filter_rows, len(wanted), params.constants(), table, positions, wanted, errors, filtered)
-        huge = np.abs(wanted).max(axis=1) > HUGE_ACTION
-        sent = np.where(huge[:, None], wanted / np.hypot(*wanted.T)[:, None], wanted)
-        sent = sent.astype(np.float32).astype(np.float64)
-        clipped = sent / np.maximum(np.hypot(*sent.T), 1.0)[:, None]
-        moved = np.hypot(*(filtered / np.maximum(np.hypot(*filtered.T), 1.0)[:, None] - clipped).T)
-    return filtered.astype(np.float32), moved
+    filtered, moved = np.empty((len(wanted), 2), dtype=np.float32), np.empty(len(wanted))
+    constants = _constants_of(params)
+    run_rows(_filter_rows, len(wanted), constants, table, positions, wanted, errors, filtered, moved)
+    return filtered, moved
+
+
+@functools.lru_cache(maxsize=64)
+def _constants_of(params: FilterParams) -> Array:
+    """``params.constants()``, computed once per parameters (a filter's every step reads the same)."""
+    return params.constants()
 
 
 def scenario_table_of_observations(observation: np.ndarray, max_obstacles: int) -> tuple[Array, Array, Array]:

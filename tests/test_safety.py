@@ -298,3 +298,31 @@ def test_the_filter_removes_the_part_of_an_action_that_breaks_the_barrier_and_ke
         0.42 * np.linalg.norm(expected) <= np.linalg.norm(velocity) <= np.linalg.norm(expected) * (1 + 1e-6)
     )
     assert moved[0] > 0.1
+
+
+def test_the_step_the_filter_checks_is_the_step_the_env_runs():
+    # The filter checks the velocity of the action as sent (float32); the env runs the velocity of that same
+    # float32 action in float64. In compiled code float(np.float32(x)) stays a float32, so the filter once
+    # clipped the action with a float32 hypot: a step ~1e-8 of its length away from the one run.
+    from numba import njit
+
+    from arm_nav_env.safety import _as_sent, _velocity_of
+
+    @njit
+    def checked_velocity(a1, a2, v_max):
+        return _velocity_of(_as_sent(a1), _as_sent(a2), v_max)
+
+    scenario = Scenario(start=(8.0, 0.0), target=(-8.0, 0.0))
+    env = gym.make("TwoLinkArmObstacles-v0", scenario=scenario).unwrapped
+    params = EnvParams(scenario=scenario)
+    rng = np.random.default_rng(3)
+    clipped = 0
+    for _ in range(200):
+        wanted = rng.uniform(-3.0, 3.0, size=2)
+        env.reset()
+        x, y = env.end_effector
+        u1, u2 = checked_velocity(wanted[0], wanted[1], params.v_max)
+        env.step(wanted.astype(np.float32))
+        assert tuple(env.end_effector) == (x + u1 * params.dt, y + u2 * params.dt)
+        clipped += math.hypot(*np.float32(wanted).tolist()) > 1.0
+    assert clipped >= 150  # most actions needed the clip, where the hypot's precision shows
