@@ -238,6 +238,17 @@ def _as_sent(value: float) -> float:
     return np.float64(np.float32(value))
 
 
+@njit(cache=True, inline="always")
+def _sent_action(a1: float, a2: float) -> tuple[float, float]:
+    """The action ``a`` as it leaves the filter: clipped to norm 1 first where an entry exceeds
+    :data:`HUGE_ACTION` (its float32 form would overflow; the env clips so too), then rounded to float32.
+    A row with a NaN is never huge."""
+    if (abs(a1) > HUGE_ACTION or abs(a2) > HUGE_ACTION) and a1 == a1 and a2 == a2:
+        size = math.hypot(a1, a2)
+        a1, a2 = a1 / size, a2 / size
+    return _as_sent(a1), _as_sent(a2)
+
+
 @njit(cache=True)
 def filter_row(
     constants: Array, table: Array, row: int, x: float, y: float, a1: float, a2: float, position_error: float
@@ -251,10 +262,7 @@ def filter_row(
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(position_error)):
         return 0.0, 0.0  # where the arm is, is unknown: only stopping is safe
     v_max, dt, gamma = constants[K.v_max], constants[K.dt], constants[K.gamma]
-    if max(abs(a1), abs(a2)) > HUGE_ACTION:  # its float32 form would overflow: clip it as the env does
-        size = math.hypot(a1, a2)
-        a1, a2 = a1 / size, a2 / size
-    a1, a2 = _as_sent(a1), _as_sent(a2)
+    a1, a2 = _sent_action(a1, a2)
     want1, want2 = _velocity_of(a1, a2, v_max)
     slots = 2 * int(table[row, T.obstacle_count]) + 1
     now, after = np.empty(slots), np.empty(slots)
@@ -297,12 +305,8 @@ def _filter_rows(
         a1, a2 = actions[i, 0], actions[i, 1]
         f1, f2 = filter_row(constants, table, i, positions[i, 0], positions[i, 1], a1, a2, errors[i])
         out[i, 0], out[i, 1] = f1, f2
-        # How far the filter moved the action: between the clipped forms of what it sent and what came in
-        # (as sent: clipped first where huge, rounded to float32); a row with a NaN is never huge.
-        if (abs(a1) > HUGE_ACTION or abs(a2) > HUGE_ACTION) and a1 == a1 and a2 == a2:
-            size = math.hypot(a1, a2)
-            a1, a2 = a1 / size, a2 / size
-        a1, a2 = _as_sent(a1), _as_sent(a2)
+        # How far the filter moved the action: between the clipped forms of what it sent and what came in.
+        a1, a2 = _sent_action(a1, a2)
         sent_norm, filtered_norm = _at_least_one(math.hypot(a1, a2)), _at_least_one(math.hypot(f1, f2))
         moved[i] = math.hypot(f1 / filtered_norm - a1 / sent_norm, f2 / filtered_norm - a2 / sent_norm)
 
