@@ -421,6 +421,11 @@ FAMILIES: dict[str, ScenarioFamily] = {
             "link 1's reach (|o| <= l1 + r)",
             {"assumption_1": False, "inner_obstacles": 1},
         ),
+        ScenarioFamily(
+            "unassumed-wide",
+            "as unassumed, with obstacles of radius 0.15–1.4 m",
+            {"assumption_1": False, "inner_obstacles": 1, "obstacle_radius": (0.15, 1.4)},
+        ),
     )
 }
 """The scenario families of ``arm-nav scenarios --family`` and ``arm-nav compare --family``."""

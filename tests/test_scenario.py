@@ -163,6 +163,7 @@ FAMILY_RULES = {
     "near-start": ({2, 3, 4, 5}, (0.4, 1.0), True, 0, True),
     "tiny": (set(range(1, 9)), (0.01, 0.2), True, 0, False),
     "unassumed": ({2, 3, 4, 5}, (0.4, 1.0), False, 1, False),
+    "unassumed-wide": ({2, 3, 4, 5}, (0.15, 1.4), False, 1, False),
 }
 
 
