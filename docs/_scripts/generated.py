@@ -25,7 +25,6 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("arm_nav_env", "arm_nav_env/core", "arm_nav_harness", "baselines", "train", "arm_nav_app")
-FAMILY_SETS = ("random", "clutter", "near-start", "tiny", "unassumed")
 
 
 def markers(name: str) -> tuple[str, str]:
@@ -155,13 +154,21 @@ def outcome_table(folder: str) -> str:
     return markdown_table(data["results"], data["ceiling"])
 
 
-def ceiling_table(folder: str, sets: Sequence[str] = FAMILY_SETS) -> str:
+def family_sets(data: dict[str, Any]) -> list[str]:
+    """The scenario families a run's results hold, in the order of ``FAMILIES`` (the presets left out)."""
+    from arm_nav_env.scenario import FAMILIES
+
+    return [name for name in FAMILIES if name in data["ceiling"]]
+
+
+def ceiling_table(folder: str, sets: Sequence[str] | None = None) -> str:
     """Per family and policy: success among solvable scenarios and collisions (%, 95% intervals; also apart
     on the solvable scenarios and on those without a planned path, where the results record them), stalls,
     time over the planner's optimal time (median, p90) and the filter's share of changed steps."""
     from arm_nav_app.reports import interventions_cell
 
     data = results(folder)
+    sets = family_sets(data) if sets is None else sets
     lines = [
         "| family (solvable / scenarios) | policy | success among solvable % | collision % | "
         "collision % on solvable | on unsolvable | stalled % | time / optimal: median | p90 | "
@@ -184,11 +191,12 @@ def ceiling_table(folder: str, sets: Sequence[str] = FAMILY_SETS) -> str:
     return "\n".join(lines)
 
 
-def verdict_table(folder: str, sets: Sequence[str] = FAMILY_SETS) -> str:
+def verdict_table(folder: str, sets: Sequence[str] | None = None) -> str:
     """Per family: the planner's verdicts (undecided as a share too), the bracket's gap over the solvable
     scenarios, planning time, and the successes of all policies where no path was planned (unsolvable or
     undecided)."""
     data = results(folder)
+    sets = family_sets(data) if sets is None else sets
     lines = [
         "| family | scenarios | solvable | unsolvable (proved) | undecided | undecided % | "
         "bracket gap: median % | p90 % | planning ms / scenario | successes with no planned path |",
@@ -235,7 +243,7 @@ def headline_table(folder: str = "compare") -> str:
         "| family (solvable) | " + " | ".join(f"`{p}`" for p in policies) + " |",
         "|---|" + "---|" * len(policies),
     ]
-    for set_name in FAMILY_SETS:
+    for set_name in family_sets(data):
         ceiling = data["ceiling"][set_name]
         cells = []
         for policy in policies:
@@ -322,6 +330,30 @@ def her_table() -> str:
     return "\n".join(lines)
 
 
+def gate_table() -> str:
+    """The shipped feasibility gate's record (``train/models/gate/config.json``): its training set, threshold
+    and time, and per family of its validation set how often it stops on a solvable scenario and lets one
+    without a planned path through."""
+    config = json.loads((ROOT / "train" / "models" / "gate" / "config.json").read_text(encoding="utf-8"))
+    args, resolved = config["args"], config["resolved"]
+    lines = [
+        f"Trained on {', '.join(f'`{name}`' for name in args['family'])} ({args['train_scenarios']:,} scenarios of "
+        f"each family that lifts Assumption 1, {args['train_solvable_scenarios']:,} of each other; seed "
+        f"{resolved['train_seed']}), {args['epochs']} epochs; threshold {config['threshold']} chosen on the "
+        f"validation set (seed {resolved['validation_seed']}); {resolved['seconds'] / 60:.1f} min on "
+        f"{resolved['torch_threads']} threads, {resolved['labelling_seconds'] / 60:.1f} of them labelling with the "
+        f"planner. Held out: {', '.join(f'`{name}`' for name in resolved['held_out'])}.",
+        "",
+        "| validation family | solvable | stops on them % | without a planned path | lets them through % |",
+        "|---|---|---|---|---|",
+    ]
+    for name, rates in config["validation"].items():
+        shares = [rates["stops_on_solvable"], rates["passes_unsolvable"]]
+        stops, passes = ("—" if v is None or not math.isfinite(v) else f"{100 * v:.2f}" for v in shares)
+        lines.append(f"| {name} | {rates['solvable']:,} | {stops} | {rates['unsolvable']:,} | {passes} |")
+    return "\n".join(lines)
+
+
 # ---- where each block goes ------------------------------------------------------------------------------
 
 BLOCKS: dict[tuple[str, str], Callable[[], str]] = {
@@ -334,6 +366,7 @@ BLOCKS: dict[tuple[str, str], Callable[[], str]] = {
     ("docs/results.md", "ceiling-1000"): lambda: ceiling_table("ceiling-1000"),
     ("docs/results.md", "filter-10000"): lambda: ceiling_table("filter-10000"),
     ("docs/results.md", "learned-1000"): lambda: ceiling_table("learned-1000"),
+    ("docs/results.md", "gated-1000"): lambda: ceiling_table("gated-1000"),
     ("docs/results.md", "verdicts-10000"): lambda: verdict_table("compare-10000"),
     ("docs/results.md", "compare-10000"): lambda: ceiling_table("compare-10000"),
     ("docs/results.md", "recheck-10000"): lambda: recheck_table(
@@ -345,6 +378,7 @@ BLOCKS: dict[tuple[str, str], Callable[[], str]] = {
     ("docs/design.md", "layout"): layout_table,
     ("docs/baselines.md", "joint-stage-constants"): constants_table,
     ("docs/integrations.md", "her-curve"): her_table,
+    ("docs/training.md", "gate"): gate_table,
 }
 """``(file, block name)`` -> the function that writes the block."""
 
