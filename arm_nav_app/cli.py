@@ -78,6 +78,10 @@ DELEGATED = {
     "train": ("arm_nav_train.ppo", "train PPO"),
     "imitate": ("arm_nav_train.imitate", "behaviour cloning from the planner with DAgger, PPO's first stage"),
     "curve": ("arm_nav_train.curve", "plot a run's checkpoints against timesteps"),
+    "gate": (
+        "arm_nav_train.feasibility",
+        "train the feasibility gate of ppo-gated on the planner's verdicts",
+    ),
     "her": ("arm_nav_train.her", "train SAC + HER on the goal env, measured on held-out targets"),
     "zoo": ("arm_nav_train.zoo", "run an rl-zoo3 script with the env registered"),
     "rllib": ("arm_nav_train.rllib_ppo", "train Ray RLlib PPO"),
@@ -210,7 +214,7 @@ def _add_dataset(commands: Any) -> None:
     d.add_argument("--force", action="store_true", help="replace a dataset of the same id")
 
 
-DEFAULT_POLICIES = ("lyapunov", "ppo", "planner", "lyapunov+filter", "ppo+filter")
+DEFAULT_POLICIES = ("lyapunov", "ppo", "ppo-gated", "planner", "lyapunov+filter", "ppo+filter")
 """What ``arm-nav compare`` evaluates without ``--policy``."""
 
 

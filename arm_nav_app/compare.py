@@ -484,12 +484,14 @@ def written_files(args: argparse.Namespace, say: bool = False) -> list[str]:
 
 def _described(spec: str, policy: Any) -> str:
     """What ``results.json`` records of a policy: a model's path, else its parameters (``repr``)."""
-    from arm_nav_app.policies import FILTER_SUFFIX, SHIPPED_MODELS, shipped_model
+    from arm_nav_app.policies import FILTER_SUFFIX, SHIPPED_GATED, SHIPPED_MODELS, shipped_gate, shipped_model
 
     base = spec.removesuffix(FILTER_SUFFIX)
     suffix = spec[len(base) :]
     if base in SHIPPED_MODELS:
         return str(shipped_model(base)) + suffix
+    if base in SHIPPED_GATED:
+        return f"{shipped_model(SHIPPED_GATED[base])} behind the gate {shipped_gate()}{suffix}"
     return spec if Path(base).exists() else repr(policy)
 
 

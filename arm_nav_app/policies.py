@@ -1,4 +1,4 @@
-"""Policies by name for the ``arm-nav`` commands, and where the shipped PPO model is."""
+"""Policies by name for the ``arm-nav`` commands, and where the shipped PPO models and the feasibility gate are."""
 
 from __future__ import annotations
 
@@ -18,6 +18,16 @@ def shipped_model(name: str = "ppo") -> Path:
     return Path(
         str(files("arm_nav_train") / "models" / "ppo" / f"TwoLinkArmObstacles-v0_{SHIPPED_MODELS[name]}")
     )
+
+
+SHIPPED_GATED = {"ppo-gated": "ppo"}
+"""Shipped policies that are a shipped model behind the shipped feasibility gate (``arm_nav_train.feasibility``):
+the model's actions where the gate sees a way to the target, standing still where it sees none."""
+
+
+def shipped_gate() -> Path:
+    """The folder of the shipped feasibility gate (``train/models/gate``, installed as package data)."""
+    return Path(str(files("arm_nav_train") / "models" / "gate"))
 
 
 FILTER_SUFFIX = "+filter"
@@ -54,13 +64,17 @@ BUILT_IN: dict[str, tuple[str, Any]] = {
     "random": ("uniform random actions", _random),
 }
 """The policies built from the env alone, by name: what each is, and how it is made."""
-SHIPPED_DESCRIPTIONS = {"ppo": "the shipped learned model", "ppo-plain": "the earlier one, plain PPO"}
+SHIPPED_DESCRIPTIONS = {
+    "ppo": "the shipped learned model",
+    "ppo-plain": "the earlier one, plain PPO",
+    "ppo-gated": "ppo behind the learned feasibility gate: it stands still where the gate sees no way through",
+}
 
 
 def policy_names_help() -> str:
     """Every policy name with what it is, for the commands' ``--help`` (the one list of them)."""
     named = [f"{name} ({what})" for name, (what, _) in BUILT_IN.items()]
-    named += [f"{name} ({SHIPPED_DESCRIPTIONS[name]})" for name in SHIPPED_MODELS]
+    named += [f"{name} ({SHIPPED_DESCRIPTIONS[name]})" for name in (*SHIPPED_MODELS, *SHIPPED_GATED)]
     return (
         ", ".join(named) + ", or a model path (an SB3 .zip or run folder, an RLlib checkpoint); "
         f"any of them followed by {FILTER_SUFFIX} runs it through the safety filter"
@@ -84,9 +98,13 @@ def make_policy(spec: str, env: Any, loaded: dict[Path, Any] | None = None) -> t
         return name + FILTER_SUFFIX, SafetyFilter.from_env(policy, env)
     if spec in BUILT_IN:
         return spec, BUILT_IN[spec][1](env)
+    if spec in SHIPPED_GATED:
+        from arm_nav_train.feasibility import gated_policy, load_gate
+
+        return spec, gated_policy(make_policy(SHIPPED_GATED[spec], env, loaded)[1], load_gate(shipped_gate()))
     path = shipped_model(spec) if spec in SHIPPED_MODELS else Path(spec)
     if not path.exists():
-        names = ", ".join(repr(name) for name in (*BUILT_IN, *SHIPPED_MODELS))
+        names = ", ".join(repr(name) for name in (*BUILT_IN, *SHIPPED_MODELS, *SHIPPED_GATED))
         raise SystemExit(
             f"--policy {spec!r}: not {names} or an existing model path (any of them may end in {FILTER_SUFFIX!r})"
         )

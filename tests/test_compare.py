@@ -194,7 +194,9 @@ def test_policies_by_name_and_with_the_filter():
     assert name == "lyapunov+filter" and isinstance(policy.policy, LyapunovPolicy)
     with pytest.raises(SystemExit, match="already filtered"):
         make_policy("lyapunov+filter+filter", env)
-    with pytest.raises(SystemExit, match=r"not 'lyapunov', .*'ppo', 'ppo-plain' or an existing model path"):
+    with pytest.raises(
+        SystemExit, match=r"not 'lyapunov', .*'ppo', 'ppo-plain', 'ppo-gated' or an existing model path"
+    ):
         make_policy("nope+filter", env)
     assert make_policy("ppo-plain", env)[0] == "ppo-plain"
 
