@@ -334,6 +334,8 @@ def gate_table() -> str:
     """The shipped feasibility gate's record (``train/models/gate/config.json``): its training set, threshold
     and time, and per family of its validation set how often it stops on a solvable scenario and lets one
     without a planned path through."""
+    import csv
+
     config = json.loads((ROOT / "train" / "models" / "gate" / "config.json").read_text(encoding="utf-8"))
     args, resolved = config["args"], config["resolved"]
     lines = [
@@ -351,6 +353,21 @@ def gate_table() -> str:
         shares = [rates["stops_on_solvable"], rates["passes_unsolvable"]]
         stops, passes = ("—" if v is None or not math.isfinite(v) else f"{100 * v:.2f}" for v in shares)
         lines.append(f"| {name} | {rates['solvable']:,} | {stops} | {rates['unsolvable']:,} | {passes} |")
+    lines += [
+        "",
+        "The curve (`evaluations.csv`: the whole validation set at the threshold 0.5):",
+        "",
+        "| epoch | seconds | training loss | stops on solvable % | lets through without a planned path % |",
+        "|---:|---:|---:|---:|---:|",
+    ]
+    with (ROOT / "train" / "models" / "gate" / "evaluations.csv").open(
+        newline="", encoding="utf-8"
+    ) as handle:
+        for row in csv.DictReader(handle):
+            lines.append(
+                f"| {row['epoch']} | {float(row['seconds']):.0f} | {float(row['train_loss']):.4f} | "
+                f"{100 * float(row['stops_on_solvable']):.2f} | {100 * float(row['passes_unsolvable']):.2f} |"
+            )
     return "\n".join(lines)
 
 
