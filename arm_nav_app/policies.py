@@ -99,9 +99,17 @@ def make_policy(spec: str, env: Any, loaded: dict[Path, Any] | None = None) -> t
     if spec in BUILT_IN:
         return spec, BUILT_IN[spec][1](env)
     if spec in SHIPPED_GATED:
+        from arm_nav_env.core.params import params_of
         from arm_nav_train.feasibility import gated_policy, load_gate
 
-        return spec, gated_policy(make_policy(SHIPPED_GATED[spec], env, loaded)[1], load_gate(shipped_gate()))
+        policy = make_policy(SHIPPED_GATED[spec], env, loaded)[1]
+        gate, params = load_gate(shipped_gate()), params_of(env)
+        if (gate.net.l1, gate.net.l2) != (params.l1, params.l2):  # the gate's geometry is this arm's
+            raise SystemExit(
+                f"--policy {spec}: its gate was trained for the arm l1={gate.net.l1}, l2={gate.net.l2}; "
+                f"the env's has l1={params.l1}, l2={params.l2}"
+            )
+        return spec, gated_policy(policy, gate)
     path = shipped_model(spec) if spec in SHIPPED_MODELS else Path(spec)
     if not path.exists():
         names = ", ".join(repr(name) for name in (*BUILT_IN, *SHIPPED_MODELS, *SHIPPED_GATED))

@@ -168,6 +168,14 @@ def test_ppo_gated_is_the_shipped_model_where_the_gate_goes():
     np.testing.assert_array_equal(gated.predict(observations)[0], ppo.predict(observations)[0])
 
 
+def test_ppo_gated_refuses_an_arm_its_gate_was_not_trained_for():
+    env = gym.make("TwoLinkArmObstacles-v0", l1=7.0, l2=5.0)
+    with pytest.raises(
+        SystemExit, match=r"its gate was trained for the arm l1=6\.0, l2=6\.0; the env's has l1=7\.0"
+    ):
+        make_policy("ppo-gated", env)
+
+
 def test_the_gate_command_writes_a_gate_folder_and_refuses_bad_options(tmp_path, capsys):
     out = tmp_path / "gate"
     small = ["--train-scenarios", "40", "--train-solvable-scenarios", "8", "--validation-scenarios", "20",
