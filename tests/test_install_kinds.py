@@ -35,6 +35,7 @@ COMMANDS = {
     "arm_nav_train.imitate --help": ["-m", "arm_nav_train.imitate", "--help"],
     "arm_nav_train.curve --help": ["-m", "arm_nav_train.curve", "--help"],
     "her --help": ["-m", "arm_nav_app.cli", "her", "--help"],
+    "gate --help": ["-m", "arm_nav_app.cli", "gate", "--help"],
     "arm_nav_train.rllib_ppo --help": ["-m", "arm_nav_train.rllib_ppo", "--help"],
 }
 """What a user of each install runs (recipes shortened to a smoke size)."""
@@ -60,6 +61,6 @@ def test_compare_on_its_defaults_without_the_train_extra_leaves_the_learned_poli
         [sys.executable, *COMMANDS["compare"]], cwd=tmp_path, capture_output=True, text=True, timeout=600
     )
     assert done.returncode == 0, done.stderr[-2000:]
-    assert "left out ppo, ppo+filter: they need the 'train' extra" in done.stderr
+    assert "left out ppo, ppo-gated, ppo+filter: they need the 'train' extra" in done.stderr
     results = (tmp_path / "cmp" / "table.md").read_text()
     assert "| lyapunov+filter |" in results and "ppo" not in results

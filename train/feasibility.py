@@ -543,6 +543,9 @@ def gated_policy(policy: Any, gate: Gate) -> Any:
 def main(argv: list[str] | None = None, prog: str = "python -m arm_nav_train.feasibility") -> None:
     """Label the training and validation sets with the planner, fit the gate, choose its threshold on the
     validation set, and write the gate folder (built aside and moved into place when complete)."""
+    from arm_nav_env.extras import require
+
+    require("train", prog)
     args = parse_args(argv, prog)
     import torch
 
