@@ -25,6 +25,7 @@ from arm_nav_train.feasibility import (
     Gate,
     choose_threshold,
     feasibility_net,
+    fixed_columns,
     gated_policy,
     load_gate,
     rates,
@@ -71,6 +72,41 @@ def test_the_gate_reads_a_scenario_the_same_turned_about_the_base_and_with_its_o
     assert np.ptp(logits[0]) > 1e-3  # the scenarios differ to the gate
     np.testing.assert_allclose(logits[1], logits[0], atol=2e-4)  # float32 positions round differently
     np.testing.assert_allclose(logits[2], logits[0], atol=1e-5)
+
+
+@pytest.mark.parametrize("features", ["frame", "raw"])
+def test_the_gate_reads_only_the_columns_an_episode_fixes(features):
+    # Its verdict is kept per episode by these columns (GatedPolicy), so nothing else may move it.
+    torch.manual_seed(4)
+    net = feasibility_net(PARAMS.max_obstacles, PARAMS.l1, PARAMS.l2, hidden=32, features=features).eval()
+    obs = _first_observations(PARAMS.draw(["unassumed"] * 30, family_rng(7, "unassumed")))
+    moving = np.setdiff1d(np.arange(obs.shape[1]), fixed_columns(PARAMS.max_obstacles))
+    assert len(moving) == obs.shape[1] - 5 - 4 * PARAMS.max_obstacles
+    shaken = obs.copy()
+    shaken[:, moving] = np.random.default_rng(0).uniform(-20, 20, (len(obs), len(moving)))
+    with torch.no_grad():
+        np.testing.assert_array_equal(net(torch.as_tensor(shaken)).numpy(), net(torch.as_tensor(obs)).numpy())
+
+
+def test_a_gated_policy_asks_the_gate_once_per_episode(shipped, verdicts):
+    from arm_nav_baselines import LyapunovPolicy
+
+    scenarios, _ = verdicts["unassumed-wide"]
+    observations = _first_observations(scenarios[:60])
+    law = LyapunovPolicy.from_env(gym.make("TwoLinkArmObstacles-v0", enforce_assumption_1=False))
+    asked = []
+    counting = Gate(shipped.net, shipped.threshold)
+    object.__setattr__(counting, "stops", lambda batch: asked.append(len(batch)) or shipped.stops(batch))
+    gated = gated_policy(law, counting)
+    first, _ = gated.predict(observations)
+    later = observations[::-1].copy()
+    later[:, :4] = 0.5  # the arm has moved: the pose entries change, the episode's fixed ones do not
+    again, _ = gated.predict(later)
+    assert asked == [60]  # the second batch's verdicts were kept, not asked again
+    stops = shipped.stops(observations)
+    assert 0 < stops.sum() < len(stops)
+    np.testing.assert_array_equal((first == 0.0).all(axis=1), stops)
+    np.testing.assert_array_equal((again == 0.0).all(axis=1), stops[::-1])
 
 
 def test_rates_and_the_threshold_count_both_kinds_of_mistake():

@@ -489,6 +489,19 @@ def load_gate(folder: str | Path) -> Gate:
 
 # -- the gated policy -------------------------------------------------------------------------------------
 
+VERDICTS_KEPT = 100_000
+"""Episodes whose verdict a gated policy keeps; past this many it forgets them all and asks again."""
+
+
+def fixed_columns(max_obstacles: int) -> np.ndarray:
+    """The observation's columns the gate reads: the task's entries and each slot's centre, radius and
+    presence, all fixed for an episode."""
+    from arm_nav_env.observation import HEAD_SIZE, SLOT_FIELDS, TASK_ENTRIES
+
+    per_slot = [SLOT_FIELDS.index(name) for name in ("x", "y", "radius", "present")]
+    slots = [HEAD_SIZE + len(SLOT_FIELDS) * k + i for k in range(max_obstacles) for i in per_slot]
+    return np.array([*range(TASK_ENTRIES.start, TASK_ENTRIES.stop), *slots])
+
 
 def _gated_policy_class() -> type:
     from arm_nav_baselines.policy import BatchedPolicy
@@ -496,6 +509,9 @@ def _gated_policy_class() -> type:
     class GatedPolicy(BatchedPolicy):
         """``policy``'s actions where ``gate`` sees a way to the target, and standing still (zero) where it
         sees none: where no motion reaches the target, the safe answer is not to move.
+
+        The gate reads only an episode's fixed entries (:func:`fixed_columns`), so each episode is asked
+        once: its verdict is kept by those entries and reused at every later step.
 
         Args:
             policy: any policy with ``predict_batch`` (an SB3 model loaded by
@@ -516,17 +532,31 @@ def _gated_policy_class() -> type:
                 )
             self.policy, self.gate, self.max_obstacles = policy, gate, gate.net.max_obstacles
             self.observation_shape = (expected,)
+            self._columns = fixed_columns(gate.net.max_obstacles)
+            self._verdicts: dict[bytes, bool] = {}
 
         def checked(self, observation: Any) -> np.ndarray:
             """The wrapped policy's check of ``observation``."""
             return self.policy.checked(observation)
+
+        def stops(self, batch: np.ndarray) -> np.ndarray:
+            """The gate's verdict for each row of ``batch``, asking it only about episodes not seen before."""
+            if len(self._verdicts) > VERDICTS_KEPT:
+                self._verdicts.clear()
+            fixed = np.ascontiguousarray(batch[:, self._columns], dtype=np.float32)
+            keys = [row.tobytes() for row in fixed]
+            new = {key: row for row, key in enumerate(keys) if key not in self._verdicts}  # first row of each
+            if new:
+                verdicts = self.gate.stops(batch[list(new.values())])
+                self._verdicts.update(zip(new, verdicts.tolist(), strict=True))
+            return np.fromiter((self._verdicts[key] for key in keys), dtype=bool, count=len(keys))
 
         def predict_batch(
             self, batch: np.ndarray, state: Any, episode_start: np.ndarray | None, deterministic: bool
         ) -> tuple[np.ndarray, Any]:
             actions, state = self.policy.predict_batch(batch, state, episode_start, deterministic)
             actions = np.array(actions, dtype=np.float32)
-            actions[self.gate.stops(batch)] = 0.0
+            actions[self.stops(batch)] = 0.0
             return actions, state
 
     return GatedPolicy
