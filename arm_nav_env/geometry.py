@@ -46,25 +46,22 @@ def singularity_distance_of_sine_scalar(sin_theta2: float, l2: float) -> float:
     return l2 * abs(sin_theta2)
 
 
-@njit(**_SCALAR)
-def singularity_free_radii_scalar(l1: float, l2: float, margin: float) -> tuple[float, float]:
+def singularity_free_radii(l1: float, l2: float, margin: float) -> tuple[float, float]:
     """Radii ``(d_low, d_high)`` of the annulus of end-effector positions with ``R0 ≥ margin``.
 
     From ``|P|² = l1² + l2² − 2 l1 l2 cos θ2``, ``R0 ≥ margin`` holds exactly when
     ``|cos θ2| ≤ √(1 − (margin/l2)²)``. With ``margin = 0`` this is the reachable
-    annulus ``|l1 − l2| ≤ |P| ≤ l1 + l2`` (erratum E6). Needs ``0 ≤ margin < l2``.
+    annulus ``|l1 − l2| ≤ |P| ≤ l1 + l2`` (erratum E6). ``ValueError`` unless
+    ``0 ≤ margin < l2``. Plain Python: only parameter checks call it, and compiling it
+    cost every program's import a compile or a cache load.
     """
-    cos_limit = math.sqrt(1.0 - (margin / l2) ** 2)
+    if not 0.0 <= margin < l2:
+        raise ValueError(f"singularity_margin must satisfy 0 <= margin < l2 = {l2}, got {margin}")
+    l1, l2, ratio = float(l1), float(l2), float(margin) / float(l2)
+    cos_limit = math.sqrt(1.0 - ratio * ratio)  # ratio * ratio: what the compiled ``** 2`` computed
     base = l1 * l1 + l2 * l2
     spread = 2.0 * l1 * l2 * cos_limit
     return math.sqrt(max(base - spread, 0.0)), math.sqrt(base + spread)
-
-
-def singularity_free_radii(l1: float, l2: float, margin: float) -> tuple[float, float]:
-    """:func:`singularity_free_radii_scalar`, with ``ValueError`` unless ``0 ≤ margin < l2``."""
-    if not 0.0 <= margin < l2:
-        raise ValueError(f"singularity_margin must satisfy 0 <= margin < l2 = {l2}, got {margin}")
-    return singularity_free_radii_scalar(float(l1), float(l2), float(margin))
 
 
 def singularity_sine_floor(l2: float, margin: float) -> float:

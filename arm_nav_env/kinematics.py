@@ -78,7 +78,8 @@ def pose_scalar(
     theta1 = math.atan2(y, x) + math.acos(cos_shoulder)
     theta2 = math.acos(cos_theta2)
     if not math.isnan(theta1_reference):
-        theta1 += TWO_PI * np.round((theta1_reference - theta1) / TWO_PI)
+        # np.rint rounds half to even, as np.round does, without compiling np.round's overload.
+        theta1 += TWO_PI * np.rint((theta1_reference - theta1) / TWO_PI)
     # θ1 = φ + α with cos φ = x/d, sin φ = y/d (atan2(0, 0) = 0) and cos α = cos_shoulder, sin α ≥ 0.
     cos_phi, sin_phi = (x / d, y / d) if d > 0.0 else (1.0, 0.0)
     sin_shoulder = math.sqrt(max((1.0 - cos_shoulder) * (1.0 + cos_shoulder), 0.0))

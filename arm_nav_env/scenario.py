@@ -228,7 +228,9 @@ def arm_clearance_at(point: Point, obstacles: Sequence[Obstacle], l1: float, l2:
     if not obstacles:
         return math.inf
     ox, oy, r = np.asarray(obstacles, dtype=np.float64).reshape(1, -1, 3).transpose(2, 0, 1).copy()
-    return float(_arm_clearances(np.array([[point]], dtype=np.float64), ox, oy, r, l1, l2).min())
+    clearances = np.empty(ox.shape)
+    _arm_clearances(np.array([[point]], dtype=np.float64), ox, oy, r, l1, l2, clearances)
+    return float(clearances.min())
 
 
 def validate_scenario(
@@ -504,17 +506,16 @@ def family(name: str) -> ScenarioFamily:
 
 @njit(cache=True)
 def _arm_clearances(
-    points: np.ndarray, ox: np.ndarray, oy: np.ndarray, r: np.ndarray, l1: float, l2: float
-) -> np.ndarray:
+    points: np.ndarray, ox: np.ndarray, oy: np.ndarray, r: np.ndarray, l1: float, l2: float, out: np.ndarray
+) -> None:
     """Smallest clearance of either link to obstacle ``(ox, oy, r)[i, j]`` (each ``(k, m)``) with the
-    end-effector at ``points[i, j]`` (``(k, m, 2)``, or ``(k, 1, 2)``: one point per row).
+    end-effector at ``points[i, j]`` (``(k, m, 2)``, or ``(k, 1, 2)``: one point per row), into ``out[i, j]``.
 
     The sampler's candidates are tested here in one compiled pass (the same scalar
     functions as the broadcasting ``inverse_kinematics``, ``elbow_position`` and
     ``link_clearances``, so the same numbers), not in a dozen array calls.
     """
     rows, columns = ox.shape
-    out = np.empty((rows, columns))
     shared = points.shape[1] == 1
     for i in range(rows):
         for j in range(columns):
@@ -522,7 +523,6 @@ def _arm_clearances(
             out[i, j] = _arm_clearance(
                 points[i, point, 0], points[i, point, 1], ox[i, j], oy[i, j], r[i, j], l1, l2
             )
-    return out
 
 
 @njit(cache=True)
@@ -558,12 +558,11 @@ def _obstacle_fits(
 @njit(cache=True)
 def _obstacles_fit(
     ox: np.ndarray, oy: np.ndarray, r: np.ndarray, start: np.ndarray, target: np.ndarray, assumption_1: bool,
-    spare: float, arm_clearance: float, l1: float, l2: float,
-) -> np.ndarray:  # fmt: skip
+    spare: float, arm_clearance: float, l1: float, l2: float, fits: np.ndarray,
+) -> None:  # fmt: skip
     """:func:`_obstacle_fits` of each obstacle ``(ox, oy, r)[i, j]`` with the points ``start[i, j]`` and
-    ``target[i, j]`` (points ``(k, m, 2)``, or ``(k, 1, 2)``: one per row)."""
+    ``target[i, j]`` (points ``(k, m, 2)``, or ``(k, 1, 2)``: one per row), into ``fits[i, j]``."""
     rows, columns = ox.shape
-    fits = np.empty((rows, columns), dtype=np.bool_)
     s, t = int(start.shape[1] > 1), int(target.shape[1] > 1)  # 0 where a row has one point
     for i in range(rows):
         for j in range(columns):
@@ -571,22 +570,21 @@ def _obstacles_fit(
                 ox[i, j], oy[i, j], r[i, j], start[i, s * j, 0], start[i, s * j, 1], target[i, t * j, 0],
                 target[i, t * j, 1], assumption_1, spare, arm_clearance, l1, l2,
             )  # fmt: skip
-    return fits
 
 
 @njit(cache=True)
 def _path_blockers(
     starts: np.ndarray, targets: np.ndarray, r: np.ndarray, along: np.ndarray, offset: np.ndarray,
     counts: np.ndarray, min_distance: float, assumption_1: bool, spare: float, arm_clearance: float, l1: float,
-    l2: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    l2: float, start: np.ndarray, target: np.ndarray, blocking: np.ndarray, found: np.ndarray,
+) -> None:  # fmt: skip
     """The path blocker of each row: from candidate ``j``'s start and target ``(k, c, 2)``, the obstacle of
     radius ``r`` at ``along`` of the segment and ``offset · r`` beside it; the first candidate whose ends
     are ``min_distance`` apart and whose obstacle fits (any obstacle where the row has ``counts`` 0).
-    ``(start, target, blocker (x, y, r), found)`` per row (candidate 0 where none fits)."""
+    Writes ``start``, ``target`` ``(k, 2)``, the blocker ``(x, y, r)`` ``(k, 3)`` and ``found`` (all
+    False on entry) per row (candidate 0 where none fits). The caller allocates them: an allocation
+    here compiles numba's array constructors, a quarter of a second of every cold start."""
     rows, columns = r.shape
-    start, target = np.empty((rows, 2)), np.empty((rows, 2))
-    blocking, found = np.empty((rows, 3)), np.zeros(rows, dtype=np.bool_)
     for i in range(rows):
         for j in range(columns - 1, -1, -1):  # downwards, so the first fitting candidate is kept
             gap_x, gap_y = targets[i, j, 0] - starts[i, j, 0], targets[i, j, 1] - starts[i, j, 1]
@@ -605,23 +603,18 @@ def _path_blockers(
                 target[i, 0], target[i, 1] = targets[i, j, 0], targets[i, j, 1]
                 blocking[i, 0], blocking[i, 1], blocking[i, 2] = blocker_x, blocker_y, r[i, j]
                 found[i] |= fits
-    return start, target, blocking, found
 
 
 @njit(cache=True)
 def _first_fitting(
     others: np.ndarray, start: np.ndarray, target: np.ndarray, needed: np.ndarray, assumption_1: bool,
-    spare: float, arm_clearance: float, l1: float, l2: float,
-) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    spare: float, arm_clearance: float, l1: float, l2: float, picks: np.ndarray, enough: np.ndarray,
+) -> None:  # fmt: skip
     """Per row of candidates ``others`` ``(k, m, 3)``, the indices of the first ``needed[i]`` that fit
-    (:func:`_obstacle_fits` with the row's ``start`` and ``target``, each ``(k, 2)``), in order and padded
-    with 0, and whether the row has that many. Candidates past the last one needed are not tested."""
+    (:func:`_obstacle_fits` with the row's ``start`` and ``target``, each ``(k, 2)``) into ``picks`` (zeros
+    on entry, ``(k, max(needed))``), in order, and into ``enough`` whether the row has that many.
+    Candidates past the last one needed are not tested."""
     rows, columns = others.shape[0], others.shape[1]
-    most = 0
-    for i in range(rows):  # a loop, not needed.max(): numba compiles that for seconds' worth of cold start
-        most = max(most, needed[i])
-    picks = np.zeros((rows, most), dtype=np.int64)
-    enough = np.zeros(rows, dtype=np.bool_)
     for i in range(rows):
         taken = 0
         for j in range(columns):
@@ -674,7 +667,8 @@ def _extra_obstacles(
         offset = side * (r + gap) / length[:, None]
         ox = elbow_x[:, None] + along * link_x[:, None] - offset * link_y[:, None]
         oy = elbow_y[:, None] + along * link_y[:, None] + offset * link_x[:, None]
-        near = _arm_clearances(start[:, None, :], ox, oy, r, l1, l2)
+        near = np.empty(ox.shape)
+        _arm_clearances(start[:, None, :], ox, oy, r, l1, l2, near)
         far_at_target = obstacles_fit(ox, oy, r, target[:, None, :], target[:, None, :])
         fitting = (near >= low) & (near <= high) & far_at_target
     return np.stack((ox, oy, r), axis=-1), fitting
@@ -745,11 +739,12 @@ class _RandomScenarioSampler:
     ) -> np.ndarray:
         """Assumption 1 with ``assumption_1_spare`` and the arm clear at both ends: obstacles ``(k, m)``, points
         ``(k, m, 2)`` or ``(k, 1, 2)``."""
-        config = self.config
-        return _obstacles_fit(
+        config, fits = self.config, np.empty(ox.shape, dtype=np.bool_)
+        _obstacles_fit(
             ox, oy, r, start, target, config.assumption_1, config.assumption_1_spare, config.arm_clearance,
-            self.l1, self.l2,
+            self.l1, self.l2, fits,
         )  # fmt: skip
+        return fits
 
     def path_blockers(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(start, target, blocking, counts, found)`` per row: start, target and the obstacle near the
@@ -762,9 +757,11 @@ class _RandomScenarioSampler:
         along = rng.uniform(0.25, 0.75, size=(k, candidates))
         offset = rng.uniform(-config.path_offset, config.path_offset, size=(k, candidates))
         counts = rng.integers(config.min_obstacles, config.max_obstacles + 1, size=k)
-        start, target, blocking, found = _path_blockers(
+        start, target, blocking = np.empty((k, 2)), np.empty((k, 2)), np.empty((k, 3))
+        found = np.zeros(k, dtype=np.bool_)
+        _path_blockers(
             starts, targets, r, along, offset, counts, config.min_start_target_distance, config.assumption_1,
-            config.assumption_1_spare, config.arm_clearance, self.l1, self.l2,
+            config.assumption_1_spare, config.arm_clearance, self.l1, self.l2, start, target, blocking, found,
         )  # fmt: skip
         return start, target, blocking, counts, found
 
@@ -784,9 +781,10 @@ class _RandomScenarioSampler:
         np.multiply(centre_radius, np.cos(angle), out=others[..., 0])
         np.multiply(centre_radius, np.sin(angle), out=others[..., 1])
         others[..., 2] = r
-        picks, enough = _first_fitting(
+        picks, enough = np.zeros((k, int(needed.max())), dtype=np.int64), np.zeros(k, dtype=np.bool_)
+        _first_fitting(
             others, start, target, needed, config.assumption_1, config.assumption_1_spare, config.arm_clearance,
-            l1, l2,
+            l1, l2, picks, enough,
         )  # fmt: skip
         return others, picks, enough
 
