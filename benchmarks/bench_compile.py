@@ -81,7 +81,7 @@ def main() -> None:
             )
             imported, single, vector = (float(v) for v in result.stdout.split())
             total = imported + single + vector
-            print(f"| {run} | {imported:.1f} s | {single:.2f} s | {vector:.2f} s | {total:.1f} s |")
+            print(f"| {run} | {imported:.2f} s | {single:.2f} s | {vector:.2f} s | {total:.2f} s |")
 
 
 if __name__ == "__main__":
