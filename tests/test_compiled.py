@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import pickle
 import shutil
@@ -183,3 +184,53 @@ def test_a_forked_child_steps_a_threaded_batch():
 
 def _step_in_child(env, action):
     return env.step(action)[0]
+
+
+COMPILED_AT_START = textwrap.dedent(
+    """
+    import json
+    from numba.core import event
+
+    compiled = {"import": [], "first step": []}
+    phase = "import"
+
+    class Record(event.Listener):
+        def on_start(self, ev):
+            pass
+
+        def on_end(self, ev):
+            function = ev.data["dispatcher"].py_func
+            compiled[phase].append(f"{function.__module__}.{function.__qualname__}")
+
+    event.register("numba:compile", Record())
+    import gymnasium as gym
+    import numpy as np
+    import arm_nav_env
+
+    env = gym.make("TwoLinkArmObstacles-v0")
+    phase = "first step"
+    env.reset(seed=0)
+    env.step(np.array([0.5, -0.5], dtype=np.float32))
+    print(json.dumps(compiled))
+    """
+)
+
+
+def test_import_compiles_nothing_and_the_first_step_compiles_no_numpy_overload(tmp_path):
+    # The cold start (benchmarks/bench_compile.py): importing the package and making the env compile
+    # nothing (a parameter check once compiled a function at import); the first reset and step compile
+    # the project's kernels and numba's min, max and int, but no numpy function: the kernels allocate
+    # nothing (the caller passes the arrays) and round with np.rint, whose lowering needs no compile.
+    result = subprocess.run(
+        [sys.executable, "-c", COMPILED_AT_START],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)},
+        timeout=600,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    compiled = json.loads(result.stdout)
+    assert compiled["import"] == []
+    assert any(name.startswith("arm_nav_env.core.kernels.") for name in compiled["first step"])
+    others = [name for name in compiled["first step"] if not name.startswith("arm_nav_env.")]
+    assert others and all(name.startswith("numba.cpython.builtins.") for name in others), others
