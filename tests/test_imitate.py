@@ -136,6 +136,7 @@ def test_smoke_imitation_writes_a_model_that_ppo_loads_alone_and_train_ppo_resum
         (["--family", "nope"], "--family nope: not a scenario family"),
         (["--demo-margin", "-0.1"], "--demo-margin must be finite and >= 0"),
         (["--env-kwarg", "scenario=tiny"], "set by --family"),
+        (["--demo-solvable-only", "--demonstrations", "x"], "--demo-solvable-only: round 0 reads"),
     ],
 )
 def test_bad_imitation_options_exit_with_a_message(tmp_path, capsys, args, message):
@@ -143,6 +144,27 @@ def test_bad_imitation_options_exit_with_a_message(tmp_path, capsys, args, messa
         imitate.main([*args, "--out", str(tmp_path / "x")])
     assert message in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_round_0_demonstrates_only_the_scenarios_with_a_path_when_asked():
+    # unassumed, seed 3: 5 of the first 10 scenarios have no path, where the expert stands still (zero
+    # actions) for the whole 50-step rollout; --demo-solvable-only leaves exactly those episodes out.
+    labels, unsolvable = {}, {}
+    for flag in ([], ["--demo-solvable-only"]):
+        args = imitate.parse_args(["--family", "unassumed", "--demo-scenarios", "10", "--rollout-steps", "50",
+                                   "--seed", "3", *flag])  # fmt: skip
+        env_kwargs = imitate.training_env_kwargs(args)
+        params = EnvParams(**env_kwargs)
+        expert = imitate.Expert(params, args.demo_margin)
+        plans = expert.plans(params.draw([params.scenario] * 10, np.random.default_rng(3)))
+        unsolvable[bool(flag)] = sum(not plan.solvable for plan in plans)
+        labels[bool(flag)] = imitate._demonstrations(
+            args, params, expert, env_kwargs, np.random.default_rng(3)
+        ).labels
+    assert unsolvable == {False: 5, True: 5}
+    standing = (labels[False] == 0).all(axis=1)
+    assert (len(labels[False]), int(standing.sum())) == (500, 250)
+    np.testing.assert_array_equal(labels[True], labels[False][~standing])
 
 
 @pytest.mark.slow

@@ -62,6 +62,10 @@ class Args:
     """Longest episode of a DAgger round, steps."""
     demo_margin: float = 0.1
     """Clearance the expert keeps to every obstacle, m."""
+    demo_solvable_only: bool = False
+    """Round 0 demonstrates only the scenarios the expert finds a path in (by default the others stay in, the
+    expert standing still: on a family where many have no way through, such as unassumed, those episodes are
+    most of the data; leave them to a feasibility gate)."""
     epochs: int = 10
     """Passes over the demonstrations after round 0."""
     round_epochs: int = 4
@@ -117,6 +121,8 @@ def _problem(args: Args) -> str | None:
         return "--env-kwarg scenario=...: the training scenarios are set by --family"
     if not np.isfinite(args.log_std):
         return f"--log-std must be finite, got {args.log_std}"
+    if args.demonstrations and args.demo_solvable_only:
+        return "--demo-solvable-only: round 0 reads its demonstrations from --demonstrations"
     if args.demonstrations and args.save_demonstrations:
         return "--save-demonstrations: round 0 already reads its demonstrations from --demonstrations"
     return first_problem(
@@ -412,7 +418,8 @@ def _demonstrations(
     args: Args, params: Any, expert: Expert, env_kwargs: dict[str, Any], rng: np.random.Generator
 ) -> Samples:
     """Round 0: the expert's own rollouts, or the episodes of ``--demonstrations``. Unsolvable scenarios
-    stay in: the expert's answer there, standing still, is the safe one to learn."""
+    stay in unless ``--demo-solvable-only``: the expert's answer there, standing still, is the safe one to
+    learn."""
     from arm_nav_baselines.planner import PlannerPolicy
 
     if args.demonstrations:
@@ -427,8 +434,13 @@ def _demonstrations(
             sum(demos.steps for demos in read),
         )
     scenarios = params.draw([params.scenario] * args.demo_scenarios, rng)
+    plans = expert.plans(scenarios)
+    if args.demo_solvable_only:
+        kept = [row for row, plan in enumerate(plans) if plan.solvable]
+        print(f"round 0: {len(kept):,d} of {len(scenarios):,d} scenarios have a path (--demo-solvable-only)")
+        scenarios, plans = [scenarios[row] for row in kept], [plans[row] for row in kept]
     teacher = PlannerPolicy(expert.planners[0], params)
-    teacher.share_plans(scenarios, expert.plans(scenarios))
+    teacher.share_plans(scenarios, plans)
     demos = roll_out(teacher, scenarios, env_kwargs, args.rollout_steps)
     if args.save_demonstrations:
         from arm_nav_harness.dataset import write_dataset
@@ -436,7 +448,7 @@ def _demonstrations(
         write_dataset(
             demos, args.save_demonstrations, env_kwargs=env_kwargs, algorithm_name="arm_nav_train.imitate expert",
             description=f"Round 0 of arm_nav_train.imitate (seed {args.seed}): the planner keeping "
-            f"{args.demo_margin} m on {args.demo_scenarios} scenarios of {', '.join(args.family)}.",
+            f"{args.demo_margin} m on {len(scenarios)} scenarios of {', '.join(args.family)}.",
         )  # fmt: skip
     return Samples(demos.observations, demos.actions, demos.steps)
 
