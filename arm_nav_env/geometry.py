@@ -52,8 +52,8 @@ def singularity_free_radii(l1: float, l2: float, margin: float) -> tuple[float, 
     From ``|P|² = l1² + l2² − 2 l1 l2 cos θ2``, ``R0 ≥ margin`` holds exactly when
     ``|cos θ2| ≤ √(1 − (margin/l2)²)``. With ``margin = 0`` this is the reachable
     annulus ``|l1 − l2| ≤ |P| ≤ l1 + l2`` (erratum E6). ``ValueError`` unless
-    ``0 ≤ margin < l2``. Plain Python: only parameter checks call it, and compiling it
-    cost every program's import a compile or a cache load.
+    ``0 ≤ margin < l2``. Plain Python: no kernel calls it, and compiled it cost every
+    program's import (``EnvParams`` checks the margin with it) a compile or a cache load.
     """
     if not 0.0 <= margin < l2:
         raise ValueError(f"singularity_margin must satisfy 0 <= margin < l2 = {l2}, got {margin}")

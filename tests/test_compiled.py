@@ -225,7 +225,7 @@ def test_import_compiles_nothing_and_the_first_step_compiles_no_numpy_overload(t
         [sys.executable, "-c", COMPILED_AT_START],
         capture_output=True,
         text=True,
-        env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)},
+        env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "NUMBA_DISABLE_JIT": "0"},  # mutation runs set 1
         timeout=600,
     )
     assert result.returncode == 0, result.stderr[-2000:]
@@ -233,4 +233,5 @@ def test_import_compiles_nothing_and_the_first_step_compiles_no_numpy_overload(t
     assert compiled["import"] == []
     assert any(name.startswith("arm_nav_env.core.kernels.") for name in compiled["first step"])
     others = [name for name in compiled["first step"] if not name.startswith("arm_nav_env.")]
-    assert others and all(name.startswith("numba.cpython.builtins.") for name in others), others
+    # Which of numba's builtins compile as overloads varies by numba version; numpy's never may.
+    assert all(name.startswith("numba.cpython.builtins.") for name in others), others

@@ -167,6 +167,18 @@ def test_round_0_demonstrates_only_the_scenarios_with_a_path_when_asked():
     np.testing.assert_array_equal(labels[True], labels[False][~standing])
 
 
+def test_round_0_with_no_scenario_that_has_a_path_exits_with_a_message(monkeypatch):
+    from types import SimpleNamespace
+
+    args = imitate.parse_args(["--family", "unassumed", "--demo-scenarios", "3", "--demo-solvable-only"])
+    env_kwargs = imitate.training_env_kwargs(args)
+    params = EnvParams(**env_kwargs)
+    expert = imitate.Expert(params, args.demo_margin)
+    monkeypatch.setattr(expert, "plans", lambda scenarios: [SimpleNamespace(solvable=False)] * len(scenarios))
+    with pytest.raises(SystemExit, match="none of round 0's 3 scenarios has a path"):
+        imitate._demonstrations(args, params, expert, env_kwargs, np.random.default_rng(0))
+
+
 @pytest.mark.slow
 def test_a_short_imitation_stage_lifts_held_out_success_far_above_its_start(tmp_path):
     """A short stage (400 expert episodes, one DAgger round, 1.5 min on 2 cores) from an untrained

@@ -438,6 +438,10 @@ def _demonstrations(
     if args.demo_solvable_only:
         kept = [row for row, plan in enumerate(plans) if plan.solvable]
         print(f"round 0: {len(kept):,d} of {len(scenarios):,d} scenarios have a path (--demo-solvable-only)")
+        if not kept:
+            raise SystemExit(
+                f"--demo-solvable-only: none of round 0's {len(scenarios):,d} scenarios has a path"
+            )
         scenarios, plans = [scenarios[row] for row in kept], [plans[row] for row in kept]
     teacher = PlannerPolicy(expert.planners[0], params)
     teacher.share_plans(scenarios, plans)
