@@ -3,6 +3,7 @@
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -83,6 +84,92 @@ def test_write_video_keeps_every_frame(tmp_path):
     decoded = _ffmpeg_frames(path)
     assert len(decoded) == 37
     assert decoded[-1].mean() == pytest.approx(3 * 36, abs=3)
+
+
+def _encoders_writing_into(folder):
+    """The processes whose command line names a file in ``folder`` (an ffmpeg left running)."""
+    found = []
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            if str(folder).encode() in cmdline.read_bytes():
+                found.append(cmdline.parent.name)
+        except OSError:
+            pass  # it ended while we looked
+    return found
+
+
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        (
+            np.zeros((64, 94, 3), np.uint8),
+            r"frames\[5\] is uint8 of shape \(64, 94, 3\); every frame must be",
+        ),
+        (np.zeros((64, 96, 3), np.float32), r"frames\[5\] is float32 of shape \(64, 96, 3\)"),
+    ],
+)
+def test_write_video_refuses_a_frame_unlike_the_first_and_leaves_no_file_and_no_encoder(
+    tmp_path, bad, message
+):
+    needs("video")
+    from arm_nav_harness.video import write_video
+
+    frames = [np.zeros((64, 96, 3), np.uint8)] * 5 + [bad]
+    with pytest.raises(ValueError, match=message):
+        write_video(tmp_path / "clip.mp4", frames, fps=10)
+    assert list(tmp_path.iterdir()) == [] and _encoders_writing_into(tmp_path) == []
+
+
+@pytest.mark.parametrize(
+    "first, message",
+    [
+        (np.zeros((63, 96, 3), np.uint8), "frames are 96×63 pixels; H.264 in yuv420p needs an even width"),
+        (
+            np.zeros((64, 96), np.uint8),
+            r"frames\[0\] has shape \(64, 96\); frames must be \(height, width, 3\)",
+        ),
+    ],
+)
+def test_write_video_refuses_frames_h264_cannot_take_before_starting_ffmpeg(tmp_path, first, message):
+    needs("video")
+    from arm_nav_harness.video import write_video
+
+    with pytest.raises(ValueError, match=message):
+        write_video(tmp_path / "clip.mp4", [first], fps=10)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_write_video_stops_its_encoder_when_the_frames_fail(tmp_path):
+    needs("video")
+    from arm_nav_harness.video import write_video
+
+    def frames():
+        for i in range(12):
+            yield np.full((64, 96, 3), i, np.uint8)
+        raise ConnectionError("the camera went away")
+
+    with pytest.raises(ConnectionError, match="the camera went away"):
+        write_video(tmp_path / "clip.mp4", frames(), fps=10)
+    assert list(tmp_path.iterdir()) == [] and _encoders_writing_into(tmp_path) == []
+
+
+def test_write_video_runs_ffmpeg_in_a_session_of_its_own(tmp_path):
+    """A Ctrl-C at the terminal reaches the program, which stops the encoder; ffmpeg must not get it too
+    (it would end the file early). The session is made without running Python in the forked child."""
+    needs("video")
+    from arm_nav_harness.video import write_video
+
+    sessions = []
+
+    def frames():
+        yield np.zeros((64, 96, 3), np.uint8)
+        (pid,) = _encoders_writing_into(tmp_path)
+        sessions.append(os.getsid(int(pid)))
+        yield np.zeros((64, 96, 3), np.uint8)
+
+    write_video(tmp_path / "clip.mp4", frames(), fps=10)
+    assert sessions and sessions[0] != os.getsid(0)
+    assert len(_ffmpeg_frames(tmp_path / "clip.mp4")) == 2
 
 
 def _has_pyav():
