@@ -12,7 +12,6 @@ import os
 import pickle
 import shlex
 import sys
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,7 @@ import numpy as np
 
 from arm_nav_app.policies import make_policy
 from arm_nav_app.reports import bar_chart, csv_text, json_default, markdown_table, summary_csv
-from arm_nav_app.videos import write_videos
+from arm_nav_app.videos import STOP_WAIT_S, BackgroundVideos
 from arm_nav_harness.outputs import check_output_folder, output_folder
 
 RANDOM_SET_SEED = 2026
@@ -405,7 +404,7 @@ def _run_and_write(
     ceiling, planned = _plan_ceiling(comparison, planner)
     sets = comparison.sets
     video_set = comparison.families[0] if comparison.families else comparison.file_set
-    videos_written, cancel = None, threading.Event()
+    videos_written = None
     if "videos" in written:
         # In a thread while the episodes run: those leave a core mostly idle (their batches' long tails run
         # on one), and the encoder is a process of its own. Its policies are its own (a filter's or the
@@ -416,17 +415,18 @@ def _run_and_write(
                 for name in ("paper-ex2", video_set):
                     if name in planned:
                         share(sets[name], planned[name])
-        video_args = (video_policies, sets.get(video_set, []), videos, out, sets, video_set or "", cancel)
-        encoder = concurrent.futures.ThreadPoolExecutor(1, "arm-nav-videos")
-        videos_written = encoder.submit(write_videos, *video_args)
+        videos_written = BackgroundVideos(
+            video_policies, sets.get(video_set, []), videos, out, sets, video_set or ""
+        )
     try:
         return _run_and_write_tables(comparison, planner, ceiling, planned, out, written, videos_written)
     except BaseException:  # an interrupt too: the thread must be done before the caller removes `out`
-        cancel.set()
+        if videos_written is not None and not videos_written.stop():
+            print(
+                f"the video thread did not stop within {STOP_WAIT_S:.0f} s; ending without it",
+                file=sys.stderr,
+            )
         raise
-    finally:
-        if "videos" in written:
-            encoder.shutdown()
 
 
 def _run_and_write_tables(

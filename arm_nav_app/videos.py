@@ -11,6 +11,9 @@ import numpy as np
 
 from arm_nav_app.episodes import run_single_episode
 
+STOP_WAIT_S = 30.0
+"""How long an interrupted run waits for its video thread to stop (it stops at the next frame or episode)."""
+
 
 def write_videos(
     policies: dict[str, Any],
@@ -60,6 +63,50 @@ def _composed(clips: list[tuple[list[Any], str]], cancelled: threading.Event | N
         yield np.concatenate(
             [caption_frame(frames[min(i, len(frames) - 1)], text) for frames, text in clips], axis=1
         )
+
+
+class BackgroundVideos:
+    """:func:`write_videos` in a thread of its own, beside the episodes.
+
+    :meth:`result` waits for it and raises its error. :meth:`stop` cancels it and waits at most
+    :data:`STOP_WAIT_S`: the thread is a daemon, so an interrupted run ends even if the thread cannot
+    (a library's lock that the interrupt left held, say), and the process does not wait for it at exit.
+    """
+
+    def __init__(self, *args: Any) -> None:
+        # What the thread imports is imported here first: an interrupt that lands in the main thread's import
+        # of a module can leave that module's import lock held, and a thread importing it then waits forever.
+        import imageio_ffmpeg  # noqa: F401
+        import pygame  # noqa: F401
+
+        import arm_nav_env.rendering  # noqa: F401
+        import arm_nav_harness.video  # noqa: F401
+
+        self.cancelled = threading.Event()
+        self._done = (
+            threading.Event()
+        )  # not Thread.join: on 3.11 an interrupted join marks the thread stopped
+        self._error: BaseException | None = None
+        threading.Thread(target=self._run, args=args, name="arm-nav-videos", daemon=True).start()
+
+    def _run(self, *args: Any) -> None:
+        try:
+            write_videos(*args, cancelled=self.cancelled)
+        except BaseException as error:  # handed to the caller by result()
+            self._error = error
+        finally:
+            self._done.set()
+
+    def result(self) -> None:
+        """Wait for the videos; raise the thread's error, if any."""
+        self._done.wait()
+        if self._error is not None:
+            raise self._error
+
+    def stop(self) -> bool:
+        """Cancel the videos and wait for the thread to stop (at most :data:`STOP_WAIT_S`); whether it did."""
+        self.cancelled.set()
+        return self._done.wait(STOP_WAIT_S)
 
 
 class VideosCancelled(Exception):

@@ -125,6 +125,76 @@ def test_a_run_interrupted_while_writing_leaves_the_previous_results_byte_identi
     assert strays(tmp_path) == []  # no building folder, no lock, no hidden temporary files
 
 
+def test_a_video_thread_that_honours_the_cancel_stops_and_its_error_reaches_the_caller(monkeypatch):
+    needs("render")
+    needs("video")
+    from arm_nav_app import videos
+
+    def cancellable(*args, cancelled):
+        assert cancelled.wait(60)
+        raise videos.VideosCancelled
+
+    monkeypatch.setattr(videos, "write_videos", cancellable)
+    background = videos.BackgroundVideos()
+    assert background.stop() is True
+    with pytest.raises(videos.VideosCancelled):
+        background.result()
+
+
+STUCK_VIDEO_THREAD = """
+import threading, time
+from arm_nav_app import videos
+videos.STOP_WAIT_S = 0.5
+videos.write_videos = lambda *args, cancelled: threading.Event().wait()  # deaf to the cancel: stuck
+background = videos.BackgroundVideos()
+started = time.monotonic()
+print(background.stop(), time.monotonic() - started)
+"""
+
+
+def test_a_stuck_video_thread_is_waited_for_a_bounded_time_and_does_not_keep_the_process_alive():
+    """An interrupt must end the run: a video thread stuck for good (an import lock the interrupt left held
+    in the main thread, a stuck encoder) is given up on after STOP_WAIT_S, and the process still exits."""
+    needs("render")
+    needs("video")
+    started = time.monotonic()
+    result = subprocess.run(
+        [sys.executable, "-c", STUCK_VIDEO_THREAD], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 0, result.stderr
+    stopped, waited = result.stdout.split()
+    assert stopped == "False" and 0.45 <= float(waited) < 10
+    assert time.monotonic() - started < 60
+
+
+INTERRUPTED_WAIT = """
+import signal, threading, time
+from arm_nav_app import videos
+videos.write_videos = lambda *args, cancelled: time.sleep(2)  # finishes its episode before it looks
+background = videos.BackgroundVideos()
+signal.signal(signal.SIGALRM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
+signal.setitimer(signal.ITIMER_REAL, 0.3)
+try:
+    background.result()
+except KeyboardInterrupt:
+    started = time.monotonic()
+    print(background.stop(), time.monotonic() - started)
+"""
+
+
+def test_a_wait_for_the_videos_cut_short_by_a_signal_still_waits_for_the_thread_to_finish():
+    """On Python 3.11 a ``Thread.join`` that a signal interrupts marks the thread finished while it runs on:
+    the run would then remove the folder under a thread still writing into it."""
+    needs("render")
+    needs("video")
+    result = subprocess.run(
+        [sys.executable, "-c", INTERRUPTED_WAIT], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 0, result.stderr
+    stopped, waited = result.stdout.split()
+    assert stopped == "True" and float(waited) > 1.0
+
+
 def test_two_runs_on_one_folder_one_wins_and_the_other_is_refused(tmp_path):
     out = tmp_path / "out"
     slower = [
