@@ -83,11 +83,11 @@ class BackgroundVideos:
         import arm_nav_harness.video  # noqa: F401
 
         self.cancelled = threading.Event()
-        self._done = (
-            threading.Event()
-        )  # not Thread.join: on 3.11 an interrupted join marks the thread stopped
+        # Waited on, not Thread.join alone: on Python 3.11 a join that a signal interrupts marks the thread stopped.
+        self._done = threading.Event()
         self._error: BaseException | None = None
-        threading.Thread(target=self._run, args=args, name="arm-nav-videos", daemon=True).start()
+        self._thread = threading.Thread(target=self._run, args=args, name="arm-nav-videos", daemon=True)
+        self._thread.start()
 
     def _run(self, *args: Any) -> None:
         try:
@@ -100,13 +100,22 @@ class BackgroundVideos:
     def result(self) -> None:
         """Wait for the videos; raise the thread's error, if any."""
         self._done.wait()
+        self._finish()
         if self._error is not None:
             raise self._error
 
     def stop(self) -> bool:
         """Cancel the videos and wait for the thread to stop (at most :data:`STOP_WAIT_S`); whether it did."""
         self.cancelled.set()
-        return self._done.wait(STOP_WAIT_S)
+        if not self._done.wait(STOP_WAIT_S):
+            return False
+        self._finish()
+        return True
+
+    def _finish(self) -> None:
+        # Past its event the thread only unwinds; let it end before the caller does, for a daemon thread still
+        # running when the interpreter finalizes can abort the process.
+        self._thread.join(STOP_WAIT_S)
 
 
 class VideosCancelled(Exception):
