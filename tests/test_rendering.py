@@ -3,6 +3,7 @@
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import gymnasium as gym
@@ -87,11 +88,12 @@ def test_write_video_keeps_every_frame(tmp_path):
 
 
 def _encoders_writing_into(folder):
-    """The processes whose command line names a file in ``folder`` (an ffmpeg left running)."""
-    found = []
+    """The processes whose command line names a file in ``folder`` (an ffmpeg left running); the writer
+    names files by their resolved path (a temporary folder may sit behind a symlink)."""
+    found, named = [], str(Path(folder).resolve()).encode()
     for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
         try:
-            if str(folder).encode() in cmdline.read_bytes():
+            if named in cmdline.read_bytes():
                 found.append(cmdline.parent.name)
         except OSError:
             pass  # it ended while we looked
@@ -163,7 +165,11 @@ def test_write_video_runs_ffmpeg_in_a_session_of_its_own(tmp_path):
 
     def frames():
         yield np.zeros((64, 96, 3), np.uint8)
-        (pid,) = _encoders_writing_into(tmp_path)
+        # A process spawned by vfork shows its command line a moment after its parent runs on.
+        deadline = time.monotonic() + 10
+        while not (encoders := _encoders_writing_into(tmp_path)) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        (pid,) = encoders
         sessions.append(os.getsid(int(pid)))
         yield np.zeros((64, 96, 3), np.uint8)
 
