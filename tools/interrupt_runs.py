@@ -1,6 +1,7 @@
 """Interrupt many `arm-nav compare` runs at chance moments and count how each one ended.
 
     python tools/interrupt_runs.py [--runs 200] [--parallel 5] [--seed 0]
+    PYTHONPATH=/path/to/another/checkout python tools/interrupt_runs.py   # that checkout's code instead
 
 A measurement for the promise that an interrupted run ends at once and leaves the previous results as they
 were, looked for where it is weakest: several runs at a time (a loaded machine moves every race), SIGINT or
@@ -53,7 +54,11 @@ def interrupted_run(index: int, seed: int, timeout: float) -> tuple[str, str]:
         str(out),
         "--force",
     ]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    # Run from the scratch folder, so that the code measured is the installed one or PYTHONPATH's, never the
+    # working folder's.
+    process = subprocess.Popen(
+        command, cwd=scratch, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
     try:
         deadline = time.monotonic() + 300
         while not list(scratch.glob(".out.building-*/results.json")):
