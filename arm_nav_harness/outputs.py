@@ -265,7 +265,13 @@ def output_folder(path: str | os.PathLike[str], force: bool) -> Iterator[Path]:
     interrupts = _Interrupts()
     building = Path(tempfile.mkdtemp(dir=parent, prefix=_aside(target, "building-")))
     try:
-        yield building
+        try:
+            yield building
+        except Exception:
+            # A library that a signal's SystemExit interrupted may raise an error of its own instead (matplotlib
+            # has said "Invalid affine transformation matrix"): the signal is the cause, and its exit status too.
+            interrupts.check()
+            raise
         interrupts.check()
         os.chmod(building, 0o777 & ~_umask())  # mkdtemp makes 0700; give the folder the usual mode
         # From here the results are complete: a signal can no longer cancel them, so one that arrives

@@ -195,6 +195,25 @@ def test_a_wait_for_the_videos_cut_short_by_a_signal_still_waits_for_the_thread_
     assert stopped == "True" and float(waited) > 1.0
 
 
+def test_an_interrupt_that_a_library_turns_into_its_own_error_still_exits_as_the_interrupt(tmp_path):
+    """matplotlib, interrupted inside savefig, raised "Invalid affine transformation matrix": the run exited 1
+    with that message instead of 143 (once in 200 interrupted runs)."""
+    from arm_nav_harness.outputs import output_folder
+
+    out, handler = tmp_path / "out", signal.getsignal(signal.SIGTERM)
+    with pytest.raises(SystemExit) as exit_, output_folder(out, force=False) as building:
+        (building / "results.json").write_text("{}")
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)  # the handler raises here
+        except SystemExit:
+            raise ValueError("Invalid affine transformation matrix") from None
+    assert exit_.value.code == 128 + signal.SIGTERM
+    assert isinstance(exit_.value.__context__, ValueError)
+    assert not out.exists() and strays(tmp_path) == []
+    assert signal.getsignal(signal.SIGTERM) == handler  # the handlers are given back
+
+
 def test_two_runs_on_one_folder_one_wins_and_the_other_is_refused(tmp_path):
     out = tmp_path / "out"
     slower = [
