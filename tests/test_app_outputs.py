@@ -170,7 +170,7 @@ def test_a_stuck_video_thread_is_waited_for_a_bounded_time_and_does_not_keep_the
 INTERRUPTED_WAIT = """
 import signal, threading, time
 from arm_nav_app import videos
-videos.write_videos = lambda *args, cancelled: time.sleep(2)  # finishes its episode before it looks
+videos.write_videos = lambda *args, cancelled: time.sleep(5)  # finishes its episode before it looks
 background = videos.BackgroundVideos()
 signal.signal(signal.SIGALRM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
 signal.setitimer(signal.ITIMER_REAL, 0.3)

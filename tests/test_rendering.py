@@ -90,6 +90,8 @@ def test_write_video_keeps_every_frame(tmp_path):
 def _encoders_writing_into(folder):
     """The processes whose command line names a file in ``folder`` (an ffmpeg left running); the writer
     names files by their resolved path (a temporary folder may sit behind a symlink)."""
+    if not Path("/proc/self/cmdline").exists():
+        pytest.skip("needs /proc to list processes")
     found, named = [], str(Path(folder).resolve()).encode()
     for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
         try:
@@ -161,7 +163,7 @@ def test_write_video_runs_ffmpeg_in_a_session_of_its_own(tmp_path):
     needs("video")
     from arm_nav_harness.video import write_video
 
-    sessions = []
+    sessions, encoder_pid = [], []
 
     def frames():
         yield np.zeros((64, 96, 3), np.uint8)
@@ -170,11 +172,13 @@ def test_write_video_runs_ffmpeg_in_a_session_of_its_own(tmp_path):
         while not (encoders := _encoders_writing_into(tmp_path)) and time.monotonic() < deadline:
             time.sleep(0.01)
         (pid,) = encoders
+        encoder_pid.append(int(pid))
         sessions.append(os.getsid(int(pid)))
         yield np.zeros((64, 96, 3), np.uint8)
 
     write_video(tmp_path / "clip.mp4", frames(), fps=10)
     assert sessions and sessions[0] != os.getsid(0)
+    assert sessions[0] == encoder_pid[0]  # ffmpeg leads a session of its own
     assert len(_ffmpeg_frames(tmp_path / "clip.mp4")) == 2
 
 
