@@ -47,12 +47,18 @@ if _fallback is not None:
     numba.config.CACHE_DIR = _fallback
 
 
-INLINED: dict[str, Any] = {"cache": True, "forceinline": True, "_nrt": False}
+INLINED: dict[str, Any] = {"cache": True, "forceinline": True, "_nrt": False, "no_cfunc_wrapper": True}
 """``numba.njit`` options of a scalar function that compiled kernels call per row: typed and compiled once
 (numba's ``inline="always"`` would type it again at every call site), then inlined by LLVM into each caller
 (``forceinline``), with its array arguments left unreference-counted (``_nrt=False``: such a function must
 not allocate). A call that is not inlined costs more than most of these functions' arithmetic: each array
 argument is reference-counted atomically, and a step's row made a dozen such calls."""
+
+
+KERNEL_ONLY: dict[str, Any] = {**INLINED, "no_cpython_wrapper": True}
+""":data:`INLINED` for a function that only compiled code calls: it gets no CPython wrapper (generating one
+for each of a kernel's per-row functions was a tenth of the cold start). Calling such a function from Python
+crashes the interpreter, so only private helpers of compiled kernels take it."""
 
 
 def lazy_vectorize(signatures: list[str], **options: Any) -> Callable[[Callable[..., Any]], Any]:
