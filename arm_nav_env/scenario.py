@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit
 
 from arm_nav_env.collision import CONTACT_TOLERANCE
+from arm_nav_env.compiled import KERNEL_ONLY
 from arm_nav_env.geometry import link_gaps_scalar, norm_scalar, singularity_free_radii
 from arm_nav_env.kinematics import (
     elbow_position,
@@ -525,7 +526,7 @@ def _arm_clearances(
             )
 
 
-@njit(cache=True)
+@njit(**KERNEL_ONLY)
 def _arm_clearance(x: float, y: float, ox: float, oy: float, r: float, l1: float, l2: float) -> float:
     """Smallest clearance of either link to the obstacle ``(ox, oy, r)`` with the end-effector at ``(x, y)``."""
     theta1, _ = inverse_kinematics_scalar(x, y, l1, l2, math.nan)
@@ -540,7 +541,7 @@ def _uniform_between(rng: np.random.Generator, low: np.ndarray, high: np.ndarray
     return low + (high - low) * rng.random(np.shape(low))
 
 
-@njit(cache=True)
+@njit(**KERNEL_ONLY)
 def _obstacle_fits(
     ox: float, oy: float, r: float, start_x: float, start_y: float, target_x: float, target_y: float,
     assumption_1: bool, spare: float, arm_clearance: float, l1: float, l2: float,
@@ -572,7 +573,7 @@ def _obstacles_fit(
             )  # fmt: skip
 
 
-@njit(cache=True)
+@njit(**KERNEL_ONLY)
 def _path_blockers(
     starts: np.ndarray, targets: np.ndarray, r: np.ndarray, along: np.ndarray, offset: np.ndarray,
     counts: np.ndarray, min_distance: float, assumption_1: bool, spare: float, arm_clearance: float, l1: float,
@@ -605,7 +606,7 @@ def _path_blockers(
                 found[i] |= fits
 
 
-@njit(cache=True)
+@njit(**KERNEL_ONLY)
 def _first_fitting(
     others: np.ndarray, start: np.ndarray, target: np.ndarray, needed: np.ndarray, assumption_1: bool,
     spare: float, arm_clearance: float, l1: float, l2: float, picks: np.ndarray, enough: np.ndarray,
@@ -627,7 +628,22 @@ def _first_fitting(
                 picks[i, taken] = j
                 taken += 1
         enough[i] = taken >= needed[i]
-    return picks, enough
+
+
+@njit(cache=True)
+def _round_fits(
+    starts: np.ndarray, targets: np.ndarray, r: np.ndarray, along: np.ndarray, offset: np.ndarray,
+    counts: np.ndarray, others: np.ndarray, needed: np.ndarray, min_distance: float, assumption_1: bool,
+    spare: float, arm_clearance: float, l1: float, l2: float, start: np.ndarray, target: np.ndarray,
+    blocking: np.ndarray, found: np.ndarray, picks: np.ndarray, enough: np.ndarray,
+) -> None:  # fmt: skip
+    """A round's tests in one compiled call (one entry for a program to compile, not two):
+    :func:`_path_blockers`, then :func:`_first_fitting` of ``others`` between the chosen start and target."""
+    _path_blockers(
+        starts, targets, r, along, offset, counts, min_distance, assumption_1, spare, arm_clearance, l1, l2,
+        start, target, blocking, found,
+    )  # fmt: skip
+    _first_fitting(others, start, target, needed, assumption_1, spare, arm_clearance, l1, l2, picks, enough)
 
 
 def _extra_obstacles(
@@ -746,11 +762,16 @@ class _RandomScenarioSampler:
         )  # fmt: skip
         return fits
 
-    def path_blockers(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(start, target, blocking, counts, found)`` per row: start, target and the obstacle near the
-        straight path, drawn together (the first candidate where all three fit), the row's obstacle count,
-        and whether a candidate fitted."""
-        config, rng, candidates = self.config, self.rng, self.candidates
+    def draw_round(self, k: int) -> tuple[np.ndarray, ...]:
+        """``(start, target, blocking, counts, found, others, picks, enough)`` for ``k`` rows.
+
+        The path blocker: start, target and the obstacle near the straight path, drawn together (the first
+        candidate where all three fit), the row's obstacle count, and whether a candidate fitted. The
+        others: candidates ``(k, others, 3)`` anywhere Assumption 1 allows near the reachable disk, the
+        first ``counts − 1`` of each row that fit between the chosen start and target
+        (:func:`_first_fitting`), and whether it has that many. Everything is drawn first, blockers then
+        others, then tested in one compiled call."""
+        config, rng, candidates, l1, l2 = self.config, self.rng, self.candidates, self.l1, self.l2
         r_min, r_max = config.obstacle_radius
         starts, targets = self.points((k, candidates)), self.points((k, candidates))
         r = rng.uniform(r_min, r_max, size=(k, candidates))
@@ -759,41 +780,29 @@ class _RandomScenarioSampler:
         counts = rng.integers(config.min_obstacles, config.max_obstacles + 1, size=k)
         start, target, blocking = np.empty((k, 2)), np.empty((k, 2)), np.empty((k, 3))
         found = np.zeros(k, dtype=np.bool_)
-        _path_blockers(
-            starts, targets, r, along, offset, counts, config.min_start_target_distance, config.assumption_1,
-            config.assumption_1_spare, config.arm_clearance, self.l1, self.l2, start, target, blocking, found,
-        )  # fmt: skip
-        return start, target, blocking, counts, found
-
-    def other_obstacles(
-        self, start: np.ndarray, target: np.ndarray, needed: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Candidates ``(k, others, 3)`` anywhere Assumption 1 allows near the reachable disk, the first
-        ``needed`` of each row that fit (:func:`_first_fitting`), and whether it has that many."""
-        config, rng, l1, l2 = self.config, self.rng, self.l1, self.l2
-        r_min, r_max = config.obstacle_radius
-        k, others = len(start), self.candidates * max(config.max_obstacles, 1)
-        r = rng.uniform(r_min, r_max, size=(k, others))
-        centre_low = l1 + r if config.assumption_1 else r
-        centre_radius = _uniform_between(rng, centre_low + config.assumption_1_spare, l1 + l2 + r)
-        angle = rng.uniform(-np.pi, np.pi, size=(k, others))
-        others = np.empty((k, others, 3))
+        needed = np.maximum(counts - 1, 0)
+        other_count = candidates * max(config.max_obstacles, 1)
+        other_r = rng.uniform(r_min, r_max, size=(k, other_count))
+        centre_low = l1 + other_r if config.assumption_1 else other_r
+        centre_radius = _uniform_between(rng, centre_low + config.assumption_1_spare, l1 + l2 + other_r)
+        angle = rng.uniform(-np.pi, np.pi, size=(k, other_count))
+        others = np.empty((k, other_count, 3))
         np.multiply(centre_radius, np.cos(angle), out=others[..., 0])
         np.multiply(centre_radius, np.sin(angle), out=others[..., 1])
-        others[..., 2] = r
+        others[..., 2] = other_r
         picks, enough = np.zeros((k, int(needed.max())), dtype=np.int64), np.zeros(k, dtype=np.bool_)
-        _first_fitting(
-            others, start, target, needed, config.assumption_1, config.assumption_1_spare, config.arm_clearance,
-            l1, l2, picks, enough,
+        _round_fits(
+            starts, targets, r, along, offset, counts, others, needed, config.min_start_target_distance,
+            config.assumption_1, config.assumption_1_spare, config.arm_clearance, l1, l2, start, target,
+            blocking, found, picks, enough,
         )  # fmt: skip
-        return others, picks, enough
+        return start, target, blocking, counts, found, others, picks, enough
 
     def round(self, k: int) -> tuple[list[Scenario], np.ndarray]:
         """One round for ``k`` pending rows: the scenarios found and the rows (of the ``k``) they are for."""
         config = self.config
-        start, target, blocking, counts, complete = self.path_blockers(k)
+        start, target, blocking, counts, complete, others, picks, enough = self.draw_round(k)
         needed = np.maximum(counts - 1, 0)
-        others, picks, enough = self.other_obstacles(start, target, needed)
         complete &= enough
         extras = []
         for inner, wanted in ((True, config.inner_obstacles), (False, 1)):
