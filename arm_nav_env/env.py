@@ -166,11 +166,11 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         super().reset(seed=seed)
         options = core.reset_options(options)
         spec = options.get("scenario", self.params.scenario)
-        state = core.initial(self.params, [spec], self.np_random)
+        state, obs, measured = core.initial_observed(self.params, [spec], self.np_random)
         self._set_state(state)
         self._spare = State(state.scenarios, state.batch, np.empty_like(state.arm))
         self._ended = False
-        obs, info = core.observation(self.params, state)[0], core.info_row(self.params, state)
+        obs, info = obs[0], core.info_row(self.params, state, measured=measured)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -188,19 +188,23 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
             if actions.shape != (2,):
                 raise ValueError(f"action must have shape (2,), got {actions.shape}")
             a1, a2 = actions.tolist()
-        outcome, steps = core.step_one(
+        self._action[0] = a1, a2
+        # The vector env's kernel on one row: one compiled entry serves both shells.
+        refused = core.step_rows(
             self._constants,
             state.batch.table,
             state.arm,
-            a1,
-            a2,
+            self._action,
             after.arm,
             self._step_rewards,
-            self._step_measured,
             self._observation,
+            self._step_measured,
+            0,
+            1,
         )
-        if outcome < 0:
-            refuse_non_finite(np.array([[a1, a2]]), "action")
+        if refused:
+            refuse_non_finite(self._action, "action")
+        outcome, steps = int(after.arm[0, _OUTCOME]), int(after.arm[0, _STEPS])
         self._spare = state
         if self.render_mode is None:
             self._state = after
@@ -217,6 +221,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         # What a step writes, kept between steps so that a step allocates almost nothing.
         self._step_values, self._step_measured, self._step_rewards = core.step_buffers()
         self._observation = np.empty((1, self.params.observation_size), dtype=np.float32)
+        self._action = np.empty((1, 2))
         self._step_values_flat, self._observation_flat = (
             self._step_values.reshape(-1),
             self._observation.reshape(-1),
@@ -264,6 +269,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
 
 
 _NO_ROWS = np.empty(0, dtype=np.intp)
+_OUTCOME, _STEPS = core.ARM.index.outcome, core.ARM.index.steps
 
 
 def _signature() -> inspect.Signature:

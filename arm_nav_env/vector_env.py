@@ -111,7 +111,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
-        self._pool: State | None = None
+        self._pool: tuple[State, np.ndarray, np.ndarray] | None = None
         self._pool_next = 0
 
     # -- Gymnasium API -------------------------------------------------------
@@ -126,14 +126,14 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         rng_before = self._np_random
         super().reset(seed=seed)
         try:
-            state = core.initial(self.params, specs, self.np_random)
+            state, obs, measured = core.initial_observed(self.params, specs, self.np_random)
         except ValueError:
             self._np_random = rng_before  # nothing changes when a reset is refused
             raise
         self._set_state(state)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._pool = None
-        return core.observation(self.params, state), self._masked(core.info(self.params, state))
+        return obs, self._masked(core.info(self.params, state, measured))
 
     def step(
         self, actions: np.ndarray
@@ -156,17 +156,22 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         finally:
             numba.set_num_threads(previous)
 
-    def _fresh(self, count: int) -> State:
-        """``count`` new episodes of the env's scenario; random ones come from a pool of new episodes
-        drawn and measured in batches (a batch costs about as much as one)."""
+    def _fresh(self, count: int) -> tuple[State, np.ndarray, np.ndarray]:
+        """``count`` new episodes of the env's scenario, with their observations and info measurements;
+        random ones come from a pool of new episodes drawn and measured in batches (a batch costs about as
+        much as one)."""
         spec = self.params.scenario
         if isinstance(spec, Scenario):
-            return core.initial(self.params, [spec] * count, self.np_random)
-        if self._pool is None or self._pool.num_envs - self._pool_next < count:
-            self._pool = core.initial(self.params, [spec] * max(count, SCENARIO_POOL), self.np_random)
+            return core.initial_observed(self.params, [spec] * count, self.np_random)
+        if self._pool is None or self._pool[0].num_envs - self._pool_next < count:
+            self._pool = core.initial_observed(
+                self.params, [spec] * max(count, SCENARIO_POOL), self.np_random
+            )
             self._pool_next = 0
         start, self._pool_next = self._pool_next, self._pool_next + count
-        return core.select_rows(self._pool, slice(start, start + count))
+        rows = slice(start, start + count)
+        state, obs, measured = self._pool
+        return core.select_rows(state, rows), obs[rows], measured[:, rows]
 
     def _step_with_next_step_autoreset(self, state: State, actions: np.ndarray) -> tuple[Any, ...]:
         restarting = np.flatnonzero(self._needs_reset)
@@ -175,10 +180,9 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         state, step, obs, measured = self._advance(state, actions)
         rewards, terms = step.reward.copy(), step.terms
         if len(restarting):
-            fresh = self._fresh(len(restarting))
+            fresh, fresh_obs, fresh_measured = self._fresh(len(restarting))
             state = core.replace_rows(state, restarting, fresh, in_place=True)
-            obs[restarting] = core.observation(self.params, fresh)
-            measured[:, restarting] = core.info_measurements(self.params, fresh)
+            obs[restarting], measured[:, restarting] = fresh_obs, fresh_measured
             rewards[restarting] = 0.0
             for value in terms.values():
                 value[restarting] = 0.0
@@ -205,10 +209,9 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
                 **{k: v.copy() for k, v in terms.items()},
             }
             final_info.update({f"_{key}": done.copy() for key in list(final_info)})
-            fresh = self._fresh(len(ended))
+            fresh, fresh_obs, fresh_measured = self._fresh(len(ended))
             state = core.replace_rows(state, ended, fresh, in_place=True)
-            obs[ended] = core.observation(self.params, fresh)
-            measured[:, ended] = core.info_measurements(self.params, fresh)
+            obs[ended], measured[:, ended] = fresh_obs, fresh_measured
             extra = {
                 "final_obs": final_obs,
                 "_final_obs": done.copy(),

@@ -36,7 +36,8 @@ def moved_to(params, state, x, y):
     arm[0, a.x], arm[0, a.y] = x, y
     arm[:, a.theta1], arm[:, a.theta2] = inverse_kinematics(arm[:, a.x], arm[:, a.y], params.l1, params.l2)
     arm[0, a.distance] = math.dist((x, y), state.batch.target[0])
-    core.kernels.measure_rows(params.constants, state.batch.table, arm)
+    obs, measured = np.empty((1, params.observation_size), np.float32), np.empty((core.INFO.size, 1))
+    core.start_rows(params.constants, state.batch.table, arm, True, obs, measured, 0, 1)  # measure=True
     return core.State(state.scenarios, state.batch, arm)
 
 

@@ -31,7 +31,9 @@ from arm_nav_env.core.functional import (
     info_row,
     initial,
     initial_at,
+    initial_observed,
     observation,
+    started,
     step,
     step_buffers,
     step_info,
@@ -39,7 +41,7 @@ from arm_nav_env.core.functional import (
     transition,
     truncated,
 )
-from arm_nav_env.core.kernels import step_one
+from arm_nav_env.core.kernels import start_rows, step_rows
 from arm_nav_env.core.layout import (
     ARM,
     ARM_SLOT,
@@ -113,6 +115,7 @@ __all__ = [
     "info_row",
     "initial",
     "initial_at",
+    "initial_observed",
     "observation",
     "params_of",
     "real_array",
@@ -120,10 +123,12 @@ __all__ = [
     "replace_rows",
     "reset_options",
     "select_rows",
+    "start_rows",
+    "started",
     "step",
     "step_buffers",
     "step_info",
-    "step_one",
+    "step_rows",
     "tables",
     "terminal",
     "transition",

@@ -37,22 +37,56 @@ def initial(params: EnvParams, specs: Sequence[Any], rng: np.random.Generator) -
     one raises ``ValueError`` naming its index. Random scenarios are drawn
     together from ``rng``.
     """
+    return initial_observed(params, specs, rng)[0]
+
+
+def initial_observed(
+    params: EnvParams, specs: Sequence[Any], rng: np.random.Generator
+) -> tuple[State, NDArray[np.float32], Array]:
+    """:func:`initial`, with the state's :func:`observation` and :func:`info_measurements` (:func:`started`)."""
     resolved = []
     for index, spec in enumerate(specs):
         where = "scenario" if len(specs) == 1 else f"scenario[{index}]"
         resolved.append(params.resolve(spec, where))
-    return initial_at(params, params.draw(resolved, rng))
+    return started(params, params.draw(resolved, rng))
 
 
 def initial_at(params: EnvParams, scenarios: Sequence[Scenario]) -> State:
     """A state of arms at the starts of ``scenarios``, which :meth:`EnvParams.resolve` has validated."""
+    return started(params, scenarios)[0]
+
+
+def started(params: EnvParams, scenarios: Sequence[Scenario]) -> tuple[State, NDArray[np.float32], Array]:
+    """:func:`initial_at`, with the state's :func:`observation` and :func:`info_measurements`, in one
+    compiled pass (what a reset needs)."""
     batch = ScenarioBatch.of(scenarios, params.max_obstacles)
-    arm = np.zeros((len(scenarios), ARM.size + kernels.ARM_SLOT_SIZE * params.max_obstacles))
+    n = len(scenarios)
+    arm = np.zeros((n, ARM.size + kernels.ARM_SLOT_SIZE * params.max_obstacles))
     arm[:, _A.x], arm[:, _A.y] = batch.table[:, _T.start_x], batch.table[:, _T.start_y]
     arm[:, _A.distance] = batch.table[:, _T.start_distance]
-    kernels.measure_rows(params.constants, batch.table, arm)
+    obs, measured = _observation_buffers(params, n)
+    run_rows(kernels.start_rows, n, params.constants, batch.table, arm, True, obs, measured)
     arm[:, _A.min_clearance] = arm[:, _A.clearance]
-    return State(tuple(scenarios), batch, arm)
+    return State(tuple(scenarios), batch, arm), obs, measured
+
+
+def _observation_buffers(params: EnvParams, n: int) -> tuple[NDArray[np.float32], Array]:
+    return np.empty((n, params.observation_size), dtype=np.float32), np.empty((INFO.size, n))
+
+
+def _observed(params: EnvParams, state: State) -> tuple[NDArray[np.float32], Array]:
+    obs, measured = _observation_buffers(params, state.num_envs)
+    run_rows(
+        kernels.start_rows,
+        state.num_envs,
+        params.constants,
+        state.batch.table,
+        state.arm,
+        False,
+        obs,
+        measured,
+    )
+    return obs, measured
 
 
 @dataclass(frozen=True)
@@ -124,7 +158,7 @@ def step(
 
 
 STEP_VALUES = INFO.size + REWARD_ROWS.size
-"""Rows of the ``values`` that :func:`~.kernels.step_one` (one env's step) writes: the :data:`~.layout.INFO`
+"""Rows of the ``values`` that the single env's step (:func:`~.kernels.step_rows` on one row) writes: the :data:`~.layout.INFO`
 entries, then :data:`~.layout.REWARD_ROWS`."""
 
 
@@ -155,13 +189,13 @@ def _info_builder(keys: tuple[str, ...], reward_at: int | None) -> Any:
 
 _row_info = _info_builder(INFO.names, None)
 step_info = _info_builder((*INFO.names, *REWARD_TERMS), INFO.size + REWARD_ROWS.index.reward)
-step_info.__doc__ = """``(reward, info)`` of one env from the ``values`` of :func:`~.kernels.step_one` as a list
+step_info.__doc__ = """``(reward, info)`` of one env from the ``values`` of its step (:func:`step_buffers`) as a list
 of Python floats (:func:`step_buffers`' layout), its outcome and steps: :func:`info_row`'s entries, then the
 reward terms."""
 
 
 def step_buffers() -> tuple[Array, Array, Array]:
-    """What :func:`~.kernels.step_one` writes the info measurements and reward rows into, one array so that
+    """What the single env's step (:func:`~.kernels.step_rows` on one row) writes the info measurements and reward rows into, one array so that
     one ``tolist()`` reads them: ``(values, measured, rewards)``, ``values`` ``(STEP_VALUES, 1)`` and the
     other two its views."""
     values = np.empty((STEP_VALUES, 1))
@@ -171,9 +205,7 @@ def step_buffers() -> tuple[Array, Array, Array]:
 def observation(params: EnvParams, state: State) -> NDArray[np.float32]:
     """The observations ``(N, observation_size)`` float32 of ``state`` (:data:`~.layout.OBSERVATION_HEAD`,
     then :data:`~.layout.OBSERVATION_SLOT` per slot)."""
-    obs = np.empty((state.num_envs, params.observation_size), dtype=np.float32)
-    run_rows(kernels.observation_rows, state.num_envs, params.constants, state.batch.table, state.arm, obs)
-    return obs
+    return _observed(params, state)[0]
 
 
 def terminal(params: EnvParams, state: State) -> NDArray[np.bool_]:
@@ -190,9 +222,7 @@ def truncated(params: EnvParams, state: State) -> NDArray[np.bool_]:
 
 def info_measurements(params: EnvParams, state: State) -> Array:
     """The float entries of :func:`info`, rows in the order of :data:`~.layout.INFO`: ``(INFO.size, N)``."""
-    measured = np.empty((INFO.size, state.num_envs))
-    run_rows(kernels.info_rows, state.num_envs, params.constants, state.arm, measured)
-    return measured
+    return _observed(params, state)[1]
 
 
 def info(params: EnvParams, state: State, measured: Array | None = None) -> dict[str, np.ndarray]:
@@ -220,8 +250,11 @@ def info_row(params: EnvParams, state: State, row: int = 0, measured: Array | No
     """Row ``row`` of :func:`info` as Python scalars (what a single env returns); ``measured``: the
     state's :func:`info_measurements` if at hand."""
     if measured is None:
-        alone = np.empty((INFO.size, 1))
-        kernels.info_rows(params.constants, state.arm[row : row + 1], alone, 0, 1)
+        obs, alone = _observation_buffers(params, 1)
+        rows = slice(row, row + 1)
+        kernels.start_rows(
+            params.constants, state.batch.table[rows], state.arm[rows], False, obs, alone, 0, 1
+        )
         row_measured = alone[:, 0]
     else:
         row_measured = measured[:, row]

@@ -18,7 +18,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from arm_nav_env.collision import CONTACT_TOLERANCE, first_contact_time_scalar
-from arm_nav_env.compiled import INLINED, row_kernel
+from arm_nav_env.compiled import KERNEL_ONLY, row_kernel
 from arm_nav_env.core.layout import (
     ARM,
     ARM_SLOT,
@@ -54,7 +54,7 @@ HEAD_SIZE, SLOT_SIZE = OBSERVATION_HEAD.size, OBSERVATION_SLOT.size
 REWARD_ROWS_SIZE, INFO_SIZE = REWARD_ROWS.size, INFO.size
 
 
-@njit(**INLINED)
+@njit(**KERNEL_ONLY)
 def measure_pose_row(
     elbow_x: float, elbow_y: float, x: float, y: float, table: Array, i: int, l1: float, l2: float, out: Array,
     row: int,
@@ -79,7 +79,7 @@ def measure_pose_row(
     return smallest
 
 
-@njit(**INLINED)
+@njit(**KERNEL_ONLY)
 def reward_row(
     constants: Array, action_norm_squared: float, previous_distance: float, distance: float, clearance: float,
     reached: bool, collided: bool, singular: bool, rewards: Array, i: int,
@@ -103,7 +103,7 @@ def reward_row(
     return total
 
 
-@njit(**INLINED)
+@njit(**KERNEL_ONLY)
 def transition_row(
     constants: Array, table: Array, arm: Array, a1: float, a2: float, out: Array, rewards: Array, i: int
 ) -> tuple[bool, float, float, float, float]:
@@ -165,7 +165,7 @@ def transition_row(
     return True, cos1, sin1, cos2, sin2
 
 
-@njit(**INLINED)
+@njit(**KERNEL_ONLY)
 def observation_fill(
     constants: Array, table: Array, arm: Array, i: int, obs: Array, row: int, cos1: float, sin1: float,
     cos2: float, sin2: float,
@@ -205,7 +205,7 @@ def observation_fill(
         obs[row, base + OBS_SLOT.away_y] = arm[i, slot + A_SLOT.away_y] if present else 0.0
 
 
-@njit(**INLINED)
+@njit(**KERNEL_ONLY)
 def info_fill(constants: Array, arm: Array, i: int, sin2: float, out: Array, column: int) -> None:
     """Write the :data:`~arm_nav_env.core.layout.INFO` entries of ``arm[i]`` (whose ``sin θ2`` is ``sin2``)
     into ``out[:, column]``."""
@@ -223,7 +223,7 @@ def info_fill(constants: Array, arm: Array, i: int, sin2: float, out: Array, col
     out[INFO_AT.episode_return, column] = arm[i, A.episode_return]
 
 
-@njit(**INLINED)
+@njit(**KERNEL_ONLY)
 def pose_trigonometry(constants: Array, arm: Array, i: int) -> tuple[float, float, float, float]:
     """``cos θ1, sin θ1, cos θ2, sin θ2`` of ``arm[i]``'s pose as every kernel computes them."""
     _, _, cos1, sin1, cos2, sin2 = pose_scalar(
@@ -265,49 +265,24 @@ def step_rows(constants, table, arm, actions, out, rewards, obs, measured, start
     return refused
 
 
-@njit(cache=True)
-def step_one(
-    constants: Array, table: Array, arm: Array, a1: float, a2: float, out: Array, rewards: Array, measured: Array,
-    obs: Array,
-) -> tuple[int, int]:  # fmt: skip
-    """One env's step under the action ``(a1, a2)``, computed as :func:`step_rows` computes a row, into
-    arrays the caller keeps (the single env's step allocates nothing): ``out`` the new state,
-    ``rewards`` the reward rows, ``measured`` the info measurements, ``obs`` the observation, each of one
-    row or column. Returns the outcome code and the episode's steps, or ``(-1, 0)`` for a non-finite
-    action (then the outputs are undefined and ``arm`` is as it was)."""
-    row = len(arm) - 1  # 0, but not a literal: a literal would compile every callee a second time
-    finite, cos1, sin1, cos2, sin2 = transition_row(constants, table, arm, a1, a2, out, rewards, row)
-    if not finite:
-        return -1, 0
-    observation_fill(constants, table, out, row, obs, row, cos1, sin1, cos2, sin2)
-    info_fill(constants, out, row, sin2, measured, row)
-    return int(out[row, A.outcome]), int(out[row, A.steps])
-
-
 @row_kernel
-def observation_rows(constants, table, arm, obs, start, stop):  # type: ignore[no-untyped-def]
-    """The observations of rows ``start:stop`` into ``obs``."""
+def start_rows(constants, table, arm, measure, obs, measured, start, stop):  # type: ignore[no-untyped-def]
+    """The observations and info measurements of rows ``start:stop`` into ``obs`` and ``measured[:, start:stop]``;
+    with ``measure``, each row is first set up at its end-effector (a reset's rows, written into ``arm``):
+    the paper's joint angles θ1(0), θ2(0), then ``ARM.clearance`` and the slots measured there.
+
+    One kernel for a reset's three jobs, so a program compiles one entry for them, not three."""
+    l1 = constants[K.l1]
     for i in range(start, stop):
+        if measure:
+            theta1, theta2, cos1, sin1, _, _ = pose_scalar(
+                arm[i, A.x], arm[i, A.y], l1, constants[K.l2], math.nan
+            )
+            arm[i, A.theta1], arm[i, A.theta2] = theta1, theta2
+            elbow_x, elbow_y = elbow_of_cosine_sine_scalar(cos1, sin1, l1)
+            arm[i, A.clearance] = measure_pose_row(
+                elbow_x, elbow_y, arm[i, A.x], arm[i, A.y], table, i, l1, constants[K.l2], arm, i
+            )
         cos1, sin1, cos2, sin2 = pose_trigonometry(constants, arm, i)
         observation_fill(constants, table, arm, i, obs, i, cos1, sin1, cos2, sin2)
-
-
-@row_kernel
-def info_rows(constants, arm, out, start, stop):  # type: ignore[no-untyped-def]
-    """The info measurements of rows ``start:stop`` into ``out[:, start:stop]``."""
-    for i in range(start, stop):
-        info_fill(constants, arm, i, pose_trigonometry(constants, arm, i)[3], out, i)
-
-
-@njit(cache=True)
-def measure_rows(constants: Array, table: Array, arm: Array) -> None:
-    """Set each row of ``arm`` up at its end-effector: the paper's joint angles θ1(0), θ2(0), then
-    ``ARM.clearance`` and the slots measured there (a reset's rows)."""
-    l1, l2 = constants[K.l1], constants[K.l2]
-    for i in range(len(arm)):
-        theta1, theta2, cos1, sin1, _, _ = pose_scalar(arm[i, A.x], arm[i, A.y], l1, l2, math.nan)
-        arm[i, A.theta1], arm[i, A.theta2] = theta1, theta2
-        elbow_x, elbow_y = elbow_of_cosine_sine_scalar(cos1, sin1, l1)
-        arm[i, A.clearance] = measure_pose_row(
-            elbow_x, elbow_y, arm[i, A.x], arm[i, A.y], table, i, l1, l2, arm, i
-        )
+        info_fill(constants, arm, i, sin2, measured, i)
