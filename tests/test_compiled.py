@@ -191,7 +191,7 @@ COMPILED_AT_START = textwrap.dedent(
     import json
     from numba.core import event
 
-    compiled = {"import": [], "first step": []}
+    compiled = {"import": [], "first step": [], "vector": []}
     phase = "import"
 
     class Record(event.Listener):
@@ -211,12 +211,16 @@ COMPILED_AT_START = textwrap.dedent(
     phase = "first step"
     env.reset(seed=0)
     env.step(np.array([0.5, -0.5], dtype=np.float32))
+    phase = "vector"
+    vector = gym.make_vec("TwoLinkArmObstacles-v0", num_envs=512, vectorization_mode="vector_entry_point")
+    vector.reset(seed=0)
+    vector.step(np.zeros((512, 2), dtype=np.float32))
     print(json.dumps(compiled))
     """
 )
 
 
-def test_import_compiles_nothing_and_the_first_step_compiles_no_numpy_overload(tmp_path):
+def test_import_compiles_nothing_the_first_step_no_numpy_overload_and_the_vector_env_nothing_more(tmp_path):
     # The cold start (benchmarks/bench_compile.py): importing the package and making the env compile
     # nothing (a parameter check once compiled a function at import); the first reset and step compile
     # the project's kernels and numba's min, max and int, but no numpy function: the kernels allocate
@@ -235,3 +239,6 @@ def test_import_compiles_nothing_and_the_first_step_compiles_no_numpy_overload(t
     others = [name for name in compiled["first step"] if not name.startswith("arm_nav_env.")]
     # Which of numba's builtins compile as overloads varies by numba version; numpy's never may.
     assert all(name.startswith("numba.cpython.builtins.") for name in others), others
+    # Both shells reset and step through the same compiled entries, so the vector env's first
+    # reset and step compile nothing more (they compiled 0.2-0.5 s of their own before).
+    assert compiled["vector"] == []
