@@ -188,23 +188,19 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
             if actions.shape != (2,):
                 raise ValueError(f"action must have shape (2,), got {actions.shape}")
             a1, a2 = actions.tolist()
-        self._action[0] = a1, a2
-        # The vector env's kernel on one row: one compiled entry serves both shells.
-        refused = core.step_rows(
+        outcome, steps = core.step_one(
             self._constants,
             state.batch.table,
             state.arm,
-            self._action,
+            a1,
+            a2,
             after.arm,
             self._step_rewards,
-            self._observation,
             self._step_measured,
-            0,
-            1,
+            self._observation,
         )
-        if refused:
-            refuse_non_finite(self._action, "action")
-        outcome, steps = int(after.arm[0, _OUTCOME]), int(after.arm[0, _STEPS])
+        if outcome < 0:
+            refuse_non_finite(np.array([[a1, a2]]), "action")
         self._spare = state
         if self.render_mode is None:
             self._state = after
@@ -221,7 +217,6 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         # What a step writes, kept between steps so that a step allocates almost nothing.
         self._step_values, self._step_measured, self._step_rewards = core.step_buffers()
         self._observation = np.empty((1, self.params.observation_size), dtype=np.float32)
-        self._action = np.empty((1, 2))
         self._step_values_flat, self._observation_flat = (
             self._step_values.reshape(-1),
             self._observation.reshape(-1),
@@ -269,7 +264,6 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
 
 
 _NO_ROWS = np.empty(0, dtype=np.intp)
-_OUTCOME, _STEPS = core.ARM.index.outcome, core.ARM.index.steps
 
 
 def _signature() -> inspect.Signature:

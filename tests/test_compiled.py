@@ -220,7 +220,7 @@ COMPILED_AT_START = textwrap.dedent(
 )
 
 
-def test_import_compiles_nothing_the_first_step_no_numpy_overload_and_the_vector_env_nothing_more(tmp_path):
+def test_import_compiles_nothing_the_first_step_no_numpy_overload_and_the_vector_env_only_its_step(tmp_path):
     # The cold start (benchmarks/bench_compile.py): importing the package and making the env compile
     # nothing (a parameter check once compiled a function at import); the first reset and step compile
     # the project's kernels and numba's min, max and int, but no numpy function: the kernels allocate
@@ -239,6 +239,6 @@ def test_import_compiles_nothing_the_first_step_no_numpy_overload_and_the_vector
     others = [name for name in compiled["first step"] if not name.startswith("arm_nav_env.")]
     # Which of numba's builtins compile as overloads varies by numba version; numpy's never may.
     assert all(name.startswith("numba.cpython.builtins.") for name in others), others
-    # Both shells reset and step through the same compiled entries, so the vector env's first
-    # reset and step compile nothing more (they compiled 0.2-0.5 s of their own before).
-    assert compiled["vector"] == []
+    # Both shells reset through the same compiled entry, so the vector env's first reset compiles
+    # nothing more and its first step only its batched step (they compiled 0.2-0.5 s more before).
+    assert compiled["vector"] == ["arm_nav_env.core.kernels.step_rows"]

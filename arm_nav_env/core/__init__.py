@@ -41,7 +41,7 @@ from arm_nav_env.core.functional import (
     transition,
     truncated,
 )
-from arm_nav_env.core.kernels import start_rows, step_rows
+from arm_nav_env.core.kernels import start_rows, step_one
 from arm_nav_env.core.layout import (
     ARM,
     ARM_SLOT,
@@ -128,7 +128,7 @@ __all__ = [
     "step",
     "step_buffers",
     "step_info",
-    "step_rows",
+    "step_one",
     "tables",
     "terminal",
     "transition",

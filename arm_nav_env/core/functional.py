@@ -158,7 +158,7 @@ def step(
 
 
 STEP_VALUES = INFO.size + REWARD_ROWS.size
-"""Rows of the ``values`` that the single env's step (:func:`~.kernels.step_rows` on one row) writes: the :data:`~.layout.INFO`
+"""Rows of the ``values`` that :func:`~.kernels.step_one` (one env's step) writes: the :data:`~.layout.INFO`
 entries, then :data:`~.layout.REWARD_ROWS`."""
 
 
@@ -189,13 +189,13 @@ def _info_builder(keys: tuple[str, ...], reward_at: int | None) -> Any:
 
 _row_info = _info_builder(INFO.names, None)
 step_info = _info_builder((*INFO.names, *REWARD_TERMS), INFO.size + REWARD_ROWS.index.reward)
-step_info.__doc__ = """``(reward, info)`` of one env from the ``values`` of its step (:func:`step_buffers`) as a list
+step_info.__doc__ = """``(reward, info)`` of one env from the ``values`` of :func:`~.kernels.step_one` as a list
 of Python floats (:func:`step_buffers`' layout), its outcome and steps: :func:`info_row`'s entries, then the
 reward terms."""
 
 
 def step_buffers() -> tuple[Array, Array, Array]:
-    """What the single env's step (:func:`~.kernels.step_rows` on one row) writes the info measurements and reward rows into, one array so that
+    """What :func:`~.kernels.step_one` writes the info measurements and reward rows into, one array so that
     one ``tolist()`` reads them: ``(values, measured, rewards)``, ``values`` ``(STEP_VALUES, 1)`` and the
     other two its views."""
     values = np.empty((STEP_VALUES, 1))
