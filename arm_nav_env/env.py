@@ -195,8 +195,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
             a1,
             a2,
             after.arm,
-            self._step_rewards,
-            self._step_measured,
+            self._step_values,
             self._observation,
         )
         if outcome < 0:
@@ -215,7 +214,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
 
     def _make_step_buffers(self) -> None:
         # What a step writes, kept between steps so that a step allocates almost nothing.
-        self._step_values, self._step_measured, self._step_rewards = core.step_buffers()
+        self._step_values = core.step_buffers()
         self._observation = np.empty((1, self.params.observation_size), dtype=np.float32)
         self._step_values_flat, self._observation_flat = (
             self._step_values.reshape(-1),

@@ -194,12 +194,10 @@ of Python floats (:func:`step_buffers`' layout), its outcome and steps: :func:`i
 reward terms."""
 
 
-def step_buffers() -> tuple[Array, Array, Array]:
-    """What :func:`~.kernels.step_one` writes the info measurements and reward rows into, one array so that
-    one ``tolist()`` reads them: ``(values, measured, rewards)``, ``values`` ``(STEP_VALUES, 1)`` and the
-    other two its views."""
-    values = np.empty((STEP_VALUES, 1))
-    return values, values[: INFO.size], values[INFO.size :]
+def step_buffers() -> Array:
+    """What :func:`~.kernels.step_one` writes the info measurements and reward rows into: one
+    ``(STEP_VALUES, 1)`` array, so that the step passes it as one argument and one ``tolist()`` reads it."""
+    return np.empty((STEP_VALUES, 1))
 
 
 def observation(params: EnvParams, state: State) -> NDArray[np.float32]:

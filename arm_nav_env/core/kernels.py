@@ -267,15 +267,16 @@ def step_rows(constants, table, arm, actions, out, rewards, obs, measured, start
 
 @njit(cache=True)
 def step_one(
-    constants: Array, table: Array, arm: Array, a1: float, a2: float, out: Array, rewards: Array, measured: Array,
-    obs: Array,
-) -> tuple[int, int]:  # fmt: skip
+    constants: Array, table: Array, arm: Array, a1: float, a2: float, out: Array, values: Array, obs: Array
+) -> tuple[int, int]:
     """One env's step under the action ``(a1, a2)``, computed as :func:`step_rows` computes a row, into
-    arrays the caller keeps (the single env's step allocates nothing): ``out`` the new state,
-    ``rewards`` the reward rows, ``measured`` the info measurements, ``obs`` the observation, each of one
-    row or column. Returns the outcome code and the episode's steps, or ``(-1, 0)`` for a non-finite
-    action (then the outputs are undefined and ``arm`` is as it was)."""
+    arrays the caller keeps (the single env's step allocates nothing): ``out`` the new state, ``values``
+    the info measurements then the reward rows (``(INFO.size + REWARD_ROWS.size, 1)``: one array, so that
+    the call passes one argument for both), ``obs`` the observation, each of one row or column. Returns
+    the outcome code and the episode's steps, or ``(-1, 0)`` for a non-finite action (then the outputs are
+    undefined and ``arm`` is as it was)."""
     row = len(arm) - 1  # 0, but not a literal: a literal would compile every callee a second time
+    measured, rewards = values[:INFO_SIZE], values[INFO_SIZE:]
     finite, cos1, sin1, cos2, sin2 = transition_row(constants, table, arm, a1, a2, out, rewards, row)
     if not finite:
         return -1, 0
