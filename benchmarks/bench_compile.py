@@ -1,16 +1,23 @@
 """Cold and warm start of the compiled kernels: fresh interpreters, an empty and then a filled numba cache.
 
-    python benchmarks/bench_compile.py
+    python benchmarks/bench_compile.py [--rounds 3]
 
 Each run is a new Python process that imports the package, makes the single
 env with ``gym.make``, resets and steps it, then does the same for a vector
 env of 512 (whose batched kernels use threads). The first run compiles every
 kernel into an empty ``NUMBA_CACHE_DIR``; the second loads them from there.
+Every round starts from a new empty cache and runs the four probes in turn, so
+that a busy machine slows them alike; the figures are medians over the rounds,
+with each round's total and the process's CPU time (user + system, steadier
+than the wall clock where other work shares the cores).
 """
 
 from __future__ import annotations
 
+import argparse
 import os
+import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -56,32 +63,56 @@ PROBES = {
 }
 
 
-def main() -> None:
-    print("| run | import | first gym.make + reset + step | first vector env (512) step | total |")
-    print("|---|---|---|---|---|")
+def timed(command: list[str], cache: str) -> tuple[float, float, float, float]:
+    """``(import, single, vector, cpu)`` seconds of one fresh interpreter running ``command``."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    result = subprocess.run(
+        [sys.executable, *command],
+        env={**os.environ, "NUMBA_CACHE_DIR": cache},
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    imported, single, vector = (float(v) for v in result.stdout.split())
+    return imported, single, vector, cpu
+
+
+def one_round() -> dict[str, tuple[float, float, float, float]]:
+    """Each probe once, from a new empty cache."""
+    figures = {}
     with tempfile.TemporaryDirectory() as cache:
         floor = os.path.join(cache, "floor.py")  # numba caches only functions defined in a file
         with open(floor, "w") as file:
             file.write(FLOOR)
         for run, probe in PROBES.items():
             if probe is None:
-                subprocess.run(  # fills the cache
-                    [sys.executable, floor],
-                    env={**os.environ, "NUMBA_CACHE_DIR": cache},
-                    capture_output=True,
-                    check=True,
-                )
+                timed([floor], cache)  # fills the cache
             command = ["-c", PROBE.format(module=probe[0], env_id=probe[1])] if probe else [floor]
-            result = subprocess.run(
-                [sys.executable, *command],
-                env={**os.environ, "NUMBA_CACHE_DIR": cache},
-                capture_output=True,
-                text=True,
-                check=True,
-            )
-            imported, single, vector = (float(v) for v in result.stdout.split())
-            total = imported + single + vector
-            print(f"| {run} | {imported:.2f} s | {single:.2f} s | {vector:.2f} s | {total:.2f} s |")
+            figures[run] = timed(command, cache)
+    return figures
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--rounds", type=int, default=3)
+    args = parser.parse_args()
+    rounds = [one_round() for _ in range(args.rounds)]
+    print(
+        f"| run (median of {args.rounds} rounds) | import | first gym.make + reset + step "
+        "| first vector env (512) step | total | CPU time | rounds (total) |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for run in PROBES:
+        figures = [figure[run] for figure in rounds]
+        imported, single, vector, cpu = (statistics.median(column) for column in zip(*figures, strict=True))
+        total = statistics.median(i + s + v for i, s, v, _ in figures)
+        each = ", ".join(f"{i + s + v:.2f}" for i, s, v, _ in figures)
+        print(
+            f"| {run} | {imported:.2f} s | {single:.2f} s | {vector:.2f} s | {total:.2f} s "
+            f"| {cpu:.2f} s | {each} |"
+        )
 
 
 if __name__ == "__main__":
