@@ -113,9 +113,10 @@ _pool: ThreadPoolExecutor | None = None
 _pool_pid = 0
 
 
-def use_threads(rows: int) -> bool:
-    """Whether a batch of ``rows`` is split over threads (:func:`run_rows`)."""
-    return rows >= PARALLEL_MIN_ROWS and numba.get_num_threads() > 1
+def use_threads(rows: int, threads: int | None = None) -> bool:
+    """Whether a batch of ``rows`` is split over ``threads`` threads (default ``numba.get_num_threads()``)
+    by :func:`run_rows`."""
+    return rows >= PARALLEL_MIN_ROWS and (numba.get_num_threads() if threads is None else threads) > 1
 
 
 def row_kernel(body: Callable[..., Any]) -> Any:
@@ -131,15 +132,17 @@ def row_kernel(body: Callable[..., Any]) -> Any:
     return numba.njit(cache=True, nogil=True)(body)
 
 
-def run_rows(kernel: Any, rows: int, *args: Any) -> list[Any]:
+def run_rows(kernel: Any, rows: int, *args: Any, threads: int | None = None) -> list[Any]:
     """``kernel(*args, start, stop)`` over ``rows`` rows: one call on this thread, or (:func:`use_threads`)
-    one contiguous range per thread of ``numba.get_num_threads()`` (which ``numba.set_num_threads`` and
-    ``NUMBA_NUM_THREADS`` set), this thread taking the first. Each row is computed the same either way,
-    so the results are bit-identical. Returns each range's result, in row order."""
-    if not use_threads(rows):
+    one contiguous range per thread of ``threads`` (at most ``NUMBA_NUM_THREADS``; default
+    ``numba.get_num_threads()``, which ``numba.set_num_threads`` sets), this thread taking the first. Each
+    row is computed the same either way, so the results are bit-identical. Returns each range's result, in
+    row order."""
+    if not use_threads(rows, threads):
         return [kernel(*args, 0, rows)]
     global _pool, _pool_pid
-    threads = numba.get_num_threads()  # at most NUMBA_NUM_THREADS, the pool's size with this thread
+    if threads is None:
+        threads = numba.get_num_threads()  # at most NUMBA_NUM_THREADS, the pool's size with this thread
     # A forked child inherits the pool but not its threads (work given to it would never run): it makes its own.
     if _pool is None or _pool_pid != os.getpid():
         _pool = ThreadPoolExecutor(

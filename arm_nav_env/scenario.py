@@ -121,6 +121,20 @@ class Scenario:
                 f"(distance {gap:.3f} m <= target_radius {radius} m): nothing to do"
             )
 
+    @classmethod
+    def _drawn(
+        cls, start: Point, target: Point, target_radius: float, obstacles: tuple[Obstacle, ...]
+    ) -> Scenario:
+        """A scenario of the random sampler, whose values are already tuples of finite floats that pass every
+        check of ``__post_init__`` (tested), built without repeating them: an autoreset pool builds
+        thousands, and the checks were a fifth of drawing one."""
+        scenario, assign = object.__new__(cls), object.__setattr__
+        assign(scenario, "start", start)
+        assign(scenario, "target", target)
+        assign(scenario, "target_radius", target_radius)
+        assign(scenario, "obstacles", obstacles)
+        return scenario
+
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict: ``{"start": [x, y], "target": [x, y], "target_radius": r, "obstacles": [[ox, oy, r], ...]}``."""
         return {
@@ -587,7 +601,7 @@ def _path_blockers(
     here compiles numba's array constructors, a quarter of a second of every cold start."""
     rows, columns = r.shape
     for i in range(rows):
-        for j in range(columns - 1, -1, -1):  # downwards, so the first fitting candidate is kept
+        for j in range(columns):  # the first that fits, else candidate 0 (then the row draws again)
             gap_x, gap_y = targets[i, j, 0] - starts[i, j, 0], targets[i, j, 1] - starts[i, j, 1]
             length = math.sqrt(gap_x * gap_x + gap_y * gap_y)
             blocker_x = starts[i, j, 0] + along[i, j] * gap_x + offset[i, j] * r[i, j] * (-gap_y / length)
@@ -599,11 +613,13 @@ def _path_blockers(
                     targets[i, j, 1], assumption_1, spare, arm_clearance, l1, l2,
                 )
             )  # fmt: skip
-            if fits or (j == 0 and not found[i]):
+            if fits or j == 0:
                 start[i, 0], start[i, 1] = starts[i, j, 0], starts[i, j, 1]
                 target[i, 0], target[i, 1] = targets[i, j, 0], targets[i, j, 1]
                 blocking[i, 0], blocking[i, 1], blocking[i, 2] = blocker_x, blocker_y, r[i, j]
-                found[i] |= fits
+            if fits:
+                found[i] = True
+                break
 
 
 @njit(**KERNEL_ONLY)
@@ -740,6 +756,16 @@ class _RandomScenarioSampler:
     ) -> None:  # fmt: skip
         self.rng, self.config, self.l1, self.l2, self.candidates = rng, config, l1, l2, candidates
         self.radius_low, self.radius_high = config.start_radii(l1, l2, singularity_margin)
+        # What Scenario would check of every scenario drawn, checked once (Scenario._drawn skips it).
+        radius = config.target_radius
+        if not (_is_real(radius) and math.isfinite(radius) and radius > 0):
+            raise ValueError(f"config.target_radius must be finite and > 0, got {radius!r}")
+        if not config.min_start_target_distance > radius:
+            raise ValueError(
+                f"config.min_start_target_distance={config.min_start_target_distance} must exceed "
+                f"target_radius={radius}: a start inside the target disk leaves nothing to do"
+            )
+        self.target_radius = float(radius)
 
     def points(self, shape: tuple[int, ...]) -> np.ndarray:
         """Points uniform over the annulus' area."""
@@ -825,12 +851,7 @@ class _RandomScenarioSampler:
                 picks = np.flatnonzero(extra_fits[row])[:wanted]
                 obstacles += [tuple(candidates_xyr[row, pick].tolist()) for pick in picks]
             scenarios.append(
-                Scenario(
-                    start=tuple(starts[j]),
-                    target=tuple(targets[j]),
-                    target_radius=config.target_radius,
-                    obstacles=tuple(obstacles),
-                )
+                Scenario._drawn(tuple(starts[j]), tuple(targets[j]), self.target_radius, tuple(obstacles))
             )
         return scenarios, found
 

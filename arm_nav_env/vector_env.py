@@ -147,14 +147,8 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
     def _advance(
         self, state: State, actions: np.ndarray
     ) -> tuple[State, core.Transition, np.ndarray, np.ndarray]:
-        if self.num_threads is None:
-            return core.step(self.params, state, actions)
-        previous = numba.get_num_threads()
-        numba.set_num_threads(self.num_threads)
-        try:  # this env's thread count, not the process's: the others keep theirs
-            return core.step(self.params, state, actions)
-        finally:
-            numba.set_num_threads(previous)
+        # This env's thread count, passed on rather than set: the process's stays as it is.
+        return core.step(self.params, state, actions, threads=self.num_threads)
 
     def _fresh(self, count: int) -> tuple[State, np.ndarray, np.ndarray]:
         """``count`` new episodes of the env's scenario, with their observations and info measurements;
@@ -178,14 +172,12 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         # Every row steps (the ended ones from where they ended; cheaper than
         # splitting the batch), then the ended ones restart and earn nothing.
         state, step, obs, measured = self._advance(state, actions)
-        rewards, terms = step.reward.copy(), step.terms
         if len(restarting):
             fresh, fresh_obs, fresh_measured = self._fresh(len(restarting))
             state = core.replace_rows(state, restarting, fresh, in_place=True)
             obs[restarting], measured[:, restarting] = fresh_obs, fresh_measured
-            rewards[restarting] = 0.0
-            for value in terms.values():
-                value[restarting] = 0.0
+            step.rewards[:, restarting] = 0.0  # the reward and every term (the step's own array)
+        rewards, terms = step.reward.copy(), step.terms
         terminated = core.terminal(self.params, state)
         truncated = core.truncated(self.params, state)
         self._set_state(state, restarted=restarting)

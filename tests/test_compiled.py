@@ -142,6 +142,37 @@ def test_the_fused_step_equals_transition_then_observation_and_info():
         state = fused
 
 
+def test_a_thread_count_passed_to_run_rows_wins_over_the_processs():
+    import threading
+
+    import numba
+    import pytest
+
+    from arm_nav_env.compiled import run_rows
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs NUMBA_NUM_THREADS >= 2")
+    seen: list[tuple[str, int, int]] = []
+
+    def kernel(start: int, stop: int) -> int:  # a plain function stands in for a compiled kernel
+        seen.append((threading.current_thread().name, start, stop))
+        return stop - start
+
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        assert run_rows(kernel, PARALLEL_MIN_ROWS, threads=2) == [PARALLEL_MIN_ROWS // 2] * 2
+        assert sorted(start for _, start, _ in seen) == [0, PARALLEL_MIN_ROWS // 2]
+        assert len({name for name, _, _ in seen}) == 2  # two threads ran them
+        seen.clear()
+        numba.set_num_threads(2)
+        assert run_rows(kernel, PARALLEL_MIN_ROWS, threads=1) == [PARALLEL_MIN_ROWS]
+        assert run_rows(kernel, PARALLEL_MIN_ROWS - 1) == [PARALLEL_MIN_ROWS - 1]  # too few rows for threads
+        assert [name for name, _, _ in seen] == [threading.current_thread().name] * 2
+    finally:
+        numba.set_num_threads(before)
+
+
 def test_thread_count_is_validated():
     import numba
     import pytest

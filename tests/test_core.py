@@ -147,6 +147,8 @@ def test_next_step_autoreset_spends_one_step_on_the_reset():
     np.testing.assert_array_equal(obs, start)
     assert rewards.tolist() == [0.0, 0.0] and not terminated.any() and not truncated.any()
     assert info["time"].tolist() == [0.0, 0.0] and info["episode_steps"].tolist() == [0, 0]
+    terms = [key for key in info if key.startswith("reward_")]
+    assert len(terms) == 7 and all(info[key].tolist() == [0.0, 0.0] for key in terms)  # every term earns 0
 
 
 def test_gymnasium_vector_normalize_observation_runs_in_next_step_mode():

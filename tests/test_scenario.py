@@ -331,3 +331,37 @@ def test_the_compiled_sampler_draws_the_scenarios_it_drew_before(name):
     count, expected = SAMPLER_FINGERPRINTS[name]
     assert sum(len(s.obstacles) for s in scenarios) == count
     assert total == pytest.approx(expected, abs=1e-4)
+
+
+@pytest.mark.parametrize("name", sorted(FAMILY_RULES))
+def test_drawn_scenarios_are_what_the_checked_constructor_builds(name):
+    # The sampler builds its scenarios without Scenario's checks: each must pass them unchanged.
+    from arm_nav_env.scenario import family
+
+    for drawn in family(name).draw(np.random.default_rng(21), 500, **ARM):
+        checked = Scenario(drawn.start, drawn.target, drawn.target_radius, drawn.obstacles)
+        assert checked == drawn and hash(checked) == hash(drawn)
+        numbers = [*drawn.start, *drawn.target, drawn.target_radius, *(v for o in drawn.obstacles for v in o)]
+        assert all(type(v) is float for v in numbers)
+        assert type(drawn.obstacles) is tuple and all(type(o) is tuple for o in drawn.obstacles)
+        assert math.dist(drawn.start, drawn.target) > drawn.target_radius
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"target_radius": 0.0}, r"config.target_radius must be finite and > 0, got 0.0"),
+        ({"target_radius": math.nan}, r"config.target_radius must be finite and > 0, got nan"),
+        ({"target_radius": "0.2"}, r"config.target_radius must be finite and > 0, got '0.2'"),
+        (
+            {"min_start_target_distance": 0.2},
+            r"config.min_start_target_distance=0.2 must exceed target_radius=0.2",
+        ),
+    ],
+)
+def test_sampler_rules_that_would_draw_invalid_scenarios_are_refused(changes, message):
+    with pytest.raises(ValueError, match=message):
+        random_scenario(np.random.default_rng(0), **ARM, config=RandomScenarioConfig(**changes))
+    # An integer radius is a number like any other, and scenarios hold it as a float.
+    drawn = random_scenario(np.random.default_rng(0), **ARM, config=RandomScenarioConfig(target_radius=1))
+    assert type(drawn.target_radius) is float and drawn.target_radius == 1.0

@@ -44,10 +44,12 @@ def initial_observed(
     params: EnvParams, specs: Sequence[Any], rng: np.random.Generator
 ) -> tuple[State, NDArray[np.float32], Array]:
     """:func:`initial`, with the state's :func:`observation` and :func:`info_measurements` (:func:`started`)."""
-    resolved = []
+    resolved, by_object = [], {}  # one spec repeated (a vector env's reset, its autoreset pool) resolves once
     for index, spec in enumerate(specs):
-        where = "scenario" if len(specs) == 1 else f"scenario[{index}]"
-        resolved.append(params.resolve(spec, where))
+        if id(spec) not in by_object:
+            where = "scenario" if len(specs) == 1 else f"scenario[{index}]"
+            by_object[id(spec)] = params.resolve(spec, where)
+        resolved.append(by_object[id(spec)])
     return started(params, params.draw(resolved, rng))
 
 
@@ -114,7 +116,7 @@ class Transition:
 
 
 def transition(
-    params: EnvParams, state: State, action: ArrayLike, name: str = "actions"
+    params: EnvParams, state: State, action: ArrayLike, name: str = "actions", *, threads: int | None = None
 ) -> tuple[State, Transition]:
     """Advance N arms by one control step of ``dt`` holding the normalised ``action`` ``(N, 2)``.
 
@@ -127,22 +129,23 @@ def transition(
     detection, :mod:`arm_nav_env.collision`). The reward and the episode
     metrics advance with it. Batches of
     :data:`~arm_nav_env.compiled.PARALLEL_MIN_ROWS` or more are split over
-    threads, as many as ``numba.get_num_threads()`` (``numba.set_num_threads``
-    or ``NUMBA_NUM_THREADS`` sets how many).
+    ``threads`` threads (at most ``NUMBA_NUM_THREADS``; by default as many as
+    ``numba.get_num_threads()``, which ``numba.set_num_threads`` sets).
     """
     actions = checked_actions(action, state.num_envs, name)
     arm, rewards = np.empty_like(state.arm), np.empty((REWARD_ROWS.size, state.num_envs))
     inputs = (params.constants, state.batch.table, state.arm, actions)
-    refused = run_rows(kernels.transition_rows, state.num_envs, *inputs, arm, rewards)
+    refused = run_rows(kernels.transition_rows, state.num_envs, *inputs, arm, rewards, threads=threads)
     if any(refused):
         refuse_non_finite(actions, name)
     return State(state.scenarios, state.batch, arm), Transition(rewards)
 
 
 def step(
-    params: EnvParams, state: State, action: ArrayLike, name: str = "actions"
+    params: EnvParams, state: State, action: ArrayLike, name: str = "actions", *, threads: int | None = None
 ) -> tuple[State, Transition, NDArray[np.float32], Array]:
-    """:func:`transition`, then the new state's :func:`observation` and :func:`info_measurements`, in one pass.
+    """:func:`transition`, then the new state's :func:`observation` and :func:`info_measurements`, in one pass
+    (``threads`` as there).
 
     The step both shells take; its results equal those of the separate functions.
     """
@@ -151,7 +154,7 @@ def step(
     arm, rewards = np.empty_like(state.arm), np.empty((REWARD_ROWS.size, n))
     obs, measured = np.empty((n, params.observation_size), dtype=np.float32), np.empty((INFO.size, n))
     inputs = (params.constants, state.batch.table, state.arm, actions)
-    refused = run_rows(kernels.step_rows, n, *inputs, arm, rewards, obs, measured)
+    refused = run_rows(kernels.step_rows, n, *inputs, arm, rewards, obs, measured, threads=threads)
     if any(refused):
         refuse_non_finite(actions, name)
     return State(state.scenarios, state.batch, arm), Transition(rewards), obs, measured

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -28,23 +29,23 @@ class ScenarioBatch:
     @classmethod
     def of(cls, scenarios: Sequence[Scenario], max_obstacles: int) -> ScenarioBatch:
         """Stack scenarios into arrays."""
-        table = np.zeros((len(scenarios), TASK.size + OBSTACLE.size * max_obstacles))
-        batch = cls(table)
-        task, obstacles = batch.task, batch.obstacles
-        for row, scenario in enumerate(scenarios):
-            count = len(scenario.obstacles)
-            if count:
-                obstacles[row, :count] = scenario.obstacles
-            task[row, [_T.start_x, _T.start_y]] = scenario.start
-            task[row, [_T.target_x, _T.target_y]] = scenario.target
-            task[row, _T.target_radius] = scenario.target_radius
-            task[row, _T.obstacle_count] = count
-        gap_x = task[:, _T.target_x] - task[:, _T.start_x]
-        gap_y = task[:, _T.target_y] - task[:, _T.start_y]
-        task[:, _T.start_distance] = np.sqrt(
-            gap_x * gap_x + gap_y * gap_y
-        )  # geometry.norm_scalar's arithmetic
-        return batch
+        width = TASK.size + OBSTACLE.size * max_obstacles
+        rows = []  # a list per row, converted once at the end: indexing the array per row cost more
+        for scenario in scenarios:
+            row = [0.0] * width
+            (start_x, start_y), (target_x, target_y) = scenario.start, scenario.target
+            row[_T.start_x], row[_T.start_y] = start_x, start_y
+            row[_T.target_x], row[_T.target_y] = target_x, target_y
+            gap_x, gap_y = target_x - start_x, target_y - start_y
+            row[_T.start_distance] = math.sqrt(gap_x * gap_x + gap_y * gap_y)  # norm_scalar's arithmetic
+            row[_T.target_radius] = scenario.target_radius
+            row[_T.obstacle_count] = len(scenario.obstacles)
+            column = TASK.size
+            for obstacle in scenario.obstacles:
+                row[column : column + OBSTACLE.size] = obstacle
+                column += OBSTACLE.size
+            rows.append(row)
+        return cls(np.array(rows, dtype=np.float64).reshape(len(scenarios), width))
 
     @property
     def task(self) -> Array:
