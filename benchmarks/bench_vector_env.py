@@ -51,6 +51,25 @@ def native(n: int, steps: int, threads: int) -> float:
     return throughput(env, n, steps)
 
 
+def autoresetting(n: int, steps: int) -> tuple[float, float]:
+    """Steps/s of the native env (one thread) where episodes end often, as under a trained policy (random
+    actions end one in about 1,500 steps), and the episodes ended per step: autoresets' cost."""
+    env = gym.make_vec(
+        "TwoLinkArmObstacles-v0", num_envs=n, vectorization_mode="vector_entry_point", num_threads=1, **KWARGS
+    )
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    heading = rng.uniform(-1.5, 1.5, (1, n, 2))  # kept, so that each env goes somewhere and ends
+    actions = (heading + rng.uniform(-0.3, 0.3, (steps, n, 2))).astype(np.float32)
+    env.step(actions[0])
+    ended = 0
+    start = time.perf_counter()
+    for action in actions:
+        _, _, terminated, truncated, _ = env.step(action)
+        ended += int(np.count_nonzero(terminated | truncated))
+    return steps * n / (time.perf_counter() - start), ended / steps
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--max-n", type=int, default=65536)
@@ -84,6 +103,14 @@ def main() -> None:
             sync_text = ratio_text = "—"
         cells = " | ".join(f"{value:,.0f}" for value in natives)
         print(f"| {n} | {cells} | {sync_text} | {cartpole:,.0f} | {ratio_text} | {best / cartpole:.3f} |")
+
+    for n in (256, 4096):
+        if n <= args.max_n:
+            rate, ended = autoresetting(n, max(50, min(1000, 200_000 // n)))
+            print(
+                f"\nAutoresets, N = {n}, one thread: a steady heading per env ends {ended:.1f} episodes per "
+                f"step (random actions: about {n / 1500:.1f}); {rate:,.0f} steps/s"
+            )
 
     count = min(4096, args.max_n)
     scenarios = EnvParams(**KWARGS).draw(["random"] * count, np.random.default_rng(0))
