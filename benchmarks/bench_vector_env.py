@@ -5,9 +5,10 @@
 All in one run: N = 1, 16, 256, 4096, 65536 envs, random scenarios with 4
 obstacles, actions pre-sampled, the native env once per thread count
 (batches under 1024 envs never use threads). The sync mode is timed up to
-N = 4096. Then the Lyapunov policy on 4096 scenarios to the end of their
-episodes, batched, against a loop of single envs (timed on a subset and
-scaled, printed as such).
+N = 4096. Then the native env where episodes end often (autoresets' cost),
+and the Lyapunov policy on 4096 scenarios to the end of their episodes,
+batched, against a loop of single envs (timed on a subset and scaled,
+printed as such).
 """
 
 from __future__ import annotations
