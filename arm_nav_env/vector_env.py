@@ -18,7 +18,7 @@ from arm_nav_env.shell import ArmNavShell
 
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 SCENARIO_POOL = 64
-"""Random episodes drawn at a time for autoresets (the rest of a pool too small for a step is dropped)."""
+"""Random episodes drawn at a time for autoresets (more when a step restarts more envs)."""
 
 
 def autoreset_mode_of(value: Any) -> AutoresetMode:
@@ -70,8 +70,8 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
     that reset; ``spec`` may also be a sequence of ``num_envs`` specs, one per
     env; every spec is validated before anything changes. Random scenarios are
     drawn together, from the vector env's ``np_random`` (those of autoresets
-    64 at a time), so they differ from those of N seeded single envs; given the same scenarios and actions the
-    results are identical to N single envs. Info values are fresh arrays over
+    in pools of :data:`SCENARIO_POOL` or more), so they differ from those of N seeded single envs; given the
+    same scenarios and actions the results are identical to N single envs. Info values are fresh arrays over
     envs, each with its own ``_key`` mask, as in Gymnasium. ``render()``
     returns one frame per env in ``rgb_array`` mode and shows env 0 in a
     window in ``human`` mode.
@@ -150,22 +150,37 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         # This env's thread count, passed on rather than set: the process's stays as it is.
         return core.step(self.params, state, actions, threads=self.num_threads)
 
-    def _fresh(self, count: int) -> tuple[State, np.ndarray, np.ndarray]:
-        """``count`` new episodes of the env's scenario, with their observations and info measurements;
-        random ones come from a pool of new episodes drawn and measured in batches (a batch costs about as
-        much as one)."""
+    def _restart(self, state: State, rows: np.ndarray, obs: np.ndarray, measured: np.ndarray) -> State:
+        """``state`` with ``rows`` restarted in new episodes of the env's scenario (written in place, as are
+        their observations and info measurements). Random ones come from a pool of new episodes drawn and
+        measured in batches (a batch costs about as much as one): a pool's last episodes go first, then a
+        new pool's, so no drawn episode is thrown away."""
         spec = self.params.scenario
         if isinstance(spec, Scenario):
-            return core.initial_observed(self.params, [spec] * count, self.np_random)
-        if self._pool is None or self._pool[0].num_envs - self._pool_next < count:
-            self._pool = core.initial_observed(
-                self.params, [spec] * max(count, SCENARIO_POOL), self.np_random
-            )
-            self._pool_next = 0
-        start, self._pool_next = self._pool_next, self._pool_next + count
-        rows = slice(start, start + count)
-        state, obs, measured = self._pool
-        return core.select_rows(state, rows), obs[rows], measured[:, rows]
+            parts = [(rows, core.initial_observed(self.params, [spec] * len(rows), self.np_random))]
+        else:
+            parts = []
+            while len(rows):
+                if self._pool is None or self._pool_next == self._pool[0].num_envs:
+                    drawn = max(len(rows), SCENARIO_POOL)
+                    self._pool = core.initial_observed(self.params, [spec] * drawn, self.np_random)
+                    self._pool_next = 0
+                start = self._pool_next
+                taken = min(len(rows), self._pool[0].num_envs - start)
+                self._pool_next += taken
+                pool_state, pool_obs, pool_measured = self._pool
+                span = slice(start, start + taken)
+                parts.append(
+                    (
+                        rows[:taken],
+                        (core.select_rows(pool_state, span), pool_obs[span], pool_measured[:, span]),
+                    )
+                )
+                rows = rows[taken:]
+        for part_rows, (fresh, fresh_obs, fresh_measured) in parts:
+            state = core.replace_rows(state, part_rows, fresh, in_place=True)
+            obs[part_rows], measured[:, part_rows] = fresh_obs, fresh_measured
+        return state
 
     def _step_with_next_step_autoreset(self, state: State, actions: np.ndarray) -> tuple[Any, ...]:
         restarting = np.flatnonzero(self._needs_reset)
@@ -173,9 +188,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         # splitting the batch), then the ended ones restart and earn nothing.
         state, step, obs, measured = self._advance(state, actions)
         if len(restarting):
-            fresh, fresh_obs, fresh_measured = self._fresh(len(restarting))
-            state = core.replace_rows(state, restarting, fresh, in_place=True)
-            obs[restarting], measured[:, restarting] = fresh_obs, fresh_measured
+            state = self._restart(state, restarting, obs, measured)
             step.rewards[:, restarting] = 0.0  # the reward and every term (the step's own array)
         rewards, terms = step.reward.copy(), step.terms
         terminated = core.terminal(self.params, state)
@@ -201,9 +214,7 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
                 **{k: v.copy() for k, v in terms.items()},
             }
             final_info.update({f"_{key}": done.copy() for key in list(final_info)})
-            fresh, fresh_obs, fresh_measured = self._fresh(len(ended))
-            state = core.replace_rows(state, ended, fresh, in_place=True)
-            obs[ended], measured[:, ended] = fresh_obs, fresh_measured
+            state = self._restart(state, ended, obs, measured)
             extra = {
                 "final_obs": final_obs,
                 "_final_obs": done.copy(),

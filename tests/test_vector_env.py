@@ -190,3 +190,43 @@ def test_an_envs_thread_count_does_not_change_the_processs():
     env.reset(seed=0)
     env.step(np.zeros((4, 2), dtype=np.float32))
     assert numba.get_num_threads() == before
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP])
+def test_autoresets_use_every_drawn_episode_in_order(mode, monkeypatch):
+    # Autoresets take new episodes from pools drawn in batches: a pool's last ones first, none thrown away.
+    from arm_nav_env import core
+    from arm_nav_env import vector_env as module
+
+    drawn: list[Scenario] = []
+    pools: list[int] = []
+    draw = core.initial_observed
+
+    def recording(params, specs, rng):
+        state, obs, measured = draw(params, specs, rng)
+        drawn.extend(state.scenarios)
+        pools.append(len(specs))
+        return state, obs, measured
+
+    n = 300  # the first truncations come together: one step restarts more than a pool
+    env = TwoLinkArmObstaclesVectorEnv(num_envs=n, autoreset_mode=mode, max_episode_steps=40)
+    env.reset(seed=4)
+    monkeypatch.setattr(module.core, "initial_observed", recording)
+    rng = np.random.default_rng(0)
+    heading = rng.uniform(-1.5, 1.5, (n, 2))  # each env keeps going one way, so that episodes end
+    started: list[Scenario] = []
+    restart_now = np.zeros(n, dtype=bool)
+    for _ in range(100):
+        before = env.scenarios
+        _, _, terminated, truncated, _ = env.step(heading + rng.uniform(-0.3, 0.3, (n, 2)))
+        done = terminated | truncated
+        restarted = done if mode == AutoresetMode.SAME_STEP else restart_now
+        after = env.scenarios
+        started += [after[row] for row in np.flatnonzero(restarted)]
+        assert all(after[row] is before[row] for row in np.flatnonzero(~restarted))
+        restart_now = done
+    assert len(started) > 3 * module.SCENARIO_POOL and max(pools) > module.SCENARIO_POOL  # big steps too
+    assert all(size >= module.SCENARIO_POOL for size in pools)
+    # Every drawn episode was used, in the order drawn, but for the rest of the last pool.
+    assert len(drawn) - len(started) < pools[-1]
+    assert all(a is b for a, b in zip(started, drawn, strict=False))
