@@ -156,30 +156,30 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         measured in batches (a batch costs about as much as one): a pool's last episodes go first, then a
         new pool's, so no drawn episode is thrown away."""
         spec = self.params.scenario
-        if isinstance(spec, Scenario):
-            parts = [(rows, core.initial_observed(self.params, [spec] * len(rows), self.np_random))]
-        else:
-            parts = []
-            while len(rows):
+        while len(rows):
+            if isinstance(spec, Scenario):
+                fresh, fresh_obs, fresh_measured = core.initial_observed(
+                    self.params, [spec] * len(rows), self.np_random
+                )
+                taken = len(rows)
+            else:
                 if self._pool is None or self._pool_next == self._pool[0].num_envs:
                     drawn = max(len(rows), SCENARIO_POOL)
                     self._pool = core.initial_observed(self.params, [spec] * drawn, self.np_random)
                     self._pool_next = 0
-                start = self._pool_next
-                taken = min(len(rows), self._pool[0].num_envs - start)
-                self._pool_next += taken
                 pool_state, pool_obs, pool_measured = self._pool
+                start = self._pool_next
+                taken = min(len(rows), pool_state.num_envs - start)
+                self._pool_next += taken
                 span = slice(start, start + taken)
-                parts.append(
-                    (
-                        rows[:taken],
-                        (core.select_rows(pool_state, span), pool_obs[span], pool_measured[:, span]),
-                    )
+                fresh, fresh_obs, fresh_measured = (
+                    core.select_rows(pool_state, span),
+                    pool_obs[span],
+                    pool_measured[:, span],
                 )
-                rows = rows[taken:]
-        for part_rows, (fresh, fresh_obs, fresh_measured) in parts:
-            state = core.replace_rows(state, part_rows, fresh, in_place=True)
-            obs[part_rows], measured[:, part_rows] = fresh_obs, fresh_measured
+            part, rows = rows[:taken], rows[taken:]
+            state = core.replace_rows(state, part, fresh, in_place=True)
+            obs[part], measured[:, part] = fresh_obs, fresh_measured
         return state
 
     def _step_with_next_step_autoreset(self, state: State, actions: np.ndarray) -> tuple[Any, ...]:

@@ -98,6 +98,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
+    if args.rounds < 1:
+        parser.error(f"--rounds must be at least 1, got {args.rounds}")
     rounds = [one_round() for _ in range(args.rounds)]
     print(
         f"| run (median of {args.rounds} rounds) | import | first gym.make + reset + step "
