@@ -26,11 +26,15 @@ __version__ = "0.1.0"
 
 ENV_IDS = ("TwoLinkArmObstacles-v0", "TwoLinkArmObstaclesGoal-v0")
 
+# Both envs refuse a step or a frame before reset() and a step after the episode ended (ResetNeeded)
+# themselves, so gym.make adds no OrderEnforcing: it repeated that check at every step (7% of one).
+
 if ENV_IDS[0] not in registry:
     register(
         id=ENV_IDS[0],
         entry_point="arm_nav_env.env:TwoLinkArmObstaclesEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
+        order_enforce=False,
         vector_entry_point="arm_nav_env.vector_env:TwoLinkArmObstaclesVectorEnv",
     )
 if ENV_IDS[1] not in registry:
@@ -38,6 +42,7 @@ if ENV_IDS[1] not in registry:
         id=ENV_IDS[1],
         entry_point="arm_nav_env.goal_env:TwoLinkArmObstaclesGoalEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
+        order_enforce=False,
         vector_entry_point="arm_nav_env.goal_env:TwoLinkArmObstaclesGoalVectorEnv",
     )
 

@@ -7,8 +7,8 @@ that end are reset inside the timed loop, as in training. Each env runs a
 short untimed warm-up first (our compiled kernels load from numba's cache on
 their first call). The envs take turns, round after round, so that a busy
 machine slows all of them alike; each figure is the median over the rounds.
-The time per step is split into Gymnasium's default wrappers (``gym.make``:
-order enforcing, passive checker, time limit) and the unwrapped env.
+The time per step is split into the wrappers ``gym.make`` adds (passive checker
+and time limit: our envs enforce reset order themselves) and the unwrapped env.
 """
 
 from __future__ import annotations

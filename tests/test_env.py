@@ -51,6 +51,24 @@ def test_registration_and_fresh_interpreter_make():
     assert out.stdout.strip() == "(75,)"
 
 
+@pytest.mark.parametrize("env_id", arm_nav_env.ENV_IDS)
+def test_made_env_enforces_reset_order_itself(env_id):
+    # gym.make adds no OrderEnforcing (registered with order_enforce=False): the env must refuse alone.
+    needs("render")
+    env = gym.make(env_id, render_mode="rgb_array")
+    wrapper = env
+    while isinstance(wrapper, gym.Wrapper):
+        assert not isinstance(wrapper, gym.wrappers.OrderEnforcing)
+        wrapper = wrapper.env
+    with pytest.raises(gym.error.ResetNeeded, match="reset"):
+        env.step(env.action_space.sample())
+    with pytest.raises(gym.error.ResetNeeded, match="reset"):
+        env.render()
+    env.reset(seed=0)
+    assert env.render().shape[2] == 3
+    assert not any(env.step(np.zeros(env.action_space.shape, dtype=np.float32))[2:4])
+
+
 @pytest.mark.parametrize("scenario", ["random", "paper-sim1", "paper-ex1", "paper-ex2"])
 def test_gymnasium_check_env_passes_without_warnings(scenario):
     needs("render")
