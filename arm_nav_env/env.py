@@ -148,7 +148,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         low, high = self.params.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        self._ended = False
+        self._ended = True  # until reset(): step() tests this one flag
         self._make_step_buffers()
         self._constants = self.params.constants
         self._step_limit = (
@@ -178,9 +178,9 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         """Hold ``action`` for ``dt``: ``(observation, reward, terminated, truncated, info)``. A non-finite
         action raises ``ValueError``; stepping an ended episode raises ``ResetNeeded``."""
-        state, after = self._state, self._spare
-        if state is None or after is None or self._ended:
+        if self._ended:
             self._refuse_step()
+        state, after = self._state, self._spare
         if type(action) is np.ndarray and action.shape == (2,) and action.dtype.char in "fd":
             a1, a2 = action.tolist()  # the common case, checked cheaply
         else:
@@ -188,7 +188,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
             if actions.shape != (2,):
                 raise ValueError(f"action must have shape (2,), got {actions.shape}")
             a1, a2 = actions.tolist()
-        outcome, steps = core.step_one(
+        outcome, steps = _step_one(
             self._constants,
             state.batch.table,
             state.arm,
@@ -207,7 +207,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
             self._set_state(after, restarted=_NO_ROWS)
             if self.render_mode == "human":
                 self.render()
-        reward, info = core.step_info(self._step_values_flat.tolist(), outcome, steps)
+        reward, info = _step_info(self._step_values_flat.tolist(), outcome, steps)
         terminated, truncated = outcome != 0, steps >= self._step_limit
         self._ended = terminated or truncated
         return self._observation_flat.copy(), reward, terminated, truncated, info
@@ -263,6 +263,7 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
 
 
 _NO_ROWS = np.empty(0, dtype=np.intp)
+_step_one, _step_info = core.step_one, core.step_info  # module globals: a step looks each up once
 
 
 def _signature() -> inspect.Signature:
