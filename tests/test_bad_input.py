@@ -361,7 +361,7 @@ def test_huge_mixture_weights_are_scaled_not_overflowed():
 @pytest.mark.parametrize(
     ("build", "message"),
     [
-        (lambda b: b.LyapunovPolicy("6"), "LyapunovPolicy takes the env's EnvParams .* got str"),
+        (lambda b: b.LyapunovPolicy("6"), "LyapunovPolicy needs the env's EnvParams .* got str"),
         (lambda b: b.LyapunovPolicy(v0=-1.0), "v0 must be > 0.0, got -1.0"),
         (lambda b: b.LyapunovPolicy(v0="1"), "v0 must be a real number, got '1'"),
         (lambda b: b.LyapunovPolicy(d_max=math.nan), "d_max must be finite"),
@@ -371,7 +371,7 @@ def test_huge_mixture_weights_are_scaled_not_overflowed():
         (lambda b: b.Planner(polish=1), "polish must be True or False, got 1"),
         (lambda b: b.Planner(l1=True), "l1 must be a real number, got True"),
         (lambda b: b.Planner(singularity_margin=0.0), "singularity_margin must be finite and > 0"),
-        (lambda b: b.PlannerPolicy(b.Planner(), {"dt": 0}), "PlannerPolicy takes the env's EnvParams"),
+        (lambda b: b.PlannerPolicy(b.Planner(), {"dt": 0}), "PlannerPolicy needs the env's EnvParams"),
         (lambda b: b.PlannerPolicy("planner"), "planner must be a Planner, got str"),
         (
             lambda b: b.LyapunovPolicy.from_env(gym.make("CartPole-v1")),

@@ -107,7 +107,7 @@ def as_params(params: Any, owner: str) -> EnvParams:
         return EnvParams()
     if not isinstance(params, EnvParams):
         raise ValueError(
-            f"{owner} takes the env's EnvParams (or use {owner}.from_env(env)), got {type(params).__name__}"
+            f"{owner} needs the env's EnvParams (or use {owner}.from_env(env)), got {type(params).__name__}"
         )
     return params
 
