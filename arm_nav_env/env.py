@@ -96,7 +96,9 @@ class TwoLinkArmObstaclesEnv(ArmNavShell, gym.Env[np.ndarray, np.ndarray]):
     `dt = {{dt}}`; `gym.make`'s TimeLimit uses the same number): the paper's
     controller slows exponentially and needs about `(D0/|v0|) ln(D0/r_T)`
     seconds, 55 s for Table I. Stepping an ended episode without `reset()`
-    raises `ResetNeeded`.
+    raises `ResetNeeded`, as do a step and a frame before the first `reset()`:
+    the env enforces the order itself, so `gym.make` wraps it in no
+    `OrderEnforcing`.
 
     `info` holds every reward term, `is_success`, `termination_code`,
     `episode_steps` (steps so far), and these measurements (the `episode_*`
