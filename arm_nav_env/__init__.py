@@ -27,7 +27,7 @@ __version__ = "0.1.0"
 ENV_IDS = ("TwoLinkArmObstacles-v0", "TwoLinkArmObstaclesGoal-v0")
 
 # Both envs refuse a step or a frame before reset() and a step after the episode ended (ResetNeeded)
-# themselves, so gym.make adds no OrderEnforcing: it repeated that check at every step (7% of one).
+# themselves, so gym.make adds no OrderEnforcing: it repeated that check at every step (docs/benchmarks.md).
 
 if ENV_IDS[0] not in registry:
     register(
