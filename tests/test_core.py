@@ -455,3 +455,54 @@ def test_an_action_of_norm_between_one_and_two_is_clipped_to_v_max():
     after, _ = core.transition(params, state, np.array([[0.9, 1.2]]))  # |a| = 1.5
     assert after.path_length[0] == pytest.approx(2.0 * 0.1)  # v_max dt, not 1.5 v_max dt
     assert (after.x[0] - 6.0, after.y[0] - 7.0) == pytest.approx((0.12, 0.16))
+
+
+def test_actions_at_the_unit_circle_move_exactly_as_their_norm_scales_them():
+    # Only an action of norm above 1 is scaled, by 1 / hypot; the kernel skips hypot where the sum of squares
+    # shows the norm is below 1, so actions within rounding of the unit circle, on both sides, are where
+    # that shortcut could go wrong. Free steps from paper-sim1's start: the end-effector moves by u dt exactly.
+    from arm_nav_env import core
+
+    rng = np.random.default_rng(7)
+    below, above = np.nextafter(1.0, 0.0), np.nextafter(1.0, 2.0)
+    norms = [0.5, 1.0 - 1e-6, 1.0 - 5e-10, 1.0 - 1e-12, below, 1.0, above, 1.0 + 1e-12, 1.5, 1e200]
+    norms += list(1.0 + rng.uniform(-1e-9, 1e-9, 200)) + list(1.0 + rng.uniform(-4e-16, 4e-16, 200))
+    angles = rng.uniform(-math.pi, math.pi, len(norms))
+    actions = np.column_stack([np.multiply(norms, np.cos(angles)), np.multiply(norms, np.sin(angles))])
+    actions[:4] = [[0.6, 0.8], [0.8, -0.6], [1.0, 0.0], [0.0, -1.0]]  # norm 1 within a rounding or exactly
+    params = core.EnvParams(scenario="paper-sim1", v_max=2.0)
+    state = core.initial(params, ["paper-sim1"] * len(actions), rng)
+    after, _ = core.transition(params, state, actions)
+    scaled = 0
+    for row, (a1, a2) in enumerate(actions.tolist()):
+        size = float(np.hypot(a1, a2))  # libm's hypot, as the kernel's
+        scale = 2.0 / size if size > 1.0 else 2.0
+        scaled += size > 1.0
+        assert after.x[row] == 6.0 + a1 * scale * 0.1 and after.y[row] == 7.0 + a2 * scale * 0.1, (a1, a2)
+    assert 150 < scaled < len(actions) - 150  # both sides of the circle are tested
+
+
+def test_replace_rows_writes_into_the_state_only_in_place():
+    from arm_nav_env import core
+
+    params = core.EnvParams(scenario="random")
+    state = core.initial(params, ["random"] * 5, np.random.default_rng(0))
+    part = core.initial(params, ["random"] * 2, np.random.default_rng(1))
+    before_scenarios, before_arm = state.scenarios, state.arm.copy()
+    rows = np.array([3, 1])
+
+    copied = core.replace_rows(state, rows, part)
+    assert state.scenarios is before_scenarios and np.array_equal(state.arm, before_arm)
+    assert isinstance(copied.scenarios, tuple)
+    old, new = before_scenarios, part.scenarios
+    expected = [old[0], new[1], old[2], new[0], old[4]]
+    assert all(a is b for a, b in zip(copied.scenarios, expected, strict=True))
+    assert np.array_equal(copied.arm[[3, 1]], part.arm)
+    assert np.array_equal(copied.arm[[0, 2, 4]], before_arm[[0, 2, 4]])
+
+    written = core.replace_rows(state, rows, part, in_place=True)
+    assert written.arm is state.arm and np.array_equal(state.arm, copied.arm)
+    assert list(written.scenarios) == list(copied.scenarios)
+    again = core.replace_rows(written, np.array([0]), core.select_rows(part, slice(0, 1)), in_place=True)
+    assert again.scenarios is written.scenarios  # the list is written into, not rebuilt
+    assert again.scenarios[0] is part.scenarios[0] and written.scenarios[0] is part.scenarios[0]

@@ -116,8 +116,14 @@ def transition_row(
     l1, l2, dt, v_max = constants[K.l1], constants[K.l2], constants[K.dt], constants[K.v_max]
     if not (math.isfinite(a1) and math.isfinite(a2)):
         return False, 0.0, 0.0, 0.0, 0.0
-    size = math.hypot(a1, a2)  # hypot does not overflow for huge finite actions
-    scale = v_max / size if size > 1.0 else v_max
+    # An action of norm above 1 is scaled by its norm, from hypot: correctly rounded, and no overflow for huge
+    # finite actions. It costs a tenth of a row, so an action whose sum of squares is below 1 by far more than
+    # that sum's rounding (a few 1e-16) skips it: its norm is below 1 either way, and nothing is scaled.
+    scale = v_max
+    if a1 * a1 + a2 * a2 >= 1.0 - 1e-9:
+        size = math.hypot(a1, a2)
+        if size > 1.0:
+            scale = v_max / size
     u1, u2 = a1 * scale, a2 * scale
     theta1, x, y = arm[i, A.theta1], arm[i, A.x], arm[i, A.y]
     target_x, target_y, target_radius = table[i, T.target_x], table[i, T.target_y], table[i, T.target_radius]

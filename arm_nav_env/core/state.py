@@ -88,7 +88,8 @@ class State:
     ``outcome`` and ``steps`` read as integer arrays.
     """
 
-    scenarios: tuple[Scenario, ...]
+    scenarios: Sequence[Scenario]
+    """Each row's scenario: a tuple, or a list that :func:`replace_rows` writes into ``in_place``."""
     batch: ScenarioBatch
     arm: Array
     """(N, ARM.size + 3M): the :data:`~.layout.ARM` columns, then :attr:`slots`."""
@@ -138,7 +139,9 @@ def replace_rows(state: State, rows: NDArray[np.intp], part: State, *, in_place:
 
     With ``in_place`` the caller holds the only reference to ``state`` and to
     every earlier state sharing its scenario batch (as a vector env does), so
-    their arrays are written into instead of copied.
+    their arrays and their list of scenarios are written into instead of copied
+    (rebuilding a tuple of every row's scenario cost a vector env of 4,096 more
+    than the rest of a restart).
     """
 
     def merged(old: np.ndarray, new: np.ndarray) -> np.ndarray:
@@ -146,8 +149,8 @@ def replace_rows(state: State, rows: NDArray[np.intp], part: State, *, in_place:
         out[rows] = new
         return out
 
-    scenarios = list(state.scenarios)
-    for row, scenario in zip(rows, part.scenarios, strict=True):
-        scenarios[row] = scenario
+    written = state.scenarios if in_place and isinstance(state.scenarios, list) else list(state.scenarios)
+    for row, scenario in zip(np.asarray(rows).tolist(), part.scenarios, strict=True):
+        written[row] = scenario
     batch = ScenarioBatch(merged(state.batch.table, part.batch.table))
-    return State(tuple(scenarios), batch, merged(state.arm, part.arm))
+    return State(written if in_place else tuple(written), batch, merged(state.arm, part.arm))
