@@ -5,10 +5,11 @@
 All in one run: N = 1, 16, 256, 4096, 65536 envs, random scenarios with 4
 obstacles, actions pre-sampled, the native env once per thread count
 (batches under 1024 envs never use threads). The sync mode is timed up to
-N = 4096. Then the native env where episodes end often (autoresets' cost),
-and the Lyapunov policy on 4096 scenarios to the end of their episodes,
-batched, against a loop of single envs (timed on a subset and scaled,
-printed as such).
+N = 4096. Then where a step of 4096 envs goes (the compiled kernel alone
+against the whole step), the native env where episodes end often
+(autoresets' cost), and the Lyapunov policy on 4096 scenarios to the end of
+their episodes, batched, against a loop of single envs (timed on a subset
+and scaled, printed as such).
 """
 
 from __future__ import annotations
@@ -22,7 +23,9 @@ import numpy as np
 
 import arm_nav_env  # noqa: F401
 from arm_nav_baselines import LyapunovPolicy
-from arm_nav_env.core import EnvParams
+from arm_nav_env import core
+from arm_nav_env.compiled import run_rows
+from arm_nav_env.core import EnvParams, kernels
 from arm_nav_harness.evaluation import run_episodes
 
 KWARGS = {"min_random_obstacles": 4, "max_random_obstacles": 4}
@@ -50,6 +53,30 @@ def native(n: int, steps: int, threads: int) -> float:
         **KWARGS,
     )
     return throughput(env, n, steps)
+
+
+def step_split(n: int, steps: int, threads: int) -> tuple[float, float]:
+    """Seconds per step of the native env, and of its compiled step kernel alone on the same kind of batch
+    (random scenarios, the same actions and threads, into arrays allocated once): the difference is the
+    Python around the kernel (restarts, info, masks, checks)."""
+    env = gym.make_vec(
+        "TwoLinkArmObstacles-v0",
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        num_threads=threads,
+        **KWARGS,
+    )
+    whole = n / throughput(env, n, steps)
+    params = EnvParams(**KWARGS)
+    state, obs, measured = core.initial_observed(params, ["random"] * n, np.random.default_rng(0))
+    out, rewards = np.empty_like(state.arm), np.empty((core.REWARD_ROWS.size, n))
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, n, 2))
+    inputs = (params.constants, state.batch.table, state.arm)
+    run_rows(kernels.step_rows, n, *inputs, actions[0], out, rewards, obs, measured, threads=threads)
+    start = time.perf_counter()
+    for action in actions:
+        run_rows(kernels.step_rows, n, *inputs, action, out, rewards, obs, measured, threads=threads)
+    return whole, (time.perf_counter() - start) / steps
 
 
 def autoresetting(n: int, steps: int) -> tuple[float, float]:
@@ -104,6 +131,17 @@ def main() -> None:
             sync_text = ratio_text = "—"
         cells = " | ".join(f"{value:,.0f}" for value in natives)
         print(f"| {n} | {cells} | {sync_text} | {cartpole:,.0f} | {ratio_text} | {best / cartpole:.3f} |")
+
+    if args.max_n >= 4096:
+        print(
+            "\nWhere a step of N = 4096 goes (ms per step: the whole step, the compiled kernel alone, the rest):"
+        )
+        for t in threads:
+            whole, kernel = step_split(4096, 300, t)
+            print(
+                f"- {t} thread{'s' * (t > 1)}: {whole * 1e3:.3f} = kernel {kernel * 1e3:.3f} "
+                f"({kernel / 4096 * 1e9 * t:.0f} ns per row and thread) + rest {(whole - kernel) * 1e3:.3f}"
+            )
 
     for n in (256, 4096):
         if n <= args.max_n:
