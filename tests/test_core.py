@@ -473,13 +473,18 @@ def test_actions_at_the_unit_circle_move_exactly_as_their_norm_scales_them():
     params = core.EnvParams(scenario="paper-sim1", v_max=2.0)
     state = core.initial(params, ["paper-sim1"] * len(actions), rng)
     after, _ = core.transition(params, state, actions)
-    scaled = 0
+    inside = scaled = 0
     for row, (a1, a2) in enumerate(actions.tolist()):
-        size = float(np.hypot(a1, a2))  # libm's hypot, as the kernel's
-        scale = 2.0 / size if size > 1.0 else 2.0
-        scaled += size > 1.0
-        assert after.x[row] == 6.0 + a1 * scale * 0.1 and after.y[row] == 7.0 + a2 * scale * 0.1, (a1, a2)
-    assert 150 < scaled < len(actions) - 150  # both sides of the circle are tested
+        size = float(np.hypot(a1, a2))
+        if size < 1.0 - 1e-15:  # plainly inside: moved at v_max times the action, bit for bit
+            inside += 1
+            assert after.x[row] == 6.0 + a1 * 2.0 * 0.1 and after.y[row] == 7.0 + a2 * 2.0 * 0.1, (a1, a2)
+        else:  # on or outside: scaled to norm 1 (to 2 ulps of x, y: another libm may round hypot apart)
+            scaled += size > 1.0
+            scale = 2.0 / size if size > 1.0 else 2.0
+            expected = (6.0 + a1 * scale * 0.1, 7.0 + a2 * scale * 0.1)
+            assert (after.x[row], after.y[row]) == pytest.approx(expected, rel=0, abs=2e-15), (a1, a2)
+    assert inside > 80 and scaled > 150  # both sides of the circle are tested
 
 
 def test_replace_rows_writes_into_the_state_only_in_place():
