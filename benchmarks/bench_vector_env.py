@@ -15,6 +15,7 @@ and scaled, printed as such).
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 
 import gymnasium as gym
@@ -55,10 +56,11 @@ def native(n: int, steps: int, threads: int) -> float:
     return throughput(env, n, steps)
 
 
-def step_split(n: int, steps: int, threads: int) -> tuple[float, float]:
+def step_split(n: int, steps: int, threads: int, rounds: int = 3) -> tuple[float, float]:
     """Seconds per step of the native env, and of its compiled step kernel alone on the same kind of batch
     (random scenarios, the same actions and threads, into arrays allocated once): the difference is the
-    Python around the kernel (restarts, info, masks, checks)."""
+    Python around the kernel (restarts, info, masks, checks). The two take turns for ``rounds`` rounds, so
+    that a machine whose speed wanders slows both alike; medians."""
     env = gym.make_vec(
         "TwoLinkArmObstacles-v0",
         num_envs=n,
@@ -66,17 +68,20 @@ def step_split(n: int, steps: int, threads: int) -> tuple[float, float]:
         num_threads=threads,
         **KWARGS,
     )
-    whole = n / throughput(env, n, steps)
     params = EnvParams(**KWARGS)
     state, obs, measured = core.initial_observed(params, ["random"] * n, np.random.default_rng(0))
     out, rewards = np.empty_like(state.arm), np.empty((core.REWARD_ROWS.size, n))
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, n, 2))
     inputs = (params.constants, state.batch.table, state.arm)
     run_rows(kernels.step_rows, n, *inputs, actions[0], out, rewards, obs, measured, threads=threads)
-    start = time.perf_counter()
-    for action in actions:
-        run_rows(kernels.step_rows, n, *inputs, action, out, rewards, obs, measured, threads=threads)
-    return whole, (time.perf_counter() - start) / steps
+    wholes, kernel_times = [], []
+    for _ in range(rounds):
+        wholes.append(n / throughput(env, n, steps))
+        start = time.perf_counter()
+        for action in actions:
+            run_rows(kernels.step_rows, n, *inputs, action, out, rewards, obs, measured, threads=threads)
+        kernel_times.append((time.perf_counter() - start) / steps)
+    return statistics.median(wholes), statistics.median(kernel_times)
 
 
 def autoresetting(n: int, steps: int) -> tuple[float, float]:
@@ -134,7 +139,8 @@ def main() -> None:
 
     if args.max_n >= 4096:
         print(
-            "\nWhere a step of N = 4096 goes (ms per step: the whole step, the compiled kernel alone, the rest):"
+            "\nWhere a step of N = 4096 goes (ms per step, medians of 3 alternating rounds: the whole step, the "
+            "compiled kernel alone, the rest):"
         )
         for t in threads:
             whole, kernel = step_split(4096, 300, t)
