@@ -140,8 +140,8 @@ def replace_rows(state: State, rows: NDArray[np.intp], part: State, *, in_place:
     With ``in_place`` the caller holds the only reference to ``state`` and to
     every earlier state sharing its scenario batch (as a vector env does), so
     their arrays and their list of scenarios are written into instead of copied
-    (rebuilding a tuple of every row's scenario cost a vector env of 4,096 more
-    than the rest of a restart).
+    (rebuilding a tuple of every row's scenario took a vector env of 4,096 about
+    60 µs a step).
     """
 
     def merged(old: np.ndarray, new: np.ndarray) -> np.ndarray:
