@@ -38,6 +38,22 @@ def forward_kinematics_scalar(theta1: float, theta2: float, l1: float, l2: float
 
 
 @njit(**_LEAF)
+def commanded_velocity_scalar(a1: float, a2: float, v_max: float) -> tuple[float, float]:
+    """The end-effector velocity ``u`` (m/s) that the finite normalised action ``a`` commands: ``v_max a``, with
+    ``a`` first scaled to norm 1 where its norm is above 1. The step and the safety filter both take it from
+    here, so the filter checks the velocity the env runs."""
+    # The norm comes from hypot: correctly rounded, and no overflow for huge finite actions. It costs a tenth
+    # of a step's row, so an action whose sum of squares is below 1 by far more than that sum's rounding (a
+    # few 1e-16) skips it: its norm is below 1 either way, and nothing is scaled.
+    scale = v_max
+    if a1 * a1 + a2 * a2 >= 1.0 - 1e-9:
+        size = math.hypot(a1, a2)
+        if size > 1.0:
+            scale = v_max / size
+    return a1 * scale, a2 * scale
+
+
+@njit(**_LEAF)
 def elbow_position_scalar(theta1: float, l1: float) -> tuple[float, float]:
     """The elbow ``(l1 cos θ1, l1 sin θ1)``, where link 1 meets link 2."""
     return elbow_of_cosine_sine_scalar(math.cos(theta1), math.sin(theta1), l1)

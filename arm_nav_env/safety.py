@@ -43,7 +43,7 @@ from arm_nav_env.compiled import INLINED, row_kernel, run_rows
 from arm_nav_env.core import EnvParams, env_default, real_number
 from arm_nav_env.core.layout import FILTER_CONSTANT, OBSERVATION_HEAD, OBSERVATION_SLOT, OBSTACLE, TASK
 from arm_nav_env.geometry import link_gaps_scalar, singularity_free_radii
-from arm_nav_env.kinematics import elbow_of_cosine_sine_scalar, pose_scalar
+from arm_nav_env.kinematics import commanded_velocity_scalar, elbow_of_cosine_sine_scalar, pose_scalar
 from arm_nav_env.observation import checked_observation, rounding_bound_scalar
 
 Array = NDArray[np.float64]
@@ -224,14 +224,6 @@ def step_is_safe_scalar(
 
 
 @njit(cache=True, inline="always")
-def _velocity_of(a1: float, a2: float, v_max: float) -> tuple[float, float]:
-    """The velocity the env commands for the action ``a`` (its norm clipped to 1, as the core clips it)."""
-    size = math.hypot(a1, a2)
-    scale = v_max / size if size > 1.0 else v_max
-    return a1 * scale, a2 * scale
-
-
-@njit(cache=True, inline="always")
 def _as_sent(value: float) -> float:
     """``value`` rounded to float32, as the action leaves the filter, so the step checked is the one run;
     a float64 (compiled, ``float()`` of a float32 stays a float32, whose arithmetic the env does not do)."""
@@ -263,7 +255,7 @@ def filter_row(
         return 0.0, 0.0  # where the arm is, is unknown: only stopping is safe
     v_max, dt, gamma = constants[K.v_max], constants[K.dt], constants[K.gamma]
     a1, a2 = _sent_action(a1, a2)
-    want1, want2 = _velocity_of(a1, a2, v_max)
+    want1, want2 = commanded_velocity_scalar(a1, a2, v_max)
     slots = 2 * int(table[row, T.obstacle_count]) + 1
     now, after = np.empty(slots), np.empty(slots)
     count = barriers_scalar(x, y, table, row, constants, now)
@@ -283,7 +275,7 @@ def filter_row(
     u1, u2 = closest_feasible_scalar(want1, want2, gradients, bounds, count, v_max)
     for _ in range(SHRINKS):
         b1, b2 = _as_sent(u1 / v_max), _as_sent(u2 / v_max)
-        sent1, sent2 = _velocity_of(b1, b2, v_max)
+        sent1, sent2 = commanded_velocity_scalar(b1, b2, v_max)
         if step_is_safe_scalar(x, y, sent1, sent2, table, row, constants, now, count, after, position_error):
             return b1, b2
         u1, u2 = SHRINK * u1, SHRINK * u2

@@ -233,11 +233,11 @@ def test_the_qp_finds_the_nearest_feasible_velocity_a_dense_search_finds():
 
 
 def test_the_filters_velocity_is_the_action_clipped_to_norm_one_times_v_max():
-    from arm_nav_env.safety import _velocity_of
+    from arm_nav_env.kinematics import commanded_velocity_scalar as velocity
 
-    assert _velocity_of(3.0, 4.0, 2.0) == pytest.approx((1.2, 1.6))  # |a| = 5: clipped to the unit circle
-    assert _velocity_of(0.3, -0.4, 2.0) == pytest.approx((0.6, -0.8))  # inside: scaled by v_max only
-    assert _velocity_of(0.0, -1.5, 0.5) == pytest.approx((0.0, -0.5))
+    assert velocity(3.0, 4.0, 2.0) == pytest.approx((1.2, 1.6))  # |a| = 5: clipped to the unit circle
+    assert velocity(0.3, -0.4, 2.0) == pytest.approx((0.6, -0.8))  # inside: scaled by v_max only
+    assert velocity(0.0, -1.5, 0.5) == pytest.approx((0.0, -0.5))
 
 
 def test_the_barriers_are_each_obstacles_link_clearances_less_the_margin_then_the_singular_distance():
@@ -306,11 +306,12 @@ def test_the_step_the_filter_checks_is_the_step_the_env_runs():
     # clipped the action with a float32 hypot: a step ~1e-8 of its length away from the one run.
     from numba import njit
 
-    from arm_nav_env.safety import _as_sent, _velocity_of
+    from arm_nav_env.kinematics import commanded_velocity_scalar
+    from arm_nav_env.safety import _as_sent
 
     @njit
     def checked_velocity(a1, a2, v_max):
-        return _velocity_of(_as_sent(a1), _as_sent(a2), v_max)
+        return commanded_velocity_scalar(_as_sent(a1), _as_sent(a2), v_max)
 
     scenario = Scenario(start=(8.0, 0.0), target=(-8.0, 0.0))
     env = gym.make("TwoLinkArmObstacles-v0", scenario=scenario).unwrapped

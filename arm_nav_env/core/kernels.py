@@ -40,7 +40,12 @@ from arm_nav_env.geometry import (
     norm_scalar,
     singularity_distance_of_sine_scalar,
 )
-from arm_nav_env.kinematics import elbow_of_cosine_sine_scalar, exact_flow_pose_scalar, pose_scalar
+from arm_nav_env.kinematics import (
+    commanded_velocity_scalar,
+    elbow_of_cosine_sine_scalar,
+    exact_flow_pose_scalar,
+    pose_scalar,
+)
 
 Array = NDArray[np.float64]
 
@@ -116,15 +121,7 @@ def transition_row(
     l1, l2, dt, v_max = constants[K.l1], constants[K.l2], constants[K.dt], constants[K.v_max]
     if not (math.isfinite(a1) and math.isfinite(a2)):
         return False, 0.0, 0.0, 0.0, 0.0
-    # An action of norm above 1 is scaled by its norm, from hypot: correctly rounded, and no overflow for huge
-    # finite actions. It costs a tenth of a row, so an action whose sum of squares is below 1 by far more than
-    # that sum's rounding (a few 1e-16) skips it: its norm is below 1 either way, and nothing is scaled.
-    scale = v_max
-    if a1 * a1 + a2 * a2 >= 1.0 - 1e-9:
-        size = math.hypot(a1, a2)
-        if size > 1.0:
-            scale = v_max / size
-    u1, u2 = a1 * scale, a2 * scale
+    u1, u2 = commanded_velocity_scalar(a1, a2, v_max)
     theta1, x, y = arm[i, A.theta1], arm[i, A.x], arm[i, A.y]
     target_x, target_y, target_radius = table[i, T.target_x], table[i, T.target_y], table[i, T.target_radius]
     speed = norm_scalar(u1, u2)
