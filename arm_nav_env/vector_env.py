@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from typing import Any
 
@@ -19,6 +20,12 @@ from arm_nav_env.shell import ArmNavShell
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 SCENARIO_POOL = 64
 """Random episodes drawn at a time for autoresets (more when a step restarts more envs)."""
+
+
+@functools.cache
+def _mask_keys(keys: tuple[str, ...]) -> tuple[str, ...]:
+    """The ``_key`` of each of an info's ``keys`` (Gymnasium's masks), made once per set of keys."""
+    return tuple(f"_{key}" for key in keys)
 
 
 def autoreset_mode_of(value: Any) -> AutoresetMode:
@@ -190,19 +197,15 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         if len(restarting):
             state = self._restart(state, restarting, obs, measured)
             step.rewards[:, restarting] = 0.0  # the reward and every term (the step's own array)
-        rewards, terms = step.reward.copy(), step.terms
-        terminated = core.terminal(self.params, state)
-        truncated = core.truncated(self.params, state)
+        terminated, truncated, info = core.step_report(self.params, state, step, measured)
         self._set_state(state, restarted=restarting)
         self._needs_reset = terminated | truncated
-        info = self._masked({**core.info(self.params, state, measured), **terms})
-        return obs, rewards, terminated, truncated, info
+        return obs, step.reward.copy(), terminated, truncated, self._masked(info)
 
     def _step_with_same_step_autoreset(self, state: State, actions: np.ndarray) -> tuple[Any, ...]:
         state, step, obs, measured = self._advance(state, actions)
-        rewards, terms = step.reward.copy(), step.terms
-        terminated = core.terminal(self.params, state)
-        truncated = core.truncated(self.params, state)
+        rewards = step.reward.copy()
+        terminated, truncated, info = core.step_report(self.params, state, step, measured)
         done = terminated | truncated
         ended = np.flatnonzero(done)
         extra: dict[str, Any] = {}
@@ -210,10 +213,11 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
             final_obs = np.full(self.num_envs, None, dtype=object)
             final_obs[ended] = list(obs[ended])
             final_info = {
-                **core.info(self.params, state, measured.copy()),
-                **{k: v.copy() for k, v in terms.items()},
-            }
-            final_info.update({f"_{key}": done.copy() for key in list(final_info)})
+                key: value.copy() for key, value in info.items()
+            }  # the restarts write into info's rows
+            final_info.update(
+                zip(_mask_keys(tuple(final_info)), np.tile(done, (len(final_info), 1)), strict=True)
+            )
             state = self._restart(state, ended, obs, measured)
             extra = {
                 "final_obs": final_obs,
@@ -221,8 +225,11 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
                 "final_info": final_info,
                 "_final_info": done.copy(),
             }
+            # The restarted rows' info is their new episodes' (``measured`` has their rows already), with the
+            # final step's reward terms, as before.
+            info = core.step_report(self.params, state, step, measured)[2]
         self._set_state(state, restarted=ended)
-        info = self._masked({**core.info(self.params, state, measured), **terms})
+        info = self._masked(info)
         info.update(extra)
         return obs, rewards, terminated, truncated, info
 
@@ -239,12 +246,12 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         return specs
 
     def _masked(self, info: dict[str, np.ndarray]) -> dict[str, Any]:
-        """``info`` with an all-true ``_key`` mask per key, each its own array (rows of one block)."""
-        masked: dict[str, Any] = dict(info)
-        masks = np.ones((len(info), self.num_envs), dtype=bool)
-        for key, mask in zip(info, masks, strict=True):
-            masked[f"_{key}"] = mask
-        return masked
+        """``info`` (a dict this env made) with an all-true ``_key`` mask per key added, each its own array
+        (rows of one block)."""
+        info.update(
+            zip(_mask_keys(tuple(info)), np.ones((len(info), self.num_envs), dtype=bool), strict=True)
+        )
+        return info
 
     # -- read-only state -----------------------------------------------------
 

@@ -90,20 +90,64 @@ def test_vector_env_equals_n_single_envs_step_for_step(mode):
                 else:  # the ending step returns the last observation itself
                     final_obs, final_info = vec_obs[i], vec_info
                 np.testing.assert_array_equal(final_obs, obs)
-                for name in (*REWARD_TERMS, "termination_code", "clearance", "time", "episode_path_length"):
-                    assert final_info[name][i] == pytest.approx(info[name], abs=1e-12)
+                assert set(final_info) == {*info, *(f"_{key}" for key in info)} - {
+                    "termination_reason",
+                    "_termination_reason",
+                }
+                for name in set(info) - {"termination_reason"}:
+                    assert final_info[name][i] == pytest.approx(info[name], abs=1e-12), name
                 endings[i] = info["termination_reason"] if terminated else "truncated"
                 assert ("termination_reason" in info) == terminated
                 running[i] = False
             else:
                 np.testing.assert_array_equal(vec_obs[i], obs)
-                assert vec_info["clearance"][i] == info["clearance"]
+                assert set(vec_info) >= {*info, *(f"_{key}" for key in info)}
+                for name in info:
+                    assert vec_info[name][i] == info[name] and vec_info[f"_{name}"][i], name
                 single_obs[i] = obs
         if not running.any():
             break
     assert endings[0] == "success" and endings[1] == "collision" and endings[2] == "singularity"
     assert endings[3] == "truncated"
     assert set(endings) == set(range(len(cases)))
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+def test_every_info_entry_is_its_own_array_of_its_own_type(mode):
+    # A user may keep or change any entry of a step's info (Gymnasium's masks included): none may alias another,
+    # the outcome codes and step counts are integers, and each key has an all-true mask.
+    vector = TwoLinkArmObstaclesVectorEnv(num_envs=3, scenario="paper-ex1", autoreset_mode=mode)
+    obs, _ = vector.reset(seed=0)
+    for _ in range(MAX_STEPS):  # through the step where the third arm, driven into the obstacle, collides
+        actions = np.stack([still(obs[0]), 0.1 * toward_target(obs[1]), into_obstacle(obs[2])])
+        obs, _, terminated, _, info = vector.step(actions)
+        if terminated.any():
+            break
+    assert terminated.tolist() == [False, False, True]
+    keys = [key for key in info if not key.startswith("_") and not key.startswith("final")]
+    assert keys[:3] == ["is_success", "termination_code", "episode_steps"] and keys[
+        -len(REWARD_TERMS) :
+    ] == list(REWARD_TERMS)
+    infos = [info, info["final_info"]] if mode == "same_step" else [info]
+    for entries in infos:
+        assert entries["is_success"].dtype == bool and entries["termination_code"].dtype == np.int8
+        assert entries["episode_steps"].dtype == np.int64
+        assert all(entries[key].dtype == np.float64 for key in keys[3:])
+        arrays = [entries[key] for key in (*keys, *(f"_{key}" for key in keys))]
+        for a, b in ((a, b) for j, a in enumerate(arrays) for b in arrays[j + 1 :]):
+            assert not np.shares_memory(a, b)
+    assert info["termination_code"].tolist() == ([0, 0, 0] if mode == "same_step" else [0, 0, 2])
+    assert all(info[f"_{key}"].all() for key in keys)
+    if mode == "same_step":
+        final = info["final_info"]
+        assert final["termination_code"].tolist() == [0, 0, 2] and final["_termination_code"].tolist() == [
+            0,
+            0,
+            1,
+        ]
+        assert info["episode_steps"][2] == 0 and final["episode_steps"][2] == info["episode_steps"][0]
+        # The new episode's info has the final step's reward terms (its collision penalty), as the reward has.
+        assert info["reward_collision"][2] == final["reward_collision"][2] < 0
 
 
 def test_same_step_autoreset_starts_a_new_episode():

@@ -165,6 +165,10 @@ STEP_VALUES = INFO.size + REWARD_ROWS.size
 entries, then :data:`~.layout.REWARD_ROWS`."""
 
 
+_INFO_HEAD = "'is_success': outcome == SUCCESS, 'termination_code': outcome"
+"""The first entries of every ``info``, from the outcome code (a Python int or an array of them)."""
+
+
 def _info_builder(keys: tuple[str, ...], reward_at: int | None) -> Any:
     """A function ``(values, outcome, steps)`` → ``info`` (or ``(reward, info)`` where ``values[reward_at]``
     is the reward), ``values`` being Python floats for ``keys``, generated from the declaration's names as
@@ -175,7 +179,7 @@ def _info_builder(keys: tuple[str, ...], reward_at: int | None) -> Any:
     names = [f"v{i}" for i in range(len(keys) + (reward_at is not None))]
     keyed = [name for i, name in enumerate(names) if i != reward_at]
     entries = ", ".join(f"{key!r}: {name}" for key, name in zip(keys, keyed, strict=True))
-    head = "'is_success': outcome == SUCCESS, 'termination_code': outcome"
+    head = _INFO_HEAD
     reward = "" if reward_at is None else f"{names[reward_at]}, "
     source = (
         f"def build(values, outcome, steps):\n"
@@ -197,6 +201,35 @@ of Python floats (:func:`step_buffers`' layout), its outcome and steps: :func:`i
 reward terms."""
 
 
+def _batch_info_builder(with_terms: bool) -> Any:
+    """A function ``(outcome, steps, measured[, rewards])`` → the ``info`` of N envs: :func:`info`'s entries as
+    ``(N,)`` arrays (the rows of ``measured``, ``(INFO.size, N)``), then with ``with_terms`` the reward terms
+    (rows of a :class:`Transition`'s ``rewards``), in the order :func:`_info_builder` gives. Generated as
+    that one is: one dict display, and the rows unpacked at once (filling a dict from ``zip`` and merging
+    it with the terms was most of a small batch's info)."""
+    measured = [f"m{i}" for i in range(INFO.size)]
+    rewards = [f"r{i}" for i in range(REWARD_ROWS.size)]
+    entries = [f"{key!r}: {name}" for key, name in zip(INFO.names, measured, strict=True)]
+    if with_terms:
+        entries += [
+            f"{key!r}: {rewards[getattr(REWARD_ROWS.index, name)]}"
+            for key, name in zip(REWARD_TERMS, REWARD.names, strict=True)
+        ]
+    source = (
+        f"def build(outcome, steps, measured{', rewards' if with_terms else ''}):\n"
+        f"    {', '.join(measured)}, = measured\n"
+        + (f"    {', '.join(rewards)}, = rewards\n" if with_terms else "")
+        + f"    return {{{_INFO_HEAD}, 'episode_steps': steps, {', '.join(entries)}}}\n"
+    )
+    namespace: dict[str, Any] = {"SUCCESS": SUCCESS}
+    exec(source, namespace)
+    return namespace["build"]
+
+
+_batch_info = _batch_info_builder(False)
+_batch_step_info = _batch_info_builder(True)
+
+
 def step_buffers() -> Array:
     """What :func:`~.kernels.step_one` writes the info measurements and reward rows into: one
     ``(STEP_VALUES, 1)`` array, so that the step passes it as one argument and one ``tolist()`` reads it."""
@@ -211,14 +244,22 @@ def observation(params: EnvParams, state: State) -> NDArray[np.float32]:
 
 def terminal(params: EnvParams, state: State) -> NDArray[np.bool_]:
     """Whether each episode has ended in success, collision or singularity."""
-    return state.arm[:, _A.outcome] != 0
+    return _ended(state.arm[:, _A.outcome])
 
 
 def truncated(params: EnvParams, state: State) -> NDArray[np.bool_]:
     """Whether each episode has reached ``max_episode_steps``."""
+    return _out_of_time(params, state.arm[:, _A.steps])
+
+
+def _ended(outcome: np.ndarray) -> NDArray[np.bool_]:
+    return outcome != 0
+
+
+def _out_of_time(params: EnvParams, steps: np.ndarray) -> NDArray[np.bool_]:
     if params.max_episode_steps is None:
-        return np.zeros(state.num_envs, dtype=bool)
-    return state.arm[:, _A.steps] >= params.max_episode_steps
+        return np.zeros(len(steps), dtype=bool)
+    return steps >= params.max_episode_steps
 
 
 def info_measurements(params: EnvParams, state: State) -> Array:
@@ -233,18 +274,21 @@ def info(params: EnvParams, state: State, measured: Array | None = None) -> dict
     accumulator every episode runner reads). ``measured``: the state's
     :func:`info_measurements` if already at hand (from :func:`step`).
     """
-    outcome = state.outcome
-    values: dict[str, np.ndarray] = {
-        "is_success": outcome == SUCCESS,
-        # A numeric code, not an object array of names that is all None while nothing has ended
-        # (TorchRL and Gymnasium's vector wrappers turn info into arrays).
-        "termination_code": outcome,
-        "episode_steps": state.steps,
-    }
     if measured is None:
         measured = info_measurements(params, state)
-    values.update(zip(INFO.names, measured, strict=True))
-    return values
+    return _batch_info(state.outcome, state.steps, measured)
+
+
+def step_report(
+    params: EnvParams, state: State, transition: Transition, measured: Array
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_], dict[str, np.ndarray]]:
+    """:func:`terminal`, :func:`truncated` and :func:`info` of a state that :func:`step` gave, with the
+    transition's reward terms in ``info`` (:attr:`Transition.terms`): what a vector env's step returns.
+    Equal to calling them one by one, but each of the state's outcome and step columns is read once (strided
+    reads of N rows were a twentieth of a step of 4,096 envs)."""
+    outcome, steps = state.outcome, state.steps
+    info = _batch_step_info(outcome, steps, measured, transition.rewards)
+    return _ended(outcome), _out_of_time(params, steps), info
 
 
 def info_row(params: EnvParams, state: State, row: int = 0, measured: Array | None = None) -> dict[str, Any]:
