@@ -212,9 +212,8 @@ class TwoLinkArmObstaclesVectorEnv(ArmNavShell, VectorEnv):
         if len(ended):
             final_obs = np.full(self.num_envs, None, dtype=object)
             final_obs[ended] = list(obs[ended])
-            final_info = {
-                key: value.copy() for key, value in info.items()
-            }  # the restarts write into info's rows
+            # Copies: the restarts write into the rows of the arrays that info's entries are.
+            final_info = {key: value.copy() for key, value in info.items()}
             final_info.update(
                 zip(_mask_keys(tuple(final_info)), np.tile(done, (len(final_info), 1)), strict=True)
             )

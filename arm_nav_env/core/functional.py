@@ -166,7 +166,9 @@ entries, then :data:`~.layout.REWARD_ROWS`."""
 
 
 _INFO_HEAD = "'is_success': outcome == SUCCESS, 'termination_code': outcome"
-"""The first entries of every ``info``, from the outcome code (a Python int or an array of them)."""
+"""The first entries of every ``info``, from the outcome code (a Python int or an array of them). The code is
+a number, not an object array of names that is all None while nothing has ended (TorchRL and Gymnasium's
+vector wrappers turn info into arrays); the single env adds the name once the episode has ended."""
 
 
 def _info_builder(keys: tuple[str, ...], reward_at: int | None) -> Any:
