@@ -511,3 +511,24 @@ def test_replace_rows_writes_into_the_state_only_in_place():
     again = core.replace_rows(written, np.array([0]), core.select_rows(part, slice(0, 1)), in_place=True)
     assert again.scenarios is written.scenarios  # the list is written into, not rebuilt
     assert again.scenarios[0] is part.scenarios[0] and written.scenarios[0] is part.scenarios[0]
+
+
+def test_a_steps_report_equals_its_parts_and_its_terms_sum_to_the_reward():
+    from arm_nav_env import core
+
+    params = core.EnvParams(reward_weights=WEIGHTS, max_episode_steps=3)
+    state = core.initial(params, ["paper-ex1", "random", "random"], np.random.default_rng(4))
+    actions = np.array([[0.6, -0.8], [1.0, 0.0], [0.0, 0.0]])
+    for _ in range(3):
+        state, transition, _, measured = core.step(params, state, actions)
+        terminated, truncated, info = core.step_report(params, state, transition, measured)
+        np.testing.assert_array_equal(terminated, core.terminal(params, state))
+        np.testing.assert_array_equal(truncated, core.truncated(params, state))
+        separate = {**core.info(params, state, measured), **transition.terms}
+        assert list(info) == list(separate)
+        for key, value in separate.items():
+            assert info[key].dtype == value.dtype and np.array_equal(info[key], value), key
+        terms = np.sum([info[key] for key in core.REWARD_TERMS], axis=0)
+        np.testing.assert_allclose(terms, transition.reward, rtol=0, atol=1e-12)
+        assert any(np.any(info[key] != 0.0) for key in core.REWARD_TERMS if key != "reward_time")
+    assert truncated.all()  # the third step reaches max_episode_steps

@@ -107,7 +107,10 @@ class Transition:
     @property
     def terms(self) -> dict[str, Array]:
         """The weighted reward terms by their ``info`` key (``reward_<name>``), each ``(N,)``."""
-        return {f"reward_{name}": self.rewards[getattr(REWARD_ROWS.index, name)] for name in REWARD.names}
+        return {
+            key: self.rewards[getattr(REWARD_ROWS.index, name)]
+            for key, name in zip(REWARD_TERMS, REWARD.names, strict=True)
+        }
 
     def row(self, row: int) -> list[float]:
         """Row ``row`` as Python floats: the reward, then each term in the order of ``REWARD_TERMS`` (the
