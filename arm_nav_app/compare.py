@@ -148,12 +148,12 @@ def _scenario_sets(
 
 def _scenario_file(path: str, params: Any) -> tuple[list[Any], bool]:
     """The scenarios of a file, each checked against the arm, and whether any lifts Assumption 1."""
-    from arm_nav_env.scenario import read_scenario_file
+    from arm_nav_env.scenario import in_link1_reach, read_scenario_file
 
     try:
         scenarios = read_scenario_file(path)
         # A file of scenarios beyond Assumption 1 (arm-nav scenarios --family unassumed) runs with it lifted.
-        lifted = any(math.hypot(ox, oy) <= params.l1 + r for s in scenarios for ox, oy, r in s.obstacles)
+        lifted = any(in_link1_reach(obstacle, params.l1) for s in scenarios for obstacle in s.obstacles)
         checker = dataclasses.replace(params, enforce_assumption_1=False) if lifted else params
         for index, scenario in enumerate(scenarios):
             checker.resolve(scenario, where=f"scenario file {path}: scenarios[{index}]")

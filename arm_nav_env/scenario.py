@@ -248,6 +248,13 @@ def arm_clearance_at(point: Point, obstacles: Sequence[Obstacle], l1: float, l2:
     return float(clearances.min())
 
 
+def in_link1_reach(obstacle: Obstacle, l1: float) -> bool:
+    """Whether link 1 can touch the obstacle ``(x, y, r)``: its centre within ``l1 + r`` of the shoulder, the
+    obstacles Assumption 1 rules out."""
+    ox, oy, r = obstacle
+    return math.hypot(ox, oy) <= l1 + r
+
+
 def validate_scenario(
     scenario: Scenario,
     *,
@@ -274,7 +281,7 @@ def validate_scenario(
         )
     if enforce_assumption_1:
         for index, (ox, oy, r) in enumerate(scenario.obstacles):
-            if math.hypot(ox, oy) <= l1 + r:
+            if in_link1_reach((ox, oy, r), l1):
                 raise ValueError(
                     f"{name}.obstacles[{index}]=({ox}, {oy}, {r}) breaks Assumption 1: "
                     f"|o| = {math.hypot(ox, oy):.3f} m must exceed l1 + r = {l1 + r:.3f} m "

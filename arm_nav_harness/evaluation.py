@@ -7,8 +7,9 @@ exactly the scenarios it is given; the first episode of each is measured.
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
@@ -100,22 +101,42 @@ def run_episodes(
     max_episode_steps: int | None = None,
     batch_size: int = 1024,
     progress: Any = None,
+    on_end: Callable[[core.State, np.ndarray, np.ndarray], None] | None = None,
 ) -> list[EpisodeResult]:
     """Run one episode of ``policy`` on each scenario; results in the scenarios' order.
 
-    ``progress``, if given, is called with the number of episodes finished in each batch.
+    ``progress``, if given, is called with the number of episodes finished in each batch. ``on_end``, if
+    given, is called at each step where episodes end with the state, the rows of it that ended and the
+    indices of their scenarios, before those rows leave the batch (to measure the final poses).
     """
     results: list[EpisodeResult] = []
     for first in range(0, len(scenarios), batch_size):
         chunk = list(scenarios[first : first + batch_size])
-        results += _run_batch(policy, chunk, env_kwargs or {}, max_episode_steps)
+        ended = None
+        if on_end is not None:
+            ended = functools.partial(_offset_rows, on_end, first)
+        results += _run_batch(policy, chunk, env_kwargs or {}, max_episode_steps, ended)
         if progress is not None:
             progress(len(chunk))
     return results
 
 
+def _offset_rows(
+    on_end: Callable[[core.State, np.ndarray, np.ndarray], None],
+    first: int,
+    state: core.State,
+    rows: np.ndarray,
+    indices: np.ndarray,
+) -> None:
+    on_end(state, rows, indices + first)
+
+
 def _run_batch(
-    policy: Policy, scenarios: list[Scenario], env_kwargs: dict[str, Any], max_episode_steps: int | None
+    policy: Policy,
+    scenarios: list[Scenario],
+    env_kwargs: dict[str, Any],
+    max_episode_steps: int | None,
+    on_end: Callable[[core.State, np.ndarray, np.ndarray], None] | None = None,
 ) -> list[EpisodeResult]:
     n = len(scenarios)
     limit = {} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}
@@ -149,6 +170,8 @@ def _run_batch(
             continue
         final = core.info(params, state, measured)
         scenario = rows[finished]
+        if on_end is not None:
+            on_end(state, finished, scenario)
         for key in ("termination_code", *EPISODE_METRICS):
             ended.setdefault(key, np.empty(n, dtype=final[key].dtype))[scenario] = final[key][finished]
         if steps >= window:

@@ -7,7 +7,7 @@ import pytest
 
 from arm_nav_baselines import LyapunovPolicy
 from arm_nav_env import PRESETS
-from arm_nav_env.core import EnvParams
+from arm_nav_env.core import ARM, EnvParams
 from arm_nav_harness.evaluation import (
     OUTCOMES,
     EpisodeResult,
@@ -63,6 +63,32 @@ def test_timeouts_are_counted_as_timeouts():
     results = run_episodes(RandomPolicy(seed=0), [PRESETS["paper-ex2"]] * 3, max_episode_steps=5)
     assert [r.outcome for r in results] == ["timeout"] * 3
     assert all(r.steps == 5 and r.time == pytest.approx(0.5) for r in results)
+
+
+def test_on_end_sees_each_episode_once_at_its_final_state_across_batches():
+    scenarios = [*PRESETS.values(), *EnvParams().draw(["random"] * 9, np.random.default_rng(3))]
+    seen = {}
+
+    def on_end(state, rows, indices):
+        for row, index in zip(rows.tolist(), indices.tolist(), strict=True):
+            assert index not in seen
+            arm = state.arm[row]
+            seen[index] = (
+                state.termination_reason(row),
+                int(arm[ARM.index.steps]),
+                arm[ARM.index.min_clearance],
+            )
+
+    results = run_episodes(LyapunovPolicy(), scenarios, batch_size=5, max_episode_steps=400, on_end=on_end)
+    assert sorted(seen) == list(range(len(scenarios)))  # indices of the scenarios, not of a batch's rows
+    for index, result in enumerate(results):
+        reason, steps, smallest = seen[index]  # the row of this episode, not another's
+        assert (
+            steps == result.steps
+            and smallest == result.min_clearance
+            and (reason or result.outcome) == result.outcome
+        )
+    assert len({result.outcome for result in results}) > 1, results  # episodes end in more than one way
 
 
 def test_wilson_interval_known_cases():
