@@ -17,9 +17,9 @@ import torch
 import arm_nav_env  # noqa: F401
 from arm_nav_env import Scenario
 from arm_nav_env.core import EnvParams
-from arm_nav_env.observation import HEAD_SIZE, SLOT_FIELDS
+from arm_nav_env.observation import HEAD_FIELDS, HEAD_SIZE, SLOT_FIELDS
 from arm_nav_train import imitate
-from arm_nav_train.features import ObstacleSetExtractor
+from arm_nav_train.features import LINK1_FEATURES, OBSTACLE_FEATURES, ObstacleSetExtractor
 
 SMOKE = ["--demo-scenarios", "16", "--rounds", "1", "--round-scenarios", "8", "--eval-episodes", "3",
          "--epochs", "1", "--rollout-steps", "60", "--batch-size", "256", "--torch-threads", "1"]  # fmt: skip
@@ -91,6 +91,60 @@ def test_the_extractor_measures_link_1_by_hand():
     expected = (np.linalg.norm(centre - along * elbow) - 0.7) / 12.0
     assert features[0, 0, 10].item() == pytest.approx(expected, abs=1e-6)
     assert features[0, 0, 2].item() == pytest.approx(0.7 / 12.0, abs=1e-7)
+
+
+def test_link_1_frame_features_by_hand():
+    """θ1 = 90°: link 1 points along +y; an obstacle of radius 0.5 at (1, 3) lies 1 m to its right."""
+    space = gym.make("TwoLinkArmObstacles-v0").observation_space
+    plain, widened = ObstacleSetExtractor(space), ObstacleSetExtractor(space, link1_frame=True)
+    obs = _observation([(-8.0, 4.0, 0.7)])
+    obs[HEAD_FIELDS.index("elbow_x") : HEAD_FIELDS.index("elbow_y") + 1] = [0.0, 6.0]
+    obs[HEAD_SIZE : HEAD_SIZE + 3] = [1.0, 3.0, 0.5]
+    features, _ = widened.obstacle_features(torch.as_tensor(obs[None]))
+    base, _ = plain.obstacle_features(torch.as_tensor(obs[None]))
+    assert features.shape == (1, 8, OBSTACLE_FEATURES + LINK1_FEATURES)
+    torch.testing.assert_close(features[..., :OBSTACLE_FEATURES], base)
+    assert features[0, 0, 10].item() == pytest.approx(0.5 / 12.0, abs=1e-7)  # link 1's clearance
+    # Near field exp(−0.5 / 0.25); away from the centre to (0, 3); 3 m along link 1, 1 m to its right.
+    np.testing.assert_allclose(
+        features[0, 0, OBSTACLE_FEATURES:].numpy(), [np.exp(-2.0), -1.0, 0.0, 0.25, -1.0 / 12.0], atol=1e-6
+    )
+
+
+def test_a_model_widened_to_link_1_frame_acts_as_before_and_trains_its_new_inputs(tmp_path):
+    from stable_baselines3 import PPO
+
+    from arm_nav_train.features import with_link1_frame
+
+    env = gym.make("TwoLinkArmObstacles-v0")
+    kwargs = {"features_extractor_class": ObstacleSetExtractor, "features_extractor_kwargs": {"hidden": 16},
+              "share_features_extractor": False, "net_arch": {"pi": [16], "vf": [16]}}  # fmt: skip
+    model = PPO(
+        "MlpPolicy", env, policy_kwargs=kwargs, n_steps=64, batch_size=64, n_epochs=1, seed=3, device="cpu"
+    )
+    model.learn(64)  # gives the optimiser moments to widen
+    obs = np.stack([env.reset(seed=seed)[0] for seed in range(40)])
+    before, _ = model.predict(obs, deterministic=True)
+    values = model.policy.predict_values(torch.as_tensor(obs)).detach()
+    model.save(tmp_path / "plain.zip")
+    widened = with_link1_frame(PPO.load(tmp_path / "plain.zip", device="cpu"))
+    np.testing.assert_array_equal(widened.predict(obs, deterministic=True)[0], before)
+    torch.testing.assert_close(widened.policy.predict_values(torch.as_tensor(obs)).detach(), values)
+    widened.save(tmp_path / "widened.zip")
+    loaded = PPO.load(tmp_path / "widened.zip", device="cpu")
+    assert loaded.policy.pi_features_extractor.link1_frame and loaded.policy.vf_features_extractor.link1_frame
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], before)
+    first = loaded.policy.pi_features_extractor.obstacle_net[0].weight
+    assert first.shape == (16, OBSTACLE_FEATURES + LINK1_FEATURES)
+    assert not first[:, OBSTACLE_FEATURES:].any()
+    # One optimiser step on the loaded model: its moments fit the new columns, and those columns learn.
+    actions = torch.as_tensor(np.random.default_rng(0).uniform(-1, 1, before.shape), dtype=torch.float32)
+    loss = loaded.policy.evaluate_actions(torch.as_tensor(obs), actions)[1].sum()
+    loss.backward()
+    loaded.policy.optimizer.step()
+    assert first[:, OBSTACLE_FEATURES:].abs().sum() > 0 and torch.isfinite(first).all()
+    with pytest.raises(ValueError, match="already reads link 1's frame"):
+        with_link1_frame(loaded)
 
 
 def test_smoke_imitation_writes_a_model_that_ppo_loads_alone_and_train_ppo_resumes(tmp_path):

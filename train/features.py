@@ -11,6 +11,8 @@ model: ``PPO.load`` alone gives the trained policy.
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium as gym
 import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
@@ -24,6 +26,10 @@ _TASK = {name: len(ARM_FIELDS) + index for index, name in enumerate(TASK_FIELDS)
 _SLOT = {name: index for index, name in enumerate(SLOT_FIELDS)}
 OBSTACLE_FEATURES = 15
 """Inputs of the per-obstacle network (see :meth:`ObstacleSetExtractor.obstacle_features`)."""
+LINK1_FEATURES = 5
+"""Inputs added after those with ``link1_frame=True``: link 1's near field, away vector and frame."""
+NEAR_FIELD = 0.25
+"""Length scale of the near-field features ``exp(−c / NEAR_FIELD)``, m."""
 GOAL_FREE_HEAD = HEAD_SIZE - len(GOAL_DEPENDENT)
 """Head entries of the goal env's ``observation``."""
 
@@ -35,17 +41,28 @@ class ObstacleSetExtractor(BaseFeaturesExtractor):
         observation_space: the env's (``19 + 7 * max_obstacles`` entries).
         reach: ``l1 + l2``, m; every length is divided by it.
         hidden: width of the per-obstacle network's two layers.
+        link1_frame: also give the per-obstacle network link 1's near field and away vector and the
+            centre in link 1's frame (:data:`LINK1_FEATURES` more inputs, after the others, so
+            :func:`with_link1_frame` can widen a trained model without changing what it does).
     """
 
-    def __init__(self, observation_space: gym.spaces.Box, reach: float = 12.0, hidden: int = 128) -> None:
+    def __init__(
+        self,
+        observation_space: gym.spaces.Box,
+        reach: float = 12.0,
+        hidden: int = 128,
+        link1_frame: bool = False,
+    ) -> None:
         size = observation_space.shape[0]
         if (size - HEAD_SIZE) % len(SLOT_FIELDS) or size <= HEAD_SIZE:
             raise ValueError(f"observation of {size} entries is not 19 + 7 * max_obstacles")
         super().__init__(observation_space, HEAD_SIZE + 2 * hidden)
         self.max_obstacles = (size - HEAD_SIZE) // len(SLOT_FIELDS)
         self.reach = float(reach)
+        self.link1_frame = bool(link1_frame)
+        inputs = OBSTACLE_FEATURES + (LINK1_FEATURES if self.link1_frame else 0)
         self.obstacle_net = nn.Sequential(
-            nn.Linear(OBSTACLE_FEATURES, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU()
+            nn.Linear(inputs, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU()
         )
         scale = torch.full((HEAD_SIZE,), self.reach)
         scale[[_ARM[name] for name in ARM_FIELDS if name.startswith(("cos", "sin", "target_direction"))]] = (
@@ -59,12 +76,14 @@ class ObstacleSetExtractor(BaseFeaturesExtractor):
         return obs[:, :HEAD_SIZE] / self.head_scale
 
     def obstacle_features(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Per slot ``(N, K, 15)`` features and its presence mask ``(N, K)``.
+        """Per slot ``(N, K, 15)`` features (``(N, K, 20)`` with ``link1_frame``) and the presence mask ``(N, K)``.
 
         Centre, radius; centre relative to the end-effector, the elbow and the
         target; the surface's distance to the end-effector; link 1's and link 2's
         clearance (link 2's also as a near-field ``exp(−c / 0.25 m)``) and link 2's
-        away vector. Lengths are divided by the reach.
+        away vector. With ``link1_frame``: link 1's near field, its away vector (unit, from
+        the centre to link 1's closest point) and the centre along link 1 and to its left.
+        Lengths are divided by the reach.
         """
         slots = obs[:, HEAD_SIZE:].reshape(-1, self.max_obstacles, len(SLOT_FIELDS))
         present = slots[..., _SLOT["present"]] > 0.5
@@ -91,13 +110,20 @@ class ObstacleSetExtractor(BaseFeaturesExtractor):
             ),
             dim=-1,
         )
-        near = torch.exp(-link2.clamp_min(0.0) / 0.25)[..., None]
-        away = slots[..., [_SLOT["away_x"], _SLOT["away_y"]]]
-        away = away / torch.linalg.vector_norm(away, dim=-1, keepdim=True).clamp_min(1e-6)
-        features = torch.cat(
-            (lengths.clamp(-4 * self.reach, 4 * self.reach) / self.reach, near, away), dim=-1
-        )
-        return features, present
+        near = torch.exp(-link2.clamp_min(0.0) / NEAR_FIELD)[..., None]
+        away = _unit(slots[..., [_SLOT["away_x"], _SLOT["away_y"]]])
+        parts = [lengths.clamp(-4 * self.reach, 4 * self.reach) / self.reach, near, away]
+        if self.link1_frame:
+            # What turning θ1 sweeps: the obstacle along link 1 and to its left, in link 1's frame.
+            direction = _unit(elbow)
+            along_link = (centre * direction).sum(-1, keepdim=True)
+            left_of_link = direction[..., :1] * centre[..., 1:] - direction[..., 1:] * centre[..., :1]
+            parts += [
+                torch.exp(-link1.clamp_min(0.0) / NEAR_FIELD)[..., None],
+                _unit(along[..., None] * elbow - centre),
+                torch.cat((along_link, left_of_link), dim=-1) / self.reach,
+            ]
+        return torch.cat(parts, dim=-1), present
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
         features, present = self.obstacle_features(observations)
@@ -108,6 +134,11 @@ class ObstacleSetExtractor(BaseFeaturesExtractor):
         # Embeddings are >= 0 (ReLU), so masking by 0 leaves the max over the present ones (0 if none).
         largest = (embedded * mask).amax(1)
         return torch.cat((self.arm_features(observations), largest, mean), dim=-1)
+
+
+def _unit(vectors: torch.Tensor) -> torch.Tensor:
+    """``vectors`` (last axis 2) scaled to length 1; zero vectors stay near zero."""
+    return vectors / torch.linalg.vector_norm(vectors, dim=-1, keepdim=True).clamp_min(1e-6)
 
 
 class GoalRelativeExtractor(BaseFeaturesExtractor):
@@ -164,3 +195,49 @@ class GoalRelativeExtractor(BaseFeaturesExtractor):
             ),
             dim=-1,
         )
+
+
+def with_link1_frame(model: Any) -> Any:
+    """Give a loaded SB3 model on :class:`ObstacleSetExtractor` the ``link1_frame`` inputs, in place.
+
+    The new inputs' weights start at zero, and so do their optimiser moments, so the widened model acts
+    exactly as before (to float32 rounding) and training it goes on from where the model was: a fine-tune
+    that also sees link 1's frame, against one that does not, from the same start.
+    """
+    kwargs = dict(model.policy_kwargs)
+    extractor_kwargs = dict(kwargs.get("features_extractor_kwargs") or {})
+    if kwargs.get("features_extractor_class") is not ObstacleSetExtractor:
+        raise ValueError(
+            f"model's features extractor is {kwargs.get('features_extractor_class')}, not ObstacleSetExtractor"
+        )
+    if extractor_kwargs.get("link1_frame"):
+        raise ValueError("model already reads link 1's frame (features_extractor_kwargs link1_frame=True)")
+    kwargs["features_extractor_kwargs"] = {**extractor_kwargs, "link1_frame": True}
+    old = model.policy
+    new = model.policy_class(model.observation_space, model.action_space, model.lr_schedule, **kwargs).to(
+        old.device
+    )
+    new.load_state_dict(
+        {key: _zero_padded(value, new.state_dict()[key]) for key, value in old.state_dict().items()}
+    )
+    optimiser = old.optimizer.state_dict()
+    indices = [index for group in optimiser["param_groups"] for index in group["params"]]
+    moments = dict(zip(indices, new.parameters(), strict=True))
+    for index, state in optimiser["state"].items():
+        for name in ("exp_avg", "exp_avg_sq"):
+            if name in state:
+                state[name] = _zero_padded(state[name], moments[index])
+    new.optimizer.load_state_dict(optimiser)
+    model.policy, model.policy_kwargs = new, kwargs
+    return model
+
+
+def _zero_padded(value: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+    """``value`` with zero columns appended up to ``like``'s shape (unchanged where the shapes agree)."""
+    if value.shape == like.shape:
+        return value
+    if value.ndim != 2 or value.shape[0] != like.shape[0] or value.shape[1] > like.shape[1]:
+        raise ValueError(f"cannot widen a {tuple(value.shape)} tensor to {tuple(like.shape)}")
+    padded = torch.zeros_like(like)
+    padded[:, : value.shape[1]] = value
+    return padded

@@ -1,0 +1,46 @@
+"""A copy of a trained PPO model whose features extractor also reads link 1's frame, acting as the model does.
+
+    python tools/widen_link1.py train/models/ppo/TwoLinkArmObstacles-v0_2 runs/widened
+
+writes ``runs/widened/model.zip`` and the model's ``vecnormalize.pkl`` beside it, ready for ``arm-nav train
+--resume runs/widened/model.zip``. The new inputs start with zero weights (``features.with_link1_frame``), so
+a fine-tune from the copy and one from the original start from the same policy: the research log's
+ablation of link 1's features. Nothing is overwritten without ``--force``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+from collections.abc import Sequence
+from pathlib import Path
+
+from arm_nav_harness.outputs import write_atomically
+from arm_nav_train.features import with_link1_frame
+from arm_nav_train.policy import MODEL_FILE, NORMALIZATION_FILE, _model_in, _normalization_beside
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Parse the command line and write the widened model."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("model", type=Path, help="a model.zip, a run folder, or an rl-zoo3 run folder")
+    parser.add_argument("out", type=Path, help="the folder to write model.zip (and vecnormalize.pkl) into")
+    parser.add_argument("--force", action="store_true", help="overwrite the files in OUT")
+    args = parser.parse_args(argv)
+
+    from stable_baselines3 import PPO
+
+    path = _model_in(args.model) if args.model.is_dir() else args.model
+    model = with_link1_frame(PPO.load(path, device="cpu"))
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_atomically(args.out / MODEL_FILE, lambda tmp: model.save(tmp), force=args.force)
+    stats = _normalization_beside(path)
+    if stats is not None:
+        write_atomically(
+            args.out / NORMALIZATION_FILE, lambda tmp: shutil.copyfile(stats, tmp), force=args.force
+        )
+    print(f"{path} at {model.num_timesteps} steps, widened: {args.out / MODEL_FILE}")
+
+
+if __name__ == "__main__":
+    main()
