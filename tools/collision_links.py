@@ -8,8 +8,10 @@ Each family's set is ``arm-nav compare``'s for the same ``--episodes`` and ``--s
 compare run's ``episodes.csv`` (default ``docs/gated-1000/episodes.csv``, which has ``ppo`` and
 ``ppo-gated``), and each replayed outcome is checked against that file's. At the pose where an episode
 ends in collision, the link whose clearance is smaller touched; the obstacle it touched is ``in link 1's
-reach`` as Assumption 1 has it (``scenario.in_link1_reach``). A measurement of the shipped models, for the
-research log: nothing here selects or trains anything.
+reach`` as Assumption 1 has it (``scenario.in_link1_reach``). The planner's own episodes are run too, to say
+which way θ1 turns on the way through: a collision whose θ1 (unwrapped) has turned from the start the other
+way than the planner's ends up turning is a wrong choice of way around, not a near miss on the right one. A
+measurement for the research log: nothing here selects or trains anything.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import csv
 from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -32,21 +34,30 @@ from arm_nav_env.scenario import Scenario, family, family_rng, in_link1_reach
 from arm_nav_harness.evaluation import run_episodes
 
 
-def collided_links(
-    policy: Any, scenarios: Sequence[Scenario], env_kwargs: dict[str, Any]
-) -> list[tuple[str, str, bool]]:
-    """Per scenario ``(outcome, link, in_reach)``: how its episode ended (as :func:`run_episodes` names it)
-    and, for a collision, the link that touched (``"link 1"``/``"link 2"``) and whether that obstacle lies
-    in link 1's reach."""
+class End(NamedTuple):
+    """How an episode ended: its outcome (as :func:`run_episodes` names it), θ1 (unwrapped, rad) at its final
+    pose, and for a collision the link that touched (``"link 1"``/``"link 2"``, else ``""``) and whether that
+    obstacle lies in link 1's reach."""
+
+    outcome: str
+    theta1: float
+    link: str = ""
+    in_reach: bool = False
+
+
+def episode_ends(policy: Any, scenarios: Sequence[Scenario], env_kwargs: dict[str, Any]) -> list[End]:
+    """Each scenario's :class:`End` under ``policy``, in order."""
     params = core.EnvParams(**env_kwargs)
     touched: dict[int, tuple[str, bool]] = {}
+    theta1: dict[int, float] = {}
 
     def measure(state: core.State, rows: np.ndarray, indices: np.ndarray) -> None:
         for row, index in zip(rows.tolist(), indices.tolist(), strict=True):
+            theta1[index] = float(state.arm[row, core.ARM.index.theta1])
             if state.termination_reason(row) != "collision":
                 continue
             x, y = state.arm[row, core.ARM.index.x], state.arm[row, core.ARM.index.y]
-            elbow = elbow_position(state.arm[row, core.ARM.index.theta1], params.l1)
+            elbow = elbow_position(theta1[index], params.l1)
             obstacles = scenarios[index].obstacles
             ox, oy, r = np.array(obstacles, dtype=np.float64).T
             link1, link2, _, _ = link_gaps(*elbow, x, y, ox, oy, r, params.l1, params.l2)
@@ -59,7 +70,17 @@ def collided_links(
     results = run_episodes(
         policy, scenarios, env_kwargs=env_kwargs, batch_size=len(scenarios), on_end=measure
     )
-    return [(result.outcome, *touched.get(i, ("", False))) for i, result in enumerate(results)]
+    return [End(result.outcome, theta1[i], *touched.get(i, ("", False))) for i, result in enumerate(results)]
+
+
+def start_theta1(scenarios: Sequence[Scenario], env_kwargs: dict[str, Any]) -> np.ndarray:
+    """θ1 at each scenario's start pose, rad."""
+    env = gym.make("TwoLinkArmObstacles-v0", **env_kwargs)
+    angles = []
+    for scenario in scenarios:
+        env.reset(options={"scenario": scenario})
+        angles.append(env.unwrapped.joint_angles[0])
+    return np.array(angles)
 
 
 def main() -> None:
@@ -74,30 +95,58 @@ def main() -> None:
     args = parser.parse_args()
     with args.verdicts.open(newline="") as handle:
         recorded = {(row["policy"], row["set"], int(row["index"])): row for row in csv.DictReader(handle)}
-    print("| family | policy | solvable | collisions on them | link 1 | link 2 | of link 1's, in its reach |")
-    print("|---|---|---|---|---|---|---|")
+    print(
+        "| family | policy | solvable | collisions on them | link 1 | link 2 | of link 1's, in its reach "
+        "| θ1 turned against the planner's way | of those, the planner's θ1 turns > π |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    long_ways: list[str] = []
     for name in args.family or ["unassumed"]:
         env_kwargs = {} if family(name).assumption_1 else {"enforce_assumption_1": False}
         scenarios = core.EnvParams().draw([name] * args.episodes, family_rng(args.seed, name))
         env = gym.make("TwoLinkArmObstacles-v0", **env_kwargs)
+        verdicts = {i: row["verdict"] for (_, set_name, i), row in recorded.items() if set_name == name}
+        solvable = [i for i in range(args.episodes) if verdicts[i] == "solvable"]
+        scenarios = [scenarios[i] for i in solvable]
+        turned_from = start_theta1(scenarios, env_kwargs)
+        planned = np.array(
+            [end.theta1 for end in episode_ends(make_policy("planner", env)[1], scenarios, env_kwargs)]
+        )
+        planner_turn = planned - turned_from
         for spec in args.policy or ["ppo-gated"]:
             label, policy = make_policy(spec, env)
-            rows = [recorded[(label, name, i)] for i in range(args.episodes)]
-            solvable = [i for i, row in enumerate(rows) if row["verdict"] == "solvable"]
-            ends = collided_links(policy, [scenarios[i] for i in solvable], env_kwargs)
-            for i, (outcome, _, _) in zip(solvable, ends, strict=True):
-                if outcome != rows[i]["outcome"]:
+            ends = episode_ends(policy, scenarios, env_kwargs)
+            for i, end in zip(solvable, ends, strict=True):
+                if end.outcome != recorded[(label, name, i)]["outcome"]:
                     raise SystemExit(
-                        f"{label} on {name}[{i}]: replayed {outcome}, recorded {rows[i]['outcome']}"
+                        f"{label} on {name}[{i}]: replayed {end.outcome}, recorded {recorded[(label, name, i)]['outcome']}"
                     )
-            links = Counter(link for outcome, link, _ in ends if outcome == "collision")
-            reach = sum(
-                1 for outcome, link, near in ends if outcome == "collision" and link == "link 1" and near
-            )
-            collisions = links["link 1"] + links["link 2"]
+            collided = [k for k, end in enumerate(ends) if end.outcome == "collision"]
+            links = Counter(ends[k].link for k in collided)
+            reach = sum(1 for k in collided if ends[k].link == "link 1" and ends[k].in_reach)
+            against = [
+                k for k in collided if np.sign(ends[k].theta1 - turned_from[k]) != np.sign(planner_turn[k])
+            ]
+            long_way = sum(1 for k in against if abs(planner_turn[k]) > np.pi)
             print(
-                f"| {name} | {label} | {len(solvable)} | {collisions} | {links['link 1']} | {links['link 2']} | {reach} |"
+                f"| {name} | {label} | {len(solvable)} | {len(collided)} | {links['link 1']} | {links['link 2']} "
+                f"| {reach} | {len(against)} | {long_way} |"
             )
+            around = np.abs(planner_turn) > np.pi
+            reached = sum(1 for k in np.flatnonzero(around) if ends[k].outcome == "success")
+            rest = sum(1 for k in np.flatnonzero(~around) if ends[k].outcome == "success")
+            long_ways.append(
+                f"| {name} | {label} | {around.sum()}: {100 * reached / max(around.sum(), 1):.1f} "
+                f"| {(~around).sum()}: {100 * rest / max((~around).sum(), 1):.1f} |"
+            )
+    print(
+        "\nSuccess on the solvable scenarios where the planner's θ1 turns by more than π, and on the others:\n"
+    )
+    print(
+        "| family | policy | planner's θ1 turns > π: scenarios, success % | the others: scenarios, success % |"
+    )
+    print("|---|---|---|---|")
+    print("\n".join(long_ways))
 
 
 if __name__ == "__main__":
