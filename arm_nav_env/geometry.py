@@ -10,6 +10,7 @@ last meet states of one dimension fewer). Lengths in metres, times in seconds.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -261,3 +262,40 @@ def disk_entry_time(x, y, u1, u2, cx, cy, radius, t_max):  # type: ignore[no-unt
 def annulus_exit_time(x, y, u1, u2, r_low, r_high, t_max):  # type: ignore[no-untyped-def]
     """:func:`annulus_exit_time_scalar`; broadcasts."""
     return annulus_exit_time_scalar(x, y, u1, u2, r_low, r_high, t_max)
+
+
+def link1_blocked_turns(
+    theta1: Any,
+    target_theta1: Any,
+    ox: Any,
+    oy: Any,
+    radius: Any,
+    l1: float,
+    xp: Any = np,
+) -> tuple[Any, Any]:
+    """Whether each obstacle blocks link 1's turn from ``theta1`` to ``target_theta1`` ``(counter-clockwise,
+    clockwise)``; broadcasts, with numpy (``xp=np``) or torch (``xp=torch``) arrays.
+
+    Link 1 runs from the shoulder to the elbow whatever θ2 is, so it can never cross the angles at which it
+    would meet an obstacle in its reach: the sector ``|θ1 − φ| < β`` round the centre's bearing ``φ``, where
+    ``β`` is where link 1's distance to the centre is ``r``: ``asin(r / d)`` while the tangent point lies on
+    the link (``√(d² − r²) ≤ l1``), else where the elbow meets the circle, ``acos((d² + l1² − r²) /
+    (2 d l1))``. An obstacle out of reach (``d ≥ l1 + r``) blocks nothing; one over the shoulder blocks
+    everything. A way round that crosses no sector may still be shut by link 2; one that crosses any is shut.
+    """
+    two_pi = 2.0 * math.pi
+    d = xp.hypot(ox, oy)
+    tangent = xp.sqrt(xp.clip(d * d - radius * radius, 0.0, None))
+    half_width = xp.where(
+        tangent <= l1,
+        xp.arcsin(xp.clip(radius / d, 0.0, 1.0)),
+        xp.arccos(xp.clip((d * d + l1 * l1 - radius * radius) / (2.0 * d * l1), -1.0, 1.0)),
+    )
+    half_width = xp.where(d <= radius, math.pi, half_width)
+    in_reach = d < l1 + radius
+    # Bearings as counter-clockwise offsets from θ1, in [0, 2π).
+    turn = xp.remainder(target_theta1 - theta1, two_pi)
+    bearing = xp.remainder(xp.arctan2(oy, ox) - theta1, two_pi)
+    clear_counter_clockwise = (bearing - half_width > turn) & (bearing + half_width < two_pi)
+    clear_clockwise = (bearing + half_width < turn) & (bearing - half_width > 0.0)
+    return in_reach & ~clear_counter_clockwise, in_reach & ~clear_clockwise

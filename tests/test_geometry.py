@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from extras import needs
 from hypothesis import given
 from hypothesis import strategies as st
 from numpy.typing import ArrayLike, NDArray
@@ -14,6 +15,7 @@ from arm_nav_env.geometry import (
     annulus_exit_time,
     closest_point_on_segment_scalar,
     disk_entry_time,
+    link1_blocked_turns,
     link_clearances,
     segment_circle_gap,
     singularity_distance,
@@ -159,3 +161,55 @@ def test_crossing_times_agree_with_dense_sampling(x, y, u1, u2, radius_shift):
         assert entry == pytest.approx(times[inside.argmax()], abs=2e-4)
     else:
         assert entry == np.inf
+
+
+def _link1_sweeps_into(theta: NDArray[np.float64], ox: float, oy: float, radius: float, l1: float) -> bool:
+    """Brute force: whether link 1 at any of the angles ``theta`` comes closer than ``radius`` to the centre."""
+    ex, ey = l1 * np.cos(theta), l1 * np.sin(theta)
+    along = np.clip((ox * ex + oy * ey) / l1**2, 0.0, 1.0)
+    return bool((np.hypot(ox - along * ex, oy - along * ey) < radius).any())
+
+
+def test_link1_blocked_turns_by_hand():
+    l1 = 6.0
+    # Link 1 up (θ1 = π/2), the target's θ1 straight down: an obstacle on the right at (3, 0) blocks the
+    # clockwise way only, one on the left the other; out of reach (8 m ≥ l1 + r) it blocks nothing.
+    assert link1_blocked_turns(math.pi / 2, -math.pi / 2, 3.0, 0.0, 1.0, l1) == (False, True)
+    assert link1_blocked_turns(math.pi / 2, 3 * math.pi / 2, -3.0, 0.0, 1.0, l1) == (True, False)
+    assert link1_blocked_turns(math.pi / 2, -math.pi / 2, 8.0, 0.0, 1.0, l1) == (False, False)
+    # Past the link's end ((6.5, 0), r = 1) only the elbow meets it: half-width acos(77.25 / 78) = 0.1389 rad.
+    half = math.acos(77.25 / 78.0)
+    assert link1_blocked_turns(half + 1e-6, 1.0, 6.5, 0.0, 1.0, l1) == (False, True)
+    assert link1_blocked_turns(1.0, half + 1e-4, 6.5, 0.0, 1.0, l1) == (True, False)  # stops short of it
+    assert link1_blocked_turns(1.0, half - 1e-4, 6.5, 0.0, 1.0, l1) == (True, True)
+    # An obstacle over the shoulder shuts both ways.
+    assert link1_blocked_turns(0.5, 1.0, 0.2, 0.0, 0.5, l1) == (True, True)
+
+
+def test_link1_blocked_turns_agrees_with_sweeping_the_link():
+    """3,000 random turns and obstacles, against link 1 swept through 20,001 angles of each way."""
+    l1, count = 6.0, 3000
+    rng = np.random.default_rng(1)
+    theta1, target = rng.uniform(-4.0, 4.0, count), rng.uniform(-4.0, 4.0, count)
+    distance, bearing, radius = (
+        rng.uniform(0.3, 9.0, count),
+        rng.uniform(-np.pi, np.pi, count),
+        rng.uniform(0.1, 2.0, count),
+    )
+    ox, oy = distance * np.cos(bearing), distance * np.sin(bearing)
+    counter, clockwise = link1_blocked_turns(theta1, target, ox, oy, radius, l1)
+    steps = np.linspace(0.0, 1.0, 20001)
+    for i in range(count):
+        turn = (target[i] - theta1[i]) % (2 * np.pi)
+        ways = (theta1[i] + steps * turn, theta1[i] - steps * (2 * np.pi - turn))
+        swept = tuple(_link1_sweeps_into(way, ox[i], oy[i], radius[i], l1) for way in ways)
+        assert swept == (counter[i], clockwise[i]), i
+    assert 0.3 < counter.mean() < 0.7 and 0.3 < clockwise.mean() < 0.7
+    needs("train")  # the features extractor calls it on torch tensors
+    import torch
+
+    in_torch = link1_blocked_turns(
+        *(torch.as_tensor(v) for v in (theta1, target, ox, oy, radius)), l1, xp=torch
+    )
+    np.testing.assert_array_equal(in_torch[0].numpy(), counter)
+    np.testing.assert_array_equal(in_torch[1].numpy(), clockwise)

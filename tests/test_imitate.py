@@ -19,7 +19,7 @@ from arm_nav_env import Scenario
 from arm_nav_env.core import EnvParams
 from arm_nav_env.observation import HEAD_FIELDS, HEAD_SIZE, SLOT_FIELDS
 from arm_nav_train import imitate
-from arm_nav_train.features import LINK1_FEATURES, OBSTACLE_FEATURES, ObstacleSetExtractor
+from arm_nav_train.features import LINK1_FEATURES, OBSTACLE_FEATURES, TURN_FEATURES, ObstacleSetExtractor
 
 SMOKE = ["--demo-scenarios", "16", "--rounds", "1", "--round-scenarios", "8", "--eval-episodes", "3",
          "--epochs", "1", "--rollout-steps", "60", "--batch-size", "256", "--torch-threads", "1"]  # fmt: skip
@@ -111,7 +111,42 @@ def test_link_1_frame_features_by_hand():
     )
 
 
-def test_a_model_widened_to_link_1_frame_acts_as_before_and_trains_its_new_inputs(tmp_path):
+def test_link_1_turn_features_are_the_geometrys_on_the_envs_observations():
+    """On 60 `unassumed` starts: the extractor's blocked ways round (from the float32 observation, the target's
+    θ1 computed in torch) equal `link1_blocked_turns` on the scenario itself, with the env's own θ1 and the
+    target's from `inverse_kinematics`."""
+    from arm_nav_env.geometry import link1_blocked_turns
+    from arm_nav_env.kinematics import inverse_kinematics
+    from arm_nav_env.scenario import family_rng
+
+    env = gym.make("TwoLinkArmObstacles-v0", enforce_assumption_1=False)
+    extractor = ObstacleSetExtractor(env.observation_space, link1_turns=True)
+    scenarios = EnvParams().draw(["unassumed"] * 60, family_rng(5, "unassumed"))
+    observations, theta1 = [], []
+    for scenario in scenarios:
+        observations.append(env.reset(options={"scenario": scenario})[0])
+        theta1.append(env.unwrapped.joint_angles[0])
+    features, _ = extractor.obstacle_features(torch.as_tensor(np.stack(observations)))
+    turns = features[..., OBSTACLE_FEATURES + LINK1_FEATURES :].numpy()
+    assert turns.shape == (60, 8, TURN_FEATURES)
+    short_blocked = 0
+    for row, scenario in enumerate(scenarios):
+        ox, oy, r = np.array(scenario.obstacles).T
+        target = float(inverse_kinematics(*scenario.target, 6.0, 6.0)[0])
+        counter, clockwise = link1_blocked_turns(theta1[row], target, ox, oy, r, 6.0)
+        counter_is_short = (target - theta1[row]) % (2 * np.pi) < np.pi
+        short, long = (counter, clockwise) if counter_is_short else (clockwise, counter)
+        k = len(scenario.obstacles)
+        np.testing.assert_array_equal(turns[row, :k, 0], short)
+        np.testing.assert_array_equal(turns[row, :k, 1], long)
+        np.testing.assert_array_equal(turns[row, :, 2], 1.0 if counter_is_short else -1.0)
+        assert not turns[row, k:, :2].any()  # empty slots block nothing
+        short_blocked += bool(short.any())
+    assert 10 < short_blocked < 50
+
+
+@pytest.mark.parametrize("turns", [False, True])
+def test_a_model_widened_to_link_1_frame_acts_as_before_and_trains_its_new_inputs(tmp_path, turns):
     from stable_baselines3 import PPO
 
     from arm_nav_train.features import with_link1_frame
@@ -127,15 +162,16 @@ def test_a_model_widened_to_link_1_frame_acts_as_before_and_trains_its_new_input
     before, _ = model.predict(obs, deterministic=True)
     values = model.policy.predict_values(torch.as_tensor(obs)).detach()
     model.save(tmp_path / "plain.zip")
-    widened = with_link1_frame(PPO.load(tmp_path / "plain.zip", device="cpu"))
+    widened = with_link1_frame(PPO.load(tmp_path / "plain.zip", device="cpu"), turns=turns)
     np.testing.assert_array_equal(widened.predict(obs, deterministic=True)[0], before)
     torch.testing.assert_close(widened.policy.predict_values(torch.as_tensor(obs)).detach(), values)
     widened.save(tmp_path / "widened.zip")
     loaded = PPO.load(tmp_path / "widened.zip", device="cpu")
-    assert loaded.policy.pi_features_extractor.link1_frame and loaded.policy.vf_features_extractor.link1_frame
+    for extractor in (loaded.policy.pi_features_extractor, loaded.policy.vf_features_extractor):
+        assert extractor.link1_frame and extractor.link1_turns == turns
     np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], before)
     first = loaded.policy.pi_features_extractor.obstacle_net[0].weight
-    assert first.shape == (16, OBSTACLE_FEATURES + LINK1_FEATURES)
+    assert first.shape == (16, OBSTACLE_FEATURES + LINK1_FEATURES + (TURN_FEATURES if turns else 0))
     assert not first[:, OBSTACLE_FEATURES:].any()
     # One optimiser step on the loaded model: its moments fit the new columns, and those columns learn.
     actions = torch.as_tensor(np.random.default_rng(0).uniform(-1, 1, before.shape), dtype=torch.float32)

@@ -28,6 +28,9 @@ OBSTACLE_FEATURES = 15
 """Inputs of the per-obstacle network (see :meth:`ObstacleSetExtractor.obstacle_features`)."""
 LINK1_FEATURES = 5
 """Inputs added after those with ``link1_frame=True``: link 1's near field, away vector and frame."""
+TURN_FEATURES = 3
+"""Inputs added after those with ``link1_turns=True``: whether the obstacle blocks link 1's short and long way
+round to the target's θ1, and which way the short one turns."""
 NEAR_FIELD = 0.25
 """Length scale of the near-field features ``exp(−c / NEAR_FIELD)``, m."""
 GOAL_FREE_HEAD = HEAD_SIZE - len(GOAL_DEPENDENT)
@@ -44,6 +47,10 @@ class ObstacleSetExtractor(BaseFeaturesExtractor):
         link1_frame: also give the per-obstacle network link 1's near field and away vector and the
             centre in link 1's frame (:data:`LINK1_FEATURES` more inputs, after the others, so
             :func:`with_link1_frame` can widen a trained model without changing what it does).
+        link1_turns: also (after those, and with them) whether each obstacle blocks link 1's turn to the
+            target's θ1 the short way or the long way (``geometry.link1_blocked_turns``), and the short
+            way's sense (+1 counter-clockwise): :data:`TURN_FEATURES` more inputs.
+        l1: link 1's length, m (default half the reach), for ``link1_turns``.
     """
 
     def __init__(
@@ -52,6 +59,8 @@ class ObstacleSetExtractor(BaseFeaturesExtractor):
         reach: float = 12.0,
         hidden: int = 128,
         link1_frame: bool = False,
+        link1_turns: bool = False,
+        l1: float | None = None,
     ) -> None:
         size = observation_space.shape[0]
         if (size - HEAD_SIZE) % len(SLOT_FIELDS) or size <= HEAD_SIZE:
@@ -59,8 +68,14 @@ class ObstacleSetExtractor(BaseFeaturesExtractor):
         super().__init__(observation_space, HEAD_SIZE + 2 * hidden)
         self.max_obstacles = (size - HEAD_SIZE) // len(SLOT_FIELDS)
         self.reach = float(reach)
-        self.link1_frame = bool(link1_frame)
-        inputs = OBSTACLE_FEATURES + (LINK1_FEATURES if self.link1_frame else 0)
+        self.link1_turns = bool(link1_turns)
+        self.link1_frame = bool(link1_frame) or self.link1_turns
+        self.l1 = self.reach / 2 if l1 is None else float(l1)
+        inputs = (
+            OBSTACLE_FEATURES
+            + (LINK1_FEATURES if self.link1_frame else 0)
+            + (TURN_FEATURES if self.link1_turns else 0)
+        )
         self.obstacle_net = nn.Sequential(
             nn.Linear(inputs, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU()
         )
@@ -123,7 +138,32 @@ class ObstacleSetExtractor(BaseFeaturesExtractor):
                 _unit(along[..., None] * elbow - centre),
                 torch.cat((along_link, left_of_link), dim=-1) / self.reach,
             ]
+        if self.link1_turns:
+            parts += self._turn_features(obs, centre, radius, present)
         return torch.cat(parts, dim=-1), present
+
+    def _turn_features(
+        self, obs: torch.Tensor, centre: torch.Tensor, radius: torch.Tensor, present: torch.Tensor
+    ) -> list[torch.Tensor]:
+        """Per slot: blocks the short way round, blocks the long way (0 for an empty slot), the short way's
+        sense (±1)."""
+        from arm_nav_env.geometry import link1_blocked_turns
+
+        l1, l2 = self.l1, self.reach - self.l1
+        theta1 = torch.atan2(obs[:, _ARM["sin_theta1"]], obs[:, _ARM["cos_theta1"]])
+        tx, ty = obs[:, _TASK["target_x"]], obs[:, _TASK["target_y"]]
+        # The target's θ1 on the env's branch (0 ≤ θ2 ≤ π), as kinematics.pose_scalar has it.
+        distance = torch.hypot(tx, ty).clamp_min(1e-9)
+        shoulder = ((distance * distance + l1 * l1 - l2 * l2) / (2.0 * l1 * distance)).clamp(-1.0, 1.0)
+        target_theta1 = torch.atan2(ty, tx) + torch.arccos(shoulder)
+        counter, clockwise = link1_blocked_turns(
+            theta1[:, None], target_theta1[:, None], centre[..., 0], centre[..., 1], radius, l1, xp=torch
+        )
+        short_is_counter = torch.remainder(target_theta1 - theta1, 2 * torch.pi)[:, None] < torch.pi
+        short = torch.where(short_is_counter, counter, clockwise) & present
+        long = torch.where(short_is_counter, clockwise, counter) & present
+        sense = torch.where(short_is_counter, 1.0, -1.0).expand_as(radius)
+        return [short[..., None].to(obs.dtype), long[..., None].to(obs.dtype), sense[..., None].to(obs.dtype)]
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
         features, present = self.obstacle_features(observations)
@@ -197,8 +237,9 @@ class GoalRelativeExtractor(BaseFeaturesExtractor):
         )
 
 
-def with_link1_frame(model: Any) -> Any:
-    """Give a loaded SB3 model on :class:`ObstacleSetExtractor` the ``link1_frame`` inputs, in place.
+def with_link1_frame(model: Any, turns: bool = False) -> Any:
+    """Give a loaded SB3 model on :class:`ObstacleSetExtractor` the ``link1_frame`` inputs (and with ``turns``
+    the ``link1_turns`` ones), in place.
 
     The new inputs' weights start at zero, and so do their optimiser moments, so the widened model acts
     exactly as before (to float32 rounding) and training it goes on from where the model was: a fine-tune
@@ -212,7 +253,11 @@ def with_link1_frame(model: Any) -> Any:
         )
     if extractor_kwargs.get("link1_frame"):
         raise ValueError("model already reads link 1's frame (features_extractor_kwargs link1_frame=True)")
-    kwargs["features_extractor_kwargs"] = {**extractor_kwargs, "link1_frame": True}
+    kwargs["features_extractor_kwargs"] = {
+        **extractor_kwargs,
+        "link1_frame": True,
+        **({"link1_turns": True} if turns else {}),
+    }
     old = model.policy
     new = model.policy_class(model.observation_space, model.action_space, model.lr_schedule, **kwargs).to(
         old.device
