@@ -10,8 +10,10 @@ compare run's ``episodes.csv`` (default ``docs/gated-1000/episodes.csv``, which 
 ends in collision, the link whose clearance is smaller touched; the obstacle it touched is ``in link 1's
 reach`` as Assumption 1 has it (``scenario.in_link1_reach``). The planner's own episodes are run too, to say
 which way θ1 turns on the way through: a collision whose θ1 (unwrapped) has turned from the start the other
-way than the planner's ends up turning is a wrong choice of way around, not a near miss on the right one. A
-measurement for the research log: nothing here selects or trains anything.
+way than the planner's ends up turning is a wrong choice of way around, not a near miss on the right one. Last,
+how far link 1's sweep alone (``open_way``) foretells the planner: its open way against the planner's turn,
+and both ways shut against the planner's proofs. A measurement for the research log: nothing here selects
+or trains anything.
 """
 
 from __future__ import annotations
@@ -28,8 +30,8 @@ import numpy as np
 
 from arm_nav_app.compare import RANDOM_SET_SEED
 from arm_nav_env import core
-from arm_nav_env.geometry import link_gaps
-from arm_nav_env.kinematics import elbow_position
+from arm_nav_env.geometry import link1_blocked_turns, link_gaps
+from arm_nav_env.kinematics import elbow_position, inverse_kinematics
 from arm_nav_env.scenario import Scenario, family, family_rng, in_link1_reach
 from arm_nav_harness.evaluation import run_episodes
 
@@ -83,6 +85,22 @@ def start_theta1(scenarios: Sequence[Scenario], env_kwargs: dict[str, Any]) -> n
     return np.array(angles)
 
 
+def open_way(scenario: Scenario, theta1: float, params: core.EnvParams) -> int:
+    """The way round that link 1's sweep leaves open from ``theta1`` to the target's θ1
+    (``geometry.link1_blocked_turns``): +1 counter-clockwise, −1 clockwise, the short one if both are open,
+    0 if both are shut."""
+    target = float(inverse_kinematics(*scenario.target, params.l1, params.l2)[0])
+    ox, oy, r = np.array(scenario.obstacles, dtype=np.float64).reshape(-1, 3).T
+    counter, clockwise = (
+        bool(blocked.any()) for blocked in link1_blocked_turns(theta1, target, ox, oy, r, params.l1)
+    )
+    if counter and clockwise:
+        return 0
+    if counter or clockwise:
+        return -1 if counter else 1
+    return 1 if (target - theta1) % (2 * np.pi) < np.pi else -1
+
+
 def main() -> None:
     from arm_nav_app.policies import make_policy
 
@@ -101,18 +119,30 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|---|---|")
     long_ways: list[str] = []
+    sweeps: list[str] = []
     for name in args.family or ["unassumed"]:
         env_kwargs = {} if family(name).assumption_1 else {"enforce_assumption_1": False}
         scenarios = core.EnvParams().draw([name] * args.episodes, family_rng(args.seed, name))
         env = gym.make("TwoLinkArmObstacles-v0", **env_kwargs)
         verdicts = {i: row["verdict"] for (_, set_name, i), row in recorded.items() if set_name == name}
         solvable = [i for i in range(args.episodes) if verdicts[i] == "solvable"]
+        unsolvable = [scenarios[i] for i in range(args.episodes) if verdicts[i] == "unsolvable"]
         scenarios = [scenarios[i] for i in solvable]
         turned_from = start_theta1(scenarios, env_kwargs)
         planned = np.array(
             [end.theta1 for end in episode_ends(make_policy("planner", env)[1], scenarios, env_kwargs)]
         )
         planner_turn = planned - turned_from
+        params = core.EnvParams(**env_kwargs)
+        agree = sum(
+            open_way(scenario, start, params) == np.sign(turn)
+            for scenario, start, turn in zip(scenarios, turned_from, planner_turn, strict=True)
+        )
+        starts = start_theta1(unsolvable, env_kwargs)
+        shut = sum(
+            open_way(scenario, start, params) == 0 for scenario, start in zip(unsolvable, starts, strict=True)
+        )
+        sweeps.append(f"| {name} | {len(scenarios)}: {agree} | {len(unsolvable)}: {shut} |")
         for spec in args.policy or ["ppo-gated"]:
             label, policy = make_policy(spec, env)
             ends = episode_ends(policy, scenarios, env_kwargs)
@@ -147,6 +177,12 @@ def main() -> None:
     )
     print("|---|---|---|---|")
     print("\n".join(long_ways))
+    print(
+        "\nLink 1's sweep alone (`open_way`: the way round it leaves open from the start, the short one if both):\n"
+    )
+    print("| family | solvable: the open way is the planner's | proved unsolvable: both ways shut |")
+    print("|---|---|---|")
+    print("\n".join(sweeps))
 
 
 if __name__ == "__main__":
