@@ -25,7 +25,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("model", type=Path, help="a model.zip, a run folder, or an rl-zoo3 run folder")
     parser.add_argument("out", type=Path, help="the folder to write model.zip (and vecnormalize.pkl) into")
-    parser.add_argument("--turns", action="store_true", help="also the link1_turns inputs (blocked ways round)")
+    parser.add_argument(
+        "--turns", action="store_true", help="also the link1_turns inputs (blocked ways round)"
+    )
+    parser.add_argument(
+        "--learning-rate", type=float, default=None, help="a constant learning rate for the copy's training"
+    )
     parser.add_argument("--force", action="store_true", help="overwrite the files in OUT")
     args = parser.parse_args(argv)
 
@@ -33,6 +38,10 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     path = _model_in(args.model) if args.model.is_dir() else args.model
     model = with_link1_frame(PPO.load(path, device="cpu"), turns=args.turns)
+    if (
+        args.learning_rate is not None
+    ):  # a resumed run keeps the checkpoint's rate; PPO.load rebuilds the schedule
+        model.learning_rate = args.learning_rate
     args.out.mkdir(parents=True, exist_ok=True)
     write_atomically(args.out / MODEL_FILE, lambda tmp: model.save(tmp), force=args.force)
     stats = _normalization_beside(path)
