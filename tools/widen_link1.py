@@ -38,9 +38,8 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     path = _model_in(args.model) if args.model.is_dir() else args.model
     model = with_link1_frame(PPO.load(path, device="cpu"), turns=args.turns)
-    if (
-        args.learning_rate is not None
-    ):  # a resumed run keeps the checkpoint's rate; PPO.load rebuilds the schedule
+    # A resumed run keeps its checkpoint's rate; PPO.load rebuilds the schedule from this one.
+    if args.learning_rate is not None:
         model.learning_rate = args.learning_rate
     args.out.mkdir(parents=True, exist_ok=True)
     write_atomically(args.out / MODEL_FILE, lambda tmp: model.save(tmp), force=args.force)
