@@ -15,7 +15,7 @@ import shutil
 from collections.abc import Sequence
 from pathlib import Path
 
-from arm_nav_harness.outputs import write_atomically
+from arm_nav_harness.outputs import OutputPathError, check_writable, write_atomically
 from arm_nav_train.features import with_link1_frame
 from arm_nav_train.policy import MODEL_FILE, NORMALIZATION_FILE, _model_in, _normalization_beside
 
@@ -41,13 +41,19 @@ def main(argv: Sequence[str] | None = None) -> None:
     # A resumed run keeps its checkpoint's rate; PPO.load rebuilds the schedule from this one.
     if args.learning_rate is not None:
         model.learning_rate = args.learning_rate
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_atomically(args.out / MODEL_FILE, lambda tmp: model.save(tmp), force=args.force)
     stats = _normalization_beside(path)
-    if stats is not None:
-        write_atomically(
-            args.out / NORMALIZATION_FILE, lambda tmp: shutil.copyfile(stats, tmp), force=args.force
-        )
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+        # Both files are checked before either is written, so a refusal leaves OUT as it was.
+        for name in (MODEL_FILE, *([NORMALIZATION_FILE] if stats is not None else [])):
+            check_writable(args.out / name, args.force)
+        write_atomically(args.out / MODEL_FILE, lambda tmp: model.save(tmp), force=args.force)
+        if stats is not None:
+            write_atomically(
+                args.out / NORMALIZATION_FILE, lambda tmp: shutil.copyfile(stats, tmp), force=args.force
+            )
+    except (OutputPathError, OSError) as error:
+        raise SystemExit(f"widen_link1: {error}") from None
     print(f"{path} at {model.num_timesteps} steps, widened: {args.out / MODEL_FILE}")
 
 
